@@ -1,0 +1,7 @@
+//! dlsm-petsc: the 2D Distinct Lattice Spring Model of Zhao, Fang and Zhao
+//! on PETSc, MPI and METIS. See ARCHITECTURE.md for the code map.
+#![deny(unsafe_code)]
+#![warn(missing_docs)]
+
+pub mod petsc;
+pub mod physics;

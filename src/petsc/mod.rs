@@ -1,0 +1,154 @@
+//! Safe wrappers over the PETSc C API: the only module of the crate that
+//! contains `unsafe`.
+//!
+//! One type per PETSc object ([`PVec`], [`Mat`], [`Ksp`], [`NullSpace`],
+//! [`Scatter`]); `Drop` calls the matching `XxxDestroy`. Every C call's error
+//! code becomes a [`PetscError`] that names the function. All objects live on
+//! `PETSC_COMM_WORLD`, which PETSc takes from `MPI_COMM_WORLD` of the rsmpi
+//! universe initialised before [`Petsc::init`].
+#![allow(unsafe_code)]
+
+pub mod sys {
+    //! The bindgen output (see build.rs for the allowlist).
+    #![allow(
+        non_upper_case_globals,
+        non_camel_case_types,
+        non_snake_case,
+        dead_code,
+        missing_docs,
+        rustdoc::all,
+        clippy::all
+    )]
+    pub use mpi::ffi::MPI_Comm;
+    include!(concat!(env!("OUT_DIR"), "/petsc_bindings.rs"));
+}
+
+mod ksp;
+mod mat;
+mod options;
+mod vec;
+
+pub use ksp::{Ksp, SolveReport};
+pub use mat::{Mat, NullSpace};
+pub use options::Options;
+pub use vec::{PVec, Scatter};
+
+use std::ffi::{CStr, CString};
+use std::os::raw::{c_char, c_int};
+
+// The code assumes Debian's configuration; build.rs checks petscconf.h, and
+// these assertions check what bindgen produced from it.
+const _: () = assert!(std::mem::size_of::<sys::PetscInt>() == 4);
+const _: () = assert!(std::mem::size_of::<sys::PetscScalar>() == 8);
+
+/// A failed PETSc call: the function, its error code and PETSc's text for it.
+#[derive(Debug, Clone, thiserror::Error)]
+#[error("PETSc error {code} in {function}: {message}")]
+pub struct PetscError {
+    /// PETSc's error code (`PetscErrorCode`).
+    pub code: i32,
+    /// The C function that returned it.
+    pub function: &'static str,
+    /// PETSc's message for the code.
+    pub message: String,
+}
+
+/// Result of a PETSc call.
+pub type Result<T> = std::result::Result<T, PetscError>;
+
+/// Turns a PETSc error code into a `Result`.
+pub(crate) fn check(code: sys::PetscErrorCode, function: &'static str) -> Result<()> {
+    if code == 0 {
+        return Ok(());
+    }
+    let mut text: *const c_char = std::ptr::null();
+    // SAFETY: PetscErrorMessage only writes a pointer to a static string.
+    let rc = unsafe { sys::PetscErrorMessage(code, &mut text, std::ptr::null_mut()) };
+    let message = if rc == 0 && !text.is_null() {
+        // SAFETY: PETSc returned a NUL-terminated static string.
+        unsafe { CStr::from_ptr(text) }.to_string_lossy().into_owned()
+    } else {
+        "unknown error".to_string()
+    };
+    Err(PetscError {
+        code,
+        function,
+        message,
+    })
+}
+
+/// Converts a Rust string to a C string for PETSc; interior NULs are an error.
+pub(crate) fn cstring(s: &str, function: &'static str) -> Result<CString> {
+    CString::new(s).map_err(|_| PetscError {
+        code: 62,
+        function,
+        message: format!("argument {s:?} contains a NUL byte"),
+    })
+}
+
+/// Converts a NUL-terminated PETSc type name to a `String`.
+pub(crate) fn from_cstr(p: *const c_char) -> String {
+    if p.is_null() {
+        return String::new();
+    }
+    // SAFETY: PETSc type names are NUL-terminated static strings.
+    unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned()
+}
+
+/// Converts a `usize` count or index to `PetscInt`, failing loudly when the
+/// problem outgrows 32-bit indices instead of wrapping.
+pub fn to_petsc_int(n: usize) -> Result<sys::PetscInt> {
+    sys::PetscInt::try_from(n).map_err(|_| PetscError {
+        code: 63,
+        function: "to_petsc_int",
+        message: format!("{n} does not fit a 32-bit PetscInt"),
+    })
+}
+
+pub(crate) fn world() -> sys::MPI_Comm {
+    // SAFETY: PETSC_COMM_WORLD is set once by PetscInitialize and only read.
+    unsafe { sys::PETSC_COMM_WORLD }
+}
+
+/// PETSc's lifetime: `PetscInitialize` on creation, `PetscFinalize` on drop.
+///
+/// Create it after `mpi::initialize()` and drop every PETSc object before it;
+/// drop the rsmpi `Universe` after it.
+pub struct Petsc {
+    // argv must outlive PetscFinalize: PETSc keeps pointers into it.
+    _args: Vec<CString>,
+    _argv: Vec<*mut c_char>,
+}
+
+impl Petsc {
+    /// Initialises PETSc with the process's command line, so that PETSc's
+    /// options (-ksp_type, -log_view, ...) and ours share one database.
+    pub fn init(args: &[String], help: &str) -> Result<Petsc> {
+        let args: Vec<CString> = args
+            .iter()
+            .map(|a| cstring(a, "PetscInitialize"))
+            .collect::<Result<_>>()?;
+        let mut argv: Vec<*mut c_char> = args.iter().map(|a| a.as_ptr() as *mut c_char).collect();
+        argv.push(std::ptr::null_mut());
+        let mut argc: c_int = c_int::try_from(args.len()).unwrap_or(c_int::MAX);
+        let mut argv_ptr = argv.as_mut_ptr();
+        let help = cstring(help, "PetscInitialize")?;
+        // SAFETY: argc/argv point to live storage kept in the returned guard.
+        let rc = unsafe { sys::PetscInitialize(&mut argc, &mut argv_ptr, std::ptr::null(), help.as_ptr()) };
+        // PETSc keeps the help string pointer for -help: leak it deliberately
+        // (one small string per process).
+        std::mem::forget(help);
+        check(rc, "PetscInitialize")?;
+        Ok(Petsc {
+            _args: args,
+            _argv: argv,
+        })
+    }
+}
+
+impl Drop for Petsc {
+    fn drop(&mut self) {
+        // SAFETY: every PETSc object is dropped before the guard (see type docs).
+        let _ = unsafe { sys::PetscFinalize() };
+    }
+}

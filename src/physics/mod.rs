@@ -1,0 +1,15 @@
+//! Physics kernels: pure functions over fixed-size arrays, with no MPI,
+//! PETSc, I/O or allocation.
+//!
+//! A bond's *deformation operator* `D` (2 x 2m, m = 2, 3 or 4 stencil
+//! particles) maps the stencil's displacements to the bond's normal and shear
+//! deformation `(u_n, u_s)`; its stiffness is `D^T diag(k_n, k_s) D` (paper
+//! Eq. 17 for DLSM with `D = T B`, Eq. 18 for CLSM with `D = T^`).
+
+pub mod springs;
+pub mod stiffness;
+pub mod strain;
+
+pub use springs::{spring_constants, Plane, Springs};
+pub use stiffness::{bond_stiffness, clsm_operator, dlsm_operator, BondOperator};
+pub use strain::{cst_gradients, mls_gradients, strain_from_gradients, t_matrix, Strain};
