@@ -5,3 +5,4 @@
 
 pub mod petsc;
 pub mod physics;
+pub mod lattice;

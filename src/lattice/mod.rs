@@ -1,0 +1,397 @@
+//! The lattice: particles, the triangles of their constrained Delaunay
+//! triangulation, the bonds (triangle edges) classified type-I (one
+//! triangle, CST stencil) or type-II (two triangles, 4-node MLS stencil),
+//! and the named boundary parts that boundary conditions refer to.
+
+pub mod generate;
+pub mod geometry;
+pub mod gmsh;
+pub mod rng;
+
+use crate::physics::{cst_gradients, mls_gradients};
+use geometry::Domain;
+use spade::{ConstrainedDelaunayTriangulation, Point2, Triangulation};
+use std::collections::BTreeMap;
+
+pub use generate::Structure;
+
+/// "No triangle" marker in [`Bond::opposite`].
+pub const NONE: u32 = u32::MAX;
+
+/// A bond between particles `i < j`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Bond {
+    /// First particle (the smaller id).
+    pub i: u32,
+    /// Second particle.
+    pub j: u32,
+    /// The vertex opposite the bond in each of its triangles; `opposite[1]`
+    /// is [`NONE`] for a type-I bond.
+    pub opposite: [u32; 2],
+    /// The triangles the bond lies on (`triangles[1]` is [`NONE`] for type-I).
+    pub triangles: [u32; 2],
+}
+
+impl Bond {
+    /// Type-II: shared by two triangles.
+    pub fn is_type2(&self) -> bool {
+        self.opposite[1] != NONE
+    }
+}
+
+/// How a bond's local strain is computed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StencilKind {
+    /// Type-I: constant-strain triangle `(i, j, k)`.
+    Triangle,
+    /// Type-II: MLS over `(i, j, k1, k2)`.
+    Mls,
+    /// Type-II whose MLS denominator vanished (nearly collinear 4 nodes):
+    /// falls back to the CST of its larger triangle.
+    MlsFallback,
+}
+
+/// The particles whose displacements a bond's strain depends on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Stencil {
+    /// Particle ids; the first two are the bond's ends.
+    pub nodes: [u32; 4],
+    /// How many of `nodes` are used (3 or 4).
+    pub len: usize,
+    /// How the strain is computed.
+    pub kind: StencilKind,
+}
+
+impl Stencil {
+    /// The used node ids.
+    pub fn ids(&self) -> &[u32] {
+        &self.nodes[..self.len]
+    }
+}
+
+/// A named piece of boundary: its particles, and its segments (pairs of
+/// consecutive particles) for tractions.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct BoundaryPart {
+    /// Particle ids (sorted, unique).
+    pub nodes: Vec<u32>,
+    /// Boundary segments lying on the part.
+    pub segments: Vec<[u32; 2]>,
+}
+
+/// Problems found while building a lattice, naming the particles involved.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LatticeError {
+    /// Two particles at the same position.
+    #[error("particles {0} and {1} coincide at ({2}, {3})")]
+    Duplicate(u32, u32, f64, f64),
+    /// A triangle of (numerically) zero area.
+    #[error("triangle {0} (particles {1}, {2}, {3}) has zero area")]
+    Degenerate(u32, u32, u32, u32),
+    /// Particles that belong to no triangle.
+    #[error("particles without any bond: {0:?}")]
+    Isolated(Vec<u32>),
+    /// Fewer than three particles or no triangle.
+    #[error("the lattice is empty: {0}")]
+    Empty(String),
+    /// A triangulation failure.
+    #[error("triangulation failed: {0}")]
+    Triangulation(String),
+}
+
+/// A 2D lattice of particles and bonds.
+#[derive(Debug, Clone)]
+pub struct Lattice {
+    /// Particle coordinates.
+    pub points: Vec<[f64; 2]>,
+    /// Counter-clockwise triangles.
+    pub triangles: Vec<[u32; 3]>,
+    /// Bonds sorted by `(i, j)`.
+    pub bonds: Vec<Bond>,
+    /// Strain stencil of each bond (same order as `bonds`).
+    pub stencils: Vec<Stencil>,
+    /// Named boundary parts.
+    pub parts: BTreeMap<String, BoundaryPart>,
+    /// Material area (sum of triangle areas).
+    pub area: f64,
+}
+
+impl Lattice {
+    /// Generates particles of `structure` in `domain` and triangulates them
+    /// (constrained Delaunay, boundary edges as constraints, triangles in
+    /// holes and notches removed).
+    pub fn generate(domain: &Domain, h: f64, structure: Structure, seed: u64) -> Result<Lattice, LatticeError> {
+        let g = generate::generate(domain, h, structure, seed);
+        let edges: Vec<[usize; 2]> = g.segments.iter().map(|&(a, b, _)| [a as usize, b as usize]).collect();
+        let triangles = triangulate(&g.points, edges, |c| domain.contains(c))?;
+        let mut parts: BTreeMap<String, BoundaryPart> = BTreeMap::new();
+        for name in &g.part_names {
+            parts.insert(name.clone(), BoundaryPart::default());
+        }
+        for &(a, b, k) in &g.segments {
+            let p = parts.get_mut(&g.part_names[k]).expect("part registered");
+            p.segments.push([a, b]);
+            p.nodes.push(a);
+            p.nodes.push(b);
+        }
+        Lattice::from_triangles(g.points, triangles, parts)
+    }
+
+    /// Builds bonds and stencils from given particles and triangles
+    /// (generated, or read from a mesh file).
+    pub fn from_triangles(
+        points: Vec<[f64; 2]>,
+        mut triangles: Vec<[u32; 3]>,
+        mut parts: BTreeMap<String, BoundaryPart>,
+    ) -> Result<Lattice, LatticeError> {
+        if points.len() < 3 || triangles.is_empty() {
+            return Err(LatticeError::Empty(format!("{} particles, {} triangles", points.len(), triangles.len())));
+        }
+        let mut area = 0.0;
+        for (t, tri) in triangles.iter_mut().enumerate() {
+            let [a, b, c] = tri.map(|k| points[k as usize]);
+            let mut twice = (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]);
+            if twice < 0.0 {
+                tri.swap(1, 2);
+                twice = -twice;
+            }
+            if cst_gradients(&[a, b, c]).is_none() {
+                return Err(LatticeError::Degenerate(t as u32, tri[0], tri[1], tri[2]));
+            }
+            area += 0.5 * twice;
+        }
+        // Edges as (i, j, triangle, opposite vertex), grouped by sorting.
+        let mut edges: Vec<(u32, u32, u32, u32)> = Vec::with_capacity(3 * triangles.len());
+        for (t, tri) in triangles.iter().enumerate() {
+            for k in 0..3 {
+                let (a, b, o) = (tri[k], tri[(k + 1) % 3], tri[(k + 2) % 3]);
+                edges.push((a.min(b), a.max(b), t as u32, o));
+            }
+        }
+        edges.sort_unstable();
+        let mut bonds = Vec::with_capacity(edges.len() / 2 + 1);
+        let mut k = 0;
+        while k < edges.len() {
+            let (i, j, t0, o0) = edges[k];
+            if k + 1 < edges.len() && edges[k + 1].0 == i && edges[k + 1].1 == j {
+                let (_, _, t1, o1) = edges[k + 1];
+                bonds.push(Bond { i, j, opposite: [o0, o1], triangles: [t0, t1] });
+                k += 2;
+            } else {
+                bonds.push(Bond { i, j, opposite: [o0, NONE], triangles: [t0, NONE] });
+                k += 1;
+            }
+        }
+        let mut used = vec![false; points.len()];
+        for tri in &triangles {
+            for &v in tri {
+                used[v as usize] = true;
+            }
+        }
+        let isolated: Vec<u32> = (0..points.len() as u32).filter(|&p| !used[p as usize]).collect();
+        if !isolated.is_empty() {
+            return Err(LatticeError::Isolated(isolated));
+        }
+        let stencils = bonds.iter().map(|b| stencil_of(&points, b)).collect();
+        for p in parts.values_mut() {
+            p.nodes.sort_unstable();
+            p.nodes.dedup();
+        }
+        Ok(Lattice { points, triangles, bonds, stencils, parts, area })
+    }
+
+    /// Number of type-I and type-II bonds.
+    pub fn bond_type_counts(&self) -> (usize, usize) {
+        let n2 = self.bonds.iter().filter(|b| b.is_type2()).count();
+        (self.bonds.len() - n2, n2)
+    }
+
+    /// Type-II bonds whose MLS stencil was degenerate and fell back to a triangle.
+    pub fn mls_fallbacks(&self) -> usize {
+        self.stencils.iter().filter(|s| s.kind == StencilKind::MlsFallback).count()
+    }
+
+    /// sum of l^2 over all bonds (numerator of Eq. 29).
+    pub fn sum_l2(&self) -> f64 {
+        self.bonds
+            .iter()
+            .map(|b| {
+                let (p, q) = (self.points[b.i as usize], self.points[b.j as usize]);
+                (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)
+            })
+            .sum()
+    }
+
+    /// Mean nearest-neighbour distance (the Delaunay graph contains each
+    /// particle's nearest neighbour): the lattice spacing h as SCENES.md
+    /// defines it, measured.
+    pub fn mean_nearest_neighbour(&self) -> f64 {
+        let mut nn = vec![f64::INFINITY; self.points.len()];
+        for b in &self.bonds {
+            let (p, q) = (self.points[b.i as usize], self.points[b.j as usize]);
+            let l = (p[0] - q[0]).hypot(p[1] - q[1]);
+            nn[b.i as usize] = nn[b.i as usize].min(l);
+            nn[b.j as usize] = nn[b.j as usize].min(l);
+        }
+        nn.iter().sum::<f64>() / nn.len() as f64
+    }
+}
+
+/// The strain stencil of a bond: its triangle for type-I; its two ends and
+/// the two opposite vertices for type-II, unless those four are (nearly)
+/// collinear, in which case the larger of its two triangles is used.
+fn stencil_of(points: &[[f64; 2]], b: &Bond) -> Stencil {
+    let (i, j) = (b.i, b.j);
+    if !b.is_type2() {
+        return Stencil { nodes: [i, j, b.opposite[0], NONE], len: 3, kind: StencilKind::Triangle };
+    }
+    let ids = [i, j, b.opposite[0], b.opposite[1]];
+    let p = ids.map(|k| points[k as usize]);
+    let xm = [0.5 * (p[0][0] + p[1][0]), 0.5 * (p[0][1] + p[1][1])];
+    if mls_gradients(&p, xm).is_some() {
+        return Stencil { nodes: ids, len: 4, kind: StencilKind::Mls };
+    }
+    let area = |o: [f64; 2]| ((p[1][0] - p[0][0]) * (o[1] - p[0][1]) - (o[0] - p[0][0]) * (p[1][1] - p[0][1])).abs();
+    let k = if area(p[2]) >= area(p[3]) { ids[2] } else { ids[3] };
+    Stencil { nodes: [i, j, k, NONE], len: 3, kind: StencilKind::MlsFallback }
+}
+
+/// Constrained Delaunay triangulation of `points` with constraint `edges`;
+/// keeps the triangles whose centroid satisfies `inside`.
+pub fn triangulate(
+    points: &[[f64; 2]],
+    edges: Vec<[usize; 2]>,
+    inside: impl Fn([f64; 2]) -> bool,
+) -> Result<Vec<[u32; 3]>, LatticeError> {
+    check_duplicates(points)?;
+    let verts: Vec<Point2<f64>> = points.iter().map(|p| Point2::new(p[0], p[1])).collect();
+    let cdt = ConstrainedDelaunayTriangulation::<Point2<f64>>::bulk_load_cdt(verts, edges)
+        .map_err(|e| LatticeError::Triangulation(format!("{e:?}")))?;
+    if cdt.num_vertices() != points.len() {
+        return Err(LatticeError::Triangulation(format!(
+            "{} of {} particles were merged as duplicates",
+            points.len() - cdt.num_vertices(),
+            points.len()
+        )));
+    }
+    let mut tris = Vec::with_capacity(cdt.num_inner_faces());
+    for f in cdt.inner_faces() {
+        let v = f.vertices().map(|v| v.fix().index() as u32);
+        let c = v.map(|k| points[k as usize]);
+        let centroid = [(c[0][0] + c[1][0] + c[2][0]) / 3.0, (c[0][1] + c[1][1] + c[2][1]) / 3.0];
+        if inside(centroid) {
+            tris.push(v);
+        }
+    }
+    Ok(tris)
+}
+
+/// Rejects coincident particles (within 1e-12 of the lattice extent), naming them.
+fn check_duplicates(points: &[[f64; 2]]) -> Result<(), LatticeError> {
+    let mut idx: Vec<u32> = (0..points.len() as u32).collect();
+    idx.sort_unstable_by(|&a, &b| {
+        let (p, q) = (points[a as usize], points[b as usize]);
+        p[0].total_cmp(&q[0]).then(p[1].total_cmp(&q[1]))
+    });
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for p in points {
+        for c in 0..2 {
+            lo[c] = lo[c].min(p[c]);
+            hi[c] = hi[c].max(p[c]);
+        }
+    }
+    let tol = 1e-12 * (hi[0] - lo[0]).max(hi[1] - lo[1]).max(f64::MIN_POSITIVE);
+    for w in idx.windows(2) {
+        let (p, q) = (points[w[0] as usize], points[w[1] as usize]);
+        if (p[0] - q[0]).abs() <= tol && (p[1] - q[1]).abs() <= tol {
+            let (a, b) = (w[0].min(w[1]), w[0].max(w[1]));
+            return Err(LatticeError::Duplicate(a, b, p[0], p[1]));
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::geometry::{Cutout, Rect};
+    use super::*;
+
+    pub(crate) fn beam() -> Domain {
+        Domain { outer: Rect::from_array([0.0, 0.0, 200.0, 80.0]), holes: vec![], notches: vec![] }
+    }
+
+    #[test]
+    fn beam_lattice_sizes_and_spacing() {
+        for s in [Structure::A, Structure::B, Structure::C, Structure::D] {
+            let l = Lattice::generate(&beam(), 4.0, s, 1).unwrap();
+            let n = l.points.len();
+            // SCENES.md: about 1000-1250 particles at h = 4.
+            assert!((1000..=1300).contains(&n), "structure {s:?}: {n} particles");
+            // Irregular sets and perturbation shorten the nearest neighbour:
+            // measured 3.3-3.9 for a nominal 4.
+            let h = l.mean_nearest_neighbour();
+            assert!((3.0..=4.0).contains(&h), "structure {s:?}: mean NN distance {h}");
+            assert!((l.area - 16000.0).abs() < 1e-6, "area {}", l.area);
+            // Euler: bonds = particles + triangles - 1 for a simply connected region.
+            assert_eq!(l.bonds.len(), n + l.triangles.len() - 1);
+        }
+    }
+
+    #[test]
+    fn holes_and_notches_hold_no_triangle() {
+        let d = Domain {
+            outer: Rect::from_array([0.0, 0.0, 1.0, 1.0]),
+            holes: vec![Cutout { name: "hole".into(), rect: Rect::from_array([0.6, 0.6, 0.8, 0.8]) }],
+            notches: vec![Cutout { name: "notch".into(), rect: Rect::from_array([0.0, 0.49, 0.2, 0.51]) }],
+        };
+        for s in [Structure::A, Structure::B, Structure::C, Structure::D] {
+            let l = Lattice::generate(&d, 0.02, s, 3).unwrap();
+            assert!((l.area - d.area()).abs() < 1e-9, "{s:?}: area {} vs {}", l.area, d.area());
+            for t in &l.triangles {
+                let c = t.map(|k| l.points[k as usize]);
+                let g = [(c[0][0] + c[1][0] + c[2][0]) / 3.0, (c[0][1] + c[1][1] + c[2][1]) / 3.0];
+                assert!(d.contains(g));
+            }
+            // Every boundary particle stays on its part's line.
+            for p in &l.parts["notch.top"].nodes {
+                assert_eq!(l.points[*p as usize][1], 0.51);
+            }
+            for p in &l.parts["hole.left"].nodes {
+                assert_eq!(l.points[*p as usize][0], 0.6);
+            }
+            // Euler characteristic with one hole: B = N + T.
+            assert_eq!(l.bonds.len(), l.points.len() + l.triangles.len());
+        }
+    }
+
+    #[test]
+    fn same_seed_same_lattice_other_seed_other_lattice() {
+        let a = Lattice::generate(&beam(), 4.0, Structure::C, 7).unwrap();
+        let b = Lattice::generate(&beam(), 4.0, Structure::C, 7).unwrap();
+        let c = Lattice::generate(&beam(), 4.0, Structure::C, 8).unwrap();
+        assert_eq!(a.points, b.points);
+        assert_ne!(a.points, c.points);
+    }
+
+    #[test]
+    fn duplicates_are_named() {
+        let pts = vec![[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 0.0]];
+        let e = triangulate(&pts, vec![], |_| true).unwrap_err();
+        assert_eq!(e, LatticeError::Duplicate(1, 3, 1.0, 0.0));
+    }
+
+    #[test]
+    fn collinear_mls_stencil_falls_back_to_triangle() {
+        // Bond (0,1) with opposite vertices 2 and 3 on the bond's perpendicular
+        // bisector... made collinear with the bond is impossible for a valid
+        // triangulation, so build the degenerate case directly.
+        let pts = vec![[0.0, 0.0], [2.0, 0.0], [1.0, 1e-9], [1.0, -1.0]];
+        let b = Bond { i: 0, j: 1, opposite: [2, 3], triangles: [0, 1] };
+        let s = stencil_of(&pts, &b);
+        assert!(matches!(s.kind, StencilKind::Mls | StencilKind::MlsFallback));
+        let line = vec![[0.0, 0.0], [2.0, 0.0], [1.0, 0.0], [3.0, 0.0]];
+        let s = stencil_of(&line, &b);
+        assert_eq!(s.kind, StencilKind::MlsFallback);
+        assert_eq!(s.len, 3);
+    }
+}
