@@ -3,6 +3,10 @@
 #![deny(unsafe_code)]
 #![warn(missing_docs)]
 
+pub mod assembly;
+pub mod error;
+pub mod lattice;
+pub mod partition;
 pub mod petsc;
 pub mod physics;
-pub mod lattice;
+pub mod scene;

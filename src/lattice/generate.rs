@@ -115,7 +115,12 @@ fn boundary_particles(loops: &[Vec<Edge>], h: f64) -> Particles {
         }
     }
     let n_boundary = points.len();
-    Particles { points, n_boundary, segments, part_names }
+    Particles {
+        points,
+        n_boundary,
+        segments,
+        part_names,
+    }
 }
 
 /// Regular triangular lattice: rows fitted to the plate's height, columns

@@ -19,7 +19,12 @@ pub struct Rect {
 impl Rect {
     /// From `[x0, y0, x1, y1]`.
     pub fn from_array(a: [f64; 4]) -> Rect {
-        Rect { x0: a[0], y0: a[1], x1: a[2], y1: a[3] }
+        Rect {
+            x0: a[0],
+            y0: a[1],
+            x1: a[2],
+            y1: a[3],
+        }
     }
     /// Width.
     pub fn width(&self) -> f64 {
@@ -90,7 +95,10 @@ impl Domain {
     pub fn validate(&self) -> Result<(), String> {
         let o = &self.outer;
         if !(o.width() > 0.0 && o.height() > 0.0) || ![o.x0, o.y0, o.x1, o.y1].iter().all(|v| v.is_finite()) {
-            return Err(format!("domain [{}, {}, {}, {}] must have x1 > x0 and y1 > y0", o.x0, o.y0, o.x1, o.y1));
+            return Err(format!(
+                "domain [{}, {}, {}, {}] must have x1 > x0 and y1 > y0",
+                o.x0, o.y0, o.x1, o.y1
+            ));
         }
         let all: Vec<&Cutout> = self.holes.iter().chain(&self.notches).collect();
         for c in &all {
@@ -99,7 +107,10 @@ impl Domain {
                 return Err(format!("'{}' must have x1 > x0 and y1 > y0", c.name));
             }
             if c.name.is_empty() || c.name.contains('.') {
-                return Err(format!("cut-out name '{}' must be non-empty and contain no '.'", c.name));
+                return Err(format!(
+                    "cut-out name '{}' must be non-empty and contain no '.'",
+                    c.name
+                ));
             }
         }
         for h in &self.holes {
@@ -116,7 +127,10 @@ impl Domain {
             if !(r.x0 >= o.x0 && r.x1 <= o.x1 && r.y0 >= o.y0 && r.y1 <= o.y1) {
                 return Err(format!("notch '{}' extends outside the domain", n.name));
             }
-            let touching = [r.y0 == o.y0, r.x1 == o.x1, r.y1 == o.y1, r.x0 == o.x0].iter().filter(|t| **t).count();
+            let touching = [r.y0 == o.y0, r.x1 == o.x1, r.y1 == o.y1, r.x0 == o.x0]
+                .iter()
+                .filter(|t| **t)
+                .count();
             if touching != 1 {
                 return Err(format!(
                     "notch '{}' must open on exactly one side of the domain (it touches {touching}); a notch as long as the plate would cut it in two",
@@ -154,7 +168,11 @@ impl Domain {
     /// (counter-clockwise, notches included), then one loop per hole.
     pub fn loops(&self) -> Vec<Vec<Edge>> {
         let o = self.outer;
-        let e = |a: [f64; 2], b: [f64; 2], part: &str| Edge { a, b, part: part.to_string() };
+        let e = |a: [f64; 2], b: [f64; 2], part: &str| Edge {
+            a,
+            b,
+            part: part.to_string(),
+        };
         let mut outer = Vec::new();
         for side in [Side::Bottom, Side::Right, Side::Top, Side::Left] {
             let (start, end, name) = match side {
@@ -163,7 +181,11 @@ impl Domain {
                 Side::Top => ([o.x1, o.y1], [o.x0, o.y1], "top"),
                 Side::Left => ([o.x0, o.y1], [o.x0, o.y0], "left"),
             };
-            let mut ns: Vec<&Cutout> = self.notches.iter().filter(|n| self.notch_side(&n.rect) == side).collect();
+            let mut ns: Vec<&Cutout> = self
+                .notches
+                .iter()
+                .filter(|n| self.notch_side(&n.rect) == side)
+                .collect();
             // Order along the walk direction.
             let key = |r: &Rect| match side {
                 Side::Bottom => r.x0,
@@ -179,19 +201,35 @@ impl Domain {
                 let (enter, path): ([f64; 2], Vec<([f64; 2], String)>) = match side {
                     Side::Bottom => (
                         [r.x0, o.y0],
-                        vec![([r.x0, r.y1], nm("left")), ([r.x1, r.y1], nm("top")), ([r.x1, o.y0], nm("right"))],
+                        vec![
+                            ([r.x0, r.y1], nm("left")),
+                            ([r.x1, r.y1], nm("top")),
+                            ([r.x1, o.y0], nm("right")),
+                        ],
                     ),
                     Side::Right => (
                         [o.x1, r.y0],
-                        vec![([r.x0, r.y0], nm("bottom")), ([r.x0, r.y1], nm("left")), ([o.x1, r.y1], nm("top"))],
+                        vec![
+                            ([r.x0, r.y0], nm("bottom")),
+                            ([r.x0, r.y1], nm("left")),
+                            ([o.x1, r.y1], nm("top")),
+                        ],
                     ),
                     Side::Top => (
                         [r.x1, o.y1],
-                        vec![([r.x1, r.y0], nm("right")), ([r.x0, r.y0], nm("bottom")), ([r.x0, o.y1], nm("left"))],
+                        vec![
+                            ([r.x1, r.y0], nm("right")),
+                            ([r.x0, r.y0], nm("bottom")),
+                            ([r.x0, o.y1], nm("left")),
+                        ],
                     ),
                     Side::Left => (
                         [o.x0, r.y1],
-                        vec![([r.x1, r.y1], nm("top")), ([r.x1, r.y0], nm("right")), ([o.x0, r.y0], nm("bottom"))],
+                        vec![
+                            ([r.x1, r.y1], nm("top")),
+                            ([r.x1, r.y0], nm("right")),
+                            ([o.x0, r.y0], nm("bottom")),
+                        ],
                     ),
                 };
                 if enter != cur {
@@ -232,12 +270,22 @@ impl Domain {
     /// Whether `p` lies strictly inside the material.
     pub fn contains(&self, p: [f64; 2]) -> bool {
         self.outer.contains_open(p)
-            && !self.holes.iter().chain(&self.notches).any(|c| c.rect.contains_closed(p))
+            && !self
+                .holes
+                .iter()
+                .chain(&self.notches)
+                .any(|c| c.rect.contains_closed(p))
     }
 
     /// The material area.
     pub fn area(&self) -> f64 {
-        self.outer.area() - self.holes.iter().chain(&self.notches).map(|c| c.rect.area()).sum::<f64>()
+        self.outer.area()
+            - self
+                .holes
+                .iter()
+                .chain(&self.notches)
+                .map(|c| c.rect.area())
+                .sum::<f64>()
     }
 
     /// A length scale (the longer side of the plate).
@@ -283,7 +331,11 @@ fn seg_len(a: [f64; 2], b: [f64; 2]) -> f64 {
 pub fn point_segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
     let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
     let l2 = dx * dx + dy * dy;
-    let t = if l2 > 0.0 { (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l2).clamp(0.0, 1.0) } else { 0.0 };
+    let t = if l2 > 0.0 {
+        (((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     let (qx, qy) = (a[0] + t * dx, a[1] + t * dy);
     (p[0] - qx).hypot(p[1] - qy)
 }
@@ -296,7 +348,10 @@ mod tests {
         Domain {
             outer: Rect::from_array([0.0, 0.0, 1.0, 1.0]),
             holes: vec![],
-            notches: vec![Cutout { name: "notch".into(), rect: Rect::from_array([0.0, 0.49, 0.2, 0.51]) }],
+            notches: vec![Cutout {
+                name: "notch".into(),
+                rect: Rect::from_array([0.0, 0.49, 0.2, 0.51]),
+            }],
         }
     }
 
@@ -311,7 +366,15 @@ mod tests {
             assert_eq!(l[k].b, l[(k + 1) % l.len()].a, "loop must be closed");
         }
         let names = d.part_names();
-        for n in ["bottom", "right", "top", "left", "notch.top", "notch.right", "notch.bottom"] {
+        for n in [
+            "bottom",
+            "right",
+            "top",
+            "left",
+            "notch.top",
+            "notch.right",
+            "notch.bottom",
+        ] {
             assert!(names.iter().any(|x| x == n), "{n} missing from {names:?}");
         }
         // Shoelace area of the loop equals the material area.
@@ -328,7 +391,10 @@ mod tests {
         assert!(d.validate().unwrap_err().contains("exactly one side"));
         let d = Domain {
             outer: Rect::from_array([0.0, 0.0, 100.0, 100.0]),
-            holes: vec![Cutout { name: "hole".into(), rect: Rect::from_array([90.0, 30.0, 120.0, 70.0]) }],
+            holes: vec![Cutout {
+                name: "hole".into(),
+                rect: Rect::from_array([90.0, 30.0, 120.0, 70.0]),
+            }],
             notches: vec![],
         };
         assert!(d.validate().unwrap_err().contains("hole 'hole'"));

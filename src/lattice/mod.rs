@@ -120,9 +120,18 @@ impl Lattice {
     /// Generates particles of `structure` in `domain` and triangulates them
     /// (constrained Delaunay, boundary edges as constraints, triangles in
     /// holes and notches removed).
-    pub fn generate(domain: &Domain, h: f64, structure: Structure, seed: u64) -> Result<Lattice, LatticeError> {
+    pub fn generate(
+        domain: &Domain,
+        h: f64,
+        structure: Structure,
+        seed: u64,
+    ) -> Result<Lattice, LatticeError> {
         let g = generate::generate(domain, h, structure, seed);
-        let edges: Vec<[usize; 2]> = g.segments.iter().map(|&(a, b, _)| [a as usize, b as usize]).collect();
+        let edges: Vec<[usize; 2]> = g
+            .segments
+            .iter()
+            .map(|&(a, b, _)| [a as usize, b as usize])
+            .collect();
         let triangles = triangulate(&g.points, edges, |c| domain.contains(c))?;
         let mut parts: BTreeMap<String, BoundaryPart> = BTreeMap::new();
         for name in &g.part_names {
@@ -145,7 +154,11 @@ impl Lattice {
         mut parts: BTreeMap<String, BoundaryPart>,
     ) -> Result<Lattice, LatticeError> {
         if points.len() < 3 || triangles.is_empty() {
-            return Err(LatticeError::Empty(format!("{} particles, {} triangles", points.len(), triangles.len())));
+            return Err(LatticeError::Empty(format!(
+                "{} particles, {} triangles",
+                points.len(),
+                triangles.len()
+            )));
         }
         let mut area = 0.0;
         for (t, tri) in triangles.iter_mut().enumerate() {
@@ -175,10 +188,20 @@ impl Lattice {
             let (i, j, t0, o0) = edges[k];
             if k + 1 < edges.len() && edges[k + 1].0 == i && edges[k + 1].1 == j {
                 let (_, _, t1, o1) = edges[k + 1];
-                bonds.push(Bond { i, j, opposite: [o0, o1], triangles: [t0, t1] });
+                bonds.push(Bond {
+                    i,
+                    j,
+                    opposite: [o0, o1],
+                    triangles: [t0, t1],
+                });
                 k += 2;
             } else {
-                bonds.push(Bond { i, j, opposite: [o0, NONE], triangles: [t0, NONE] });
+                bonds.push(Bond {
+                    i,
+                    j,
+                    opposite: [o0, NONE],
+                    triangles: [t0, NONE],
+                });
                 k += 1;
             }
         }
@@ -197,7 +220,14 @@ impl Lattice {
             p.nodes.sort_unstable();
             p.nodes.dedup();
         }
-        Ok(Lattice { points, triangles, bonds, stencils, parts, area })
+        Ok(Lattice {
+            points,
+            triangles,
+            bonds,
+            stencils,
+            parts,
+            area,
+        })
     }
 
     /// Number of type-I and type-II bonds.
@@ -208,7 +238,10 @@ impl Lattice {
 
     /// Type-II bonds whose MLS stencil was degenerate and fell back to a triangle.
     pub fn mls_fallbacks(&self) -> usize {
-        self.stencils.iter().filter(|s| s.kind == StencilKind::MlsFallback).count()
+        self.stencils
+            .iter()
+            .filter(|s| s.kind == StencilKind::MlsFallback)
+            .count()
     }
 
     /// sum of l^2 over all bonds (numerator of Eq. 29).
@@ -243,17 +276,30 @@ impl Lattice {
 fn stencil_of(points: &[[f64; 2]], b: &Bond) -> Stencil {
     let (i, j) = (b.i, b.j);
     if !b.is_type2() {
-        return Stencil { nodes: [i, j, b.opposite[0], NONE], len: 3, kind: StencilKind::Triangle };
+        return Stencil {
+            nodes: [i, j, b.opposite[0], NONE],
+            len: 3,
+            kind: StencilKind::Triangle,
+        };
     }
     let ids = [i, j, b.opposite[0], b.opposite[1]];
     let p = ids.map(|k| points[k as usize]);
     let xm = [0.5 * (p[0][0] + p[1][0]), 0.5 * (p[0][1] + p[1][1])];
     if mls_gradients(&p, xm).is_some() {
-        return Stencil { nodes: ids, len: 4, kind: StencilKind::Mls };
+        return Stencil {
+            nodes: ids,
+            len: 4,
+            kind: StencilKind::Mls,
+        };
     }
-    let area = |o: [f64; 2]| ((p[1][0] - p[0][0]) * (o[1] - p[0][1]) - (o[0] - p[0][0]) * (p[1][1] - p[0][1])).abs();
+    let area =
+        |o: [f64; 2]| ((p[1][0] - p[0][0]) * (o[1] - p[0][1]) - (o[0] - p[0][0]) * (p[1][1] - p[0][1])).abs();
     let k = if area(p[2]) >= area(p[3]) { ids[2] } else { ids[3] };
-    Stencil { nodes: [i, j, k, NONE], len: 3, kind: StencilKind::MlsFallback }
+    Stencil {
+        nodes: [i, j, k, NONE],
+        len: 3,
+        kind: StencilKind::MlsFallback,
+    }
 }
 
 /// Constrained Delaunay triangulation of `points` with constraint `edges`;
@@ -278,7 +324,10 @@ pub fn triangulate(
     for f in cdt.inner_faces() {
         let v = f.vertices().map(|v| v.fix().index() as u32);
         let c = v.map(|k| points[k as usize]);
-        let centroid = [(c[0][0] + c[1][0] + c[2][0]) / 3.0, (c[0][1] + c[1][1] + c[2][1]) / 3.0];
+        let centroid = [
+            (c[0][0] + c[1][0] + c[2][0]) / 3.0,
+            (c[0][1] + c[1][1] + c[2][1]) / 3.0,
+        ];
         if inside(centroid) {
             tris.push(v);
         }
@@ -317,7 +366,11 @@ mod tests {
     use super::*;
 
     pub(crate) fn beam() -> Domain {
-        Domain { outer: Rect::from_array([0.0, 0.0, 200.0, 80.0]), holes: vec![], notches: vec![] }
+        Domain {
+            outer: Rect::from_array([0.0, 0.0, 200.0, 80.0]),
+            holes: vec![],
+            notches: vec![],
+        }
     }
 
     #[test]
@@ -341,15 +394,29 @@ mod tests {
     fn holes_and_notches_hold_no_triangle() {
         let d = Domain {
             outer: Rect::from_array([0.0, 0.0, 1.0, 1.0]),
-            holes: vec![Cutout { name: "hole".into(), rect: Rect::from_array([0.6, 0.6, 0.8, 0.8]) }],
-            notches: vec![Cutout { name: "notch".into(), rect: Rect::from_array([0.0, 0.49, 0.2, 0.51]) }],
+            holes: vec![Cutout {
+                name: "hole".into(),
+                rect: Rect::from_array([0.6, 0.6, 0.8, 0.8]),
+            }],
+            notches: vec![Cutout {
+                name: "notch".into(),
+                rect: Rect::from_array([0.0, 0.49, 0.2, 0.51]),
+            }],
         };
         for s in [Structure::A, Structure::B, Structure::C, Structure::D] {
             let l = Lattice::generate(&d, 0.02, s, 3).unwrap();
-            assert!((l.area - d.area()).abs() < 1e-9, "{s:?}: area {} vs {}", l.area, d.area());
+            assert!(
+                (l.area - d.area()).abs() < 1e-9,
+                "{s:?}: area {} vs {}",
+                l.area,
+                d.area()
+            );
             for t in &l.triangles {
                 let c = t.map(|k| l.points[k as usize]);
-                let g = [(c[0][0] + c[1][0] + c[2][0]) / 3.0, (c[0][1] + c[1][1] + c[2][1]) / 3.0];
+                let g = [
+                    (c[0][0] + c[1][0] + c[2][0]) / 3.0,
+                    (c[0][1] + c[1][1] + c[2][1]) / 3.0,
+                ];
                 assert!(d.contains(g));
             }
             // Every boundary particle stays on its part's line.
@@ -386,7 +453,12 @@ mod tests {
         // bisector... made collinear with the bond is impossible for a valid
         // triangulation, so build the degenerate case directly.
         let pts = vec![[0.0, 0.0], [2.0, 0.0], [1.0, 1e-9], [1.0, -1.0]];
-        let b = Bond { i: 0, j: 1, opposite: [2, 3], triangles: [0, 1] };
+        let b = Bond {
+            i: 0,
+            j: 1,
+            opposite: [2, 3],
+            triangles: [0, 1],
+        };
         let s = stencil_of(&pts, &b);
         assert!(matches!(s.kind, StencilKind::Mls | StencilKind::MlsFallback));
         let line = vec![[0.0, 0.0], [2.0, 0.0], [1.0, 0.0], [3.0, 0.0]];

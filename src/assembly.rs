@@ -1,0 +1,329 @@
+//! Global assembly: the bond operator of each bond for the chosen model,
+//! the exact sparsity of this rank's rows, and the loop over this rank's
+//! bonds writing 6x6 / 8x8 (DLSM) or 4x4 (CLSM) blocks through
+//! [`MatrixSink`] (a PETSc Mat, or an in-memory matrix in tests).
+
+use crate::lattice::{Lattice, StencilKind};
+use crate::partition::DofMap;
+use crate::physics::{
+    bond_stiffness, clsm_operator, cst_gradients, dlsm_operator, mls_gradients, BondOperator, Springs,
+};
+use crate::scene::Model;
+
+/// Where assembled bond blocks go.
+pub trait MatrixSink {
+    /// The error of a failed insertion.
+    type Error;
+    /// Adds the square block `values` (row-major) at global dofs `dofs`.
+    fn add_block(&mut self, dofs: &[i32], values: &[f64]) -> Result<(), Self::Error>;
+}
+
+/// A bond's stencil (original particle ids) and deformation operator.
+#[derive(Debug, Clone, Copy)]
+pub struct BondKernel {
+    /// Stencil particles (original ids); `len` of them are used.
+    pub nodes: [u32; 4],
+    /// How many stencil particles.
+    pub len: usize,
+    /// `(u_n, u_s) = op * u_stencil`.
+    pub op: BondOperator,
+}
+
+/// The operator of bond `b` for `model`.
+pub fn bond_kernel(lattice: &Lattice, b: usize, model: Model) -> BondKernel {
+    let bond = &lattice.bonds[b];
+    let pt = |k: u32| lattice.points[k as usize];
+    let (pi, pj) = (pt(bond.i), pt(bond.j));
+    match model {
+        Model::Clsm => BondKernel {
+            nodes: [bond.i, bond.j, 0, 0],
+            len: 2,
+            op: clsm_operator(pi, pj),
+        },
+        Model::Dlsm => {
+            let s = lattice.stencils[b];
+            let op = match s.kind {
+                StencilKind::Mls => {
+                    let p = [pt(s.nodes[0]), pt(s.nodes[1]), pt(s.nodes[2]), pt(s.nodes[3])];
+                    let xm = [0.5 * (pi[0] + pj[0]), 0.5 * (pi[1] + pj[1])];
+                    // The stencil was built only where the MLS denominator is
+                    // safe (Lattice::from_triangles), so this cannot fail.
+                    let g = mls_gradients(&p, xm).expect("MLS stencil checked at lattice construction");
+                    dlsm_operator(pi, pj, &g)
+                }
+                StencilKind::Triangle | StencilKind::MlsFallback => {
+                    let p = [pt(s.nodes[0]), pt(s.nodes[1]), pt(s.nodes[2])];
+                    let g = cst_gradients(&p).expect("triangles checked at lattice construction");
+                    dlsm_operator(pi, pj, &g)
+                }
+            };
+            BondKernel {
+                nodes: s.nodes,
+                len: s.len,
+                op,
+            }
+        }
+    }
+}
+
+/// Whether `rank` assembles bond `b`: the owner of its first particle does.
+pub fn is_owned(lattice: &Lattice, map: &DofMap, rank: usize, b: usize) -> bool {
+    map.owner(map.new_of_old[lattice.bonds[b].i as usize]) == rank
+}
+
+fn stencil_nodes(lattice: &Lattice, b: usize, model: Model) -> ([u32; 4], usize) {
+    match model {
+        Model::Clsm => ([lattice.bonds[b].i, lattice.bonds[b].j, 0, 0], 2),
+        Model::Dlsm => (lattice.stencils[b].nodes, lattice.stencils[b].len),
+    }
+}
+
+/// Exact preallocation for `rank`'s block rows: the number of distinct
+/// particles coupled to each owned particle that are owned by the same rank
+/// (`d_nnz`) and by other ranks (`o_nnz`), counting every bond of any rank.
+pub fn preallocation(lattice: &Lattice, map: &DofMap, rank: usize, model: Model) -> (Vec<i32>, Vec<i32>) {
+    let own = map.owned(rank);
+    let n_own = (own.end - own.start) as usize;
+    let mut cols: Vec<Vec<u32>> = vec![Vec::new(); n_own];
+    for b in 0..lattice.bonds.len() {
+        let (nodes, len) = stencil_nodes(lattice, b, model);
+        let ids: [u32; 4] = nodes.map(|k| {
+            if (k as usize) < lattice.points.len() {
+                map.new_of_old[k as usize]
+            } else {
+                0
+            }
+        });
+        for &p in &ids[..len] {
+            if own.contains(&p) {
+                cols[(p - own.start) as usize].extend_from_slice(&ids[..len]);
+            }
+        }
+    }
+    let mut d = vec![0i32; n_own];
+    let mut o = vec![0i32; n_own];
+    for (k, c) in cols.iter_mut().enumerate() {
+        c.sort_unstable();
+        c.dedup();
+        let inside = c.iter().filter(|q| own.contains(q)).count();
+        d[k] = inside as i32;
+        o[k] = (c.len() - inside) as i32;
+    }
+    (d, o)
+}
+
+/// Adds the stiffness of every bond `rank` owns to `sink` (global dofs in
+/// the new numbering). Returns the number of bonds assembled.
+pub fn assemble<S: MatrixSink>(
+    lattice: &Lattice,
+    map: &DofMap,
+    rank: usize,
+    model: Model,
+    springs: Springs,
+    sink: &mut S,
+) -> Result<usize, S::Error> {
+    let mut count = 0;
+    let mut dofs = [0i32; 8];
+    let mut vals = [0.0f64; 64];
+    for b in 0..lattice.bonds.len() {
+        if !is_owned(lattice, map, rank, b) {
+            continue;
+        }
+        let k = bond_kernel(lattice, b, model);
+        let m = 2 * k.len;
+        for (a, &p) in k.nodes[..k.len].iter().enumerate() {
+            let new = map.new_of_old[p as usize] as i32;
+            dofs[2 * a] = 2 * new;
+            dofs[2 * a + 1] = 2 * new + 1;
+        }
+        let ke = bond_stiffness(&k.op, springs);
+        for r in 0..m {
+            for c in 0..m {
+                vals[r * m + c] = ke[r][c];
+            }
+        }
+        sink.add_block(&dofs[..m], &vals[..m * m])?;
+        count += 1;
+    }
+    Ok(count)
+}
+
+/// Strain energy of the whole lattice for displacements `u` (original ids).
+pub fn strain_energy(lattice: &Lattice, model: Model, springs: Springs, u: &[[f64; 2]]) -> f64 {
+    (0..lattice.bonds.len())
+        .map(|b| {
+            let k = bond_kernel(lattice, b, model);
+            let us: Vec<[f64; 2]> = k.nodes[..k.len].iter().map(|&p| u[p as usize]).collect();
+            k.op.energy(&us, springs)
+        })
+        .sum()
+}
+
+/// An in-memory sparse matrix (sorted triplets), for tests and small checks.
+#[derive(Debug, Clone, Default)]
+pub struct TripletMatrix {
+    /// `(row, col, value)` entries, possibly repeated.
+    pub entries: Vec<(i32, i32, f64)>,
+}
+
+impl MatrixSink for TripletMatrix {
+    type Error = std::convert::Infallible;
+    fn add_block(&mut self, dofs: &[i32], values: &[f64]) -> Result<(), Self::Error> {
+        let m = dofs.len();
+        for r in 0..m {
+            for c in 0..m {
+                self.entries.push((dofs[r], dofs[c], values[r * m + c]));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl TripletMatrix {
+    /// Sums duplicates and sorts by (row, col).
+    pub fn compress(&mut self) {
+        self.entries.sort_by(|a, b| (a.0, a.1).cmp(&(b.0, b.1)));
+        let mut out: Vec<(i32, i32, f64)> = Vec::with_capacity(self.entries.len());
+        for &(r, c, v) in &self.entries {
+            match out.last_mut() {
+                Some(l) if l.0 == r && l.1 == c => l.2 += v,
+                _ => out.push((r, c, v)),
+            }
+        }
+        self.entries = out;
+    }
+
+    /// `y = A x`.
+    pub fn mult(&self, x: &[f64]) -> Vec<f64> {
+        let mut y = vec![0.0; x.len()];
+        for &(r, c, v) in &self.entries {
+            y[r as usize] += v * x[c as usize];
+        }
+        y
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lattice::geometry::{Domain, Rect};
+    use crate::lattice::Structure;
+
+    const S: Springs = Springs {
+        k_n: 6859.2,
+        k_s: 2286.4,
+    };
+
+    fn lattice(s: Structure) -> Lattice {
+        let d = Domain {
+            outer: Rect::from_array([0.0, 0.0, 20.0, 8.0]),
+            holes: vec![],
+            notches: vec![],
+        };
+        Lattice::generate(&d, 1.0, s, 5).unwrap()
+    }
+
+    fn global(l: &Lattice, model: Model, map: &DofMap, ranks: usize) -> TripletMatrix {
+        let mut m = TripletMatrix::default();
+        for r in 0..ranks {
+            assemble(l, map, r, model, S, &mut m).unwrap();
+        }
+        m.compress();
+        m
+    }
+
+    /// Assembling on 1 "rank" and on 3 "ranks" (a split by particle id)
+    /// gives the same matrix entry by entry, every bond is assembled once,
+    /// and the preallocation matches the pattern exactly.
+    #[test]
+    fn split_assembly_equals_serial_and_preallocation_is_exact() {
+        let l = lattice(Structure::C);
+        let n = l.points.len();
+        for model in [Model::Dlsm, Model::Clsm] {
+            let serial = global(&l, model, &DofMap::from_parts(&vec![0; n], 1), 1);
+            let parts: Vec<i32> = (0..n).map(|p| (p * 3 / n) as i32).collect();
+            let map = DofMap::from_parts(&parts, 3);
+            let split = global(&l, model, &map, 3);
+            // Map split (new numbering) back to original dofs and compare.
+            let mut back: Vec<(i32, i32, f64)> = split
+                .entries
+                .iter()
+                .map(|&(r, c, v)| {
+                    let ro = 2 * map.old_of_new[(r / 2) as usize] as i32 + r % 2;
+                    let co = 2 * map.old_of_new[(c / 2) as usize] as i32 + c % 2;
+                    (ro, co, v)
+                })
+                .collect();
+            back.sort_by(|a, b| (a.0, a.1).cmp(&(b.0, b.1)));
+            assert_eq!(back.len(), serial.entries.len());
+            for (a, b) in back.iter().zip(&serial.entries) {
+                assert_eq!((a.0, a.1), (b.0, b.1));
+                assert!((a.2 - b.2).abs() <= 1e-12 * S.k_n);
+            }
+            let owned: usize = (0..3)
+                .map(|r| (0..l.bonds.len()).filter(|&b| is_owned(&l, &map, r, b)).count())
+                .sum();
+            assert_eq!(owned, l.bonds.len());
+            for r in 0..3 {
+                let (d, o) = preallocation(&l, &map, r, model);
+                let own = map.owned(r);
+                for (k, p) in own.clone().enumerate() {
+                    let cols: Vec<i32> = split
+                        .entries
+                        .iter()
+                        .filter(|e| e.0 == 2 * p as i32)
+                        .map(|e| e.1 / 2)
+                        .collect();
+                    let mut blocks = cols.clone();
+                    blocks.dedup();
+                    let inside = blocks.iter().filter(|&&q| own.contains(&(q as u32))).count();
+                    assert_eq!(d[k] as usize, inside, "{model:?} rank {r} row {p}");
+                    assert_eq!(o[k] as usize, blocks.len() - inside);
+                }
+            }
+        }
+    }
+
+    /// The global DLSM matrix is symmetric and annihilates the three rigid
+    /// modes; the CLSM matrix resists the rotation (SCENES.md rigid_rotation).
+    #[test]
+    fn global_matrix_symmetric_with_rigid_null_space() {
+        for s in [Structure::A, Structure::B, Structure::C, Structure::D] {
+            let l = lattice(s);
+            let n = l.points.len();
+            let map = DofMap::from_parts(&vec![0; n], 1);
+            let k = global(&l, Model::Dlsm, &map, 1);
+            let mut t = k.entries.clone();
+            t.iter_mut().for_each(|e| std::mem::swap(&mut e.0, &mut e.1));
+            t.sort_by(|a, b| (a.0, a.1).cmp(&(b.0, b.1)));
+            for (a, b) in t.iter().zip(&k.entries) {
+                assert!((a.2 - b.2).abs() <= 1e-10 * S.k_n);
+            }
+            for theta in [1e-3, 0.1, 1.0] {
+                let x0 = [7.0, 3.0];
+                let u: Vec<f64> = l
+                    .points
+                    .iter()
+                    .flat_map(|p| [-theta * (p[1] - x0[1]), theta * (p[0] - x0[0])])
+                    .collect();
+                let ku = k.mult(&u);
+                let scale = S.k_n * theta;
+                assert!(
+                    ku.iter().all(|v| v.abs() < 1e-9 * scale),
+                    "{s:?}: DLSM rotation theta={theta}"
+                );
+                let uu: Vec<[f64; 2]> = u.chunks(2).map(|c| [c[0], c[1]]).collect();
+                let e_dlsm = strain_energy(&l, Model::Dlsm, S, &uu);
+                let e_clsm = strain_energy(&l, Model::Clsm, S, &uu);
+                // Zero to round-off for DLSM; CLSM's shear springs see theta * l,
+                // so its energy is of order k_s (theta l)^2 per bond.
+                let e_ref = 0.5 * S.k_s * theta * theta * l.sum_l2();
+                assert!(
+                    e_dlsm.abs() < 1e-20 * e_ref.max(1.0) + 1e-24,
+                    "{s:?} E_dlsm = {e_dlsm}"
+                );
+                assert!(e_clsm > 0.5 * e_ref, "{s:?} E_clsm = {e_clsm} vs {e_ref}");
+            }
+        }
+    }
+}

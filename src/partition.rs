@@ -1,0 +1,111 @@
+//! METIS behind one function: the particle graph (particles as vertices,
+//! bonds as edges) cut into one part per rank, and the dof map that follows
+//! from it.
+
+use crate::error::{Error, Result};
+use crate::lattice::Bond;
+
+/// Partitions `n` particles joined by `bonds` into `nparts` parts with METIS
+/// k-way (fixed seed, so the result is reproducible). One part needs no METIS.
+pub fn partition(n: usize, bonds: &[Bond], nparts: usize) -> Result<Vec<i32>> {
+    if nparts <= 1 {
+        return Ok(vec![0; n]);
+    }
+    if n < nparts {
+        return Err(Error::Input(format!(
+            "{n} particles cannot be split over {nparts} ranks"
+        )));
+    }
+    // CSR adjacency.
+    let mut deg = vec![0i32; n + 1];
+    for b in bonds {
+        deg[b.i as usize + 1] += 1;
+        deg[b.j as usize + 1] += 1;
+    }
+    for k in 0..n {
+        deg[k + 1] += deg[k];
+    }
+    let xadj = deg.clone();
+    let mut fill = deg;
+    let mut adjncy = vec![0i32; xadj[n] as usize];
+    for b in bonds {
+        adjncy[fill[b.i as usize] as usize] = b.j as i32;
+        fill[b.i as usize] += 1;
+        adjncy[fill[b.j as usize] as usize] = b.i as i32;
+        fill[b.j as usize] += 1;
+    }
+    let mut part = vec![0i32; n];
+    let np = i32::try_from(nparts).map_err(|_| Error::Input(format!("{nparts} ranks is too many")))?;
+    metis::Graph::new(1, np, &xadj, &adjncy)
+        .map_err(|e| Error::Input(format!("METIS rejected the particle graph: {e:?}")))?
+        .set_option(metis::option::Seed(1))
+        .part_kway(&mut part)
+        .map_err(|e| Error::Numerical(format!("METIS partitioning failed: {e}")))?;
+    Ok(part)
+}
+
+/// Renumbering after partitioning: rank r owns the contiguous block of
+/// particles `starts[r] .. starts[r + 1]` (new ids), hence dofs
+/// `2 starts[r] .. 2 starts[r + 1]`. Within a rank, particles keep their
+/// original order.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct DofMap {
+    /// New id of each original particle.
+    pub new_of_old: Vec<u32>,
+    /// Original id of each new particle.
+    pub old_of_new: Vec<u32>,
+    /// First new id of each rank, plus the total at the end.
+    pub starts: Vec<u32>,
+}
+
+impl DofMap {
+    /// From a part per particle.
+    pub fn from_parts(parts: &[i32], nparts: usize) -> DofMap {
+        let mut old_of_new: Vec<u32> = (0..parts.len() as u32).collect();
+        old_of_new.sort_by_key(|&p| (parts[p as usize], p));
+        let mut new_of_old = vec![0u32; parts.len()];
+        for (new, &old) in old_of_new.iter().enumerate() {
+            new_of_old[old as usize] = new as u32;
+        }
+        let mut starts = vec![0u32; nparts + 1];
+        for &p in parts {
+            starts[p as usize + 1] += 1;
+        }
+        for r in 0..nparts {
+            starts[r + 1] += starts[r];
+        }
+        DofMap {
+            new_of_old,
+            old_of_new,
+            starts,
+        }
+    }
+
+    /// The rank that owns new particle `p`.
+    pub fn owner(&self, p: u32) -> usize {
+        self.starts.partition_point(|&s| s <= p) - 1
+    }
+
+    /// New ids owned by `rank`.
+    pub fn owned(&self, rank: usize) -> std::ops::Range<u32> {
+        self.starts[rank]..self.starts[rank + 1]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dof_map_is_a_permutation_with_contiguous_blocks() {
+        let parts = [1, 0, 1, 0, 0, 1];
+        let m = DofMap::from_parts(&parts, 2);
+        assert_eq!(m.old_of_new, vec![1, 3, 4, 0, 2, 5]);
+        assert_eq!(m.starts, vec![0, 3, 6]);
+        for old in 0..6u32 {
+            let new = m.new_of_old[old as usize];
+            assert_eq!(m.old_of_new[new as usize], old);
+            assert_eq!(m.owner(new) as i32, parts[old as usize]);
+        }
+    }
+}

@@ -1,0 +1,677 @@
+//! Scene files: the one place where text becomes meaning. A TOML file is
+//! read into raw serde structs (unknown keys rejected), command-line
+//! overrides are applied, and every value is checked, with errors naming the
+//! file and the key. Downstream code takes a validated [`Scene`].
+
+use crate::error::{Error, Result};
+use crate::lattice::geometry::{Cutout, Domain, Rect};
+use crate::lattice::Structure;
+use crate::physics::Plane;
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// The lattice model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Model {
+    /// Distinct LSM: spring deformation from the local strain.
+    Dlsm,
+    /// Classical LSM: spring deformation from the two particles' displacements.
+    Clsm,
+}
+
+impl Model {
+    /// Parses `dlsm|clsm`.
+    pub fn parse(s: &str) -> Option<Model> {
+        match s {
+            "dlsm" => Some(Model::Dlsm),
+            "clsm" => Some(Model::Clsm),
+            _ => None,
+        }
+    }
+    /// The name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Model::Dlsm => "dlsm",
+            Model::Clsm => "clsm",
+        }
+    }
+}
+
+/// A value that may vary along a boundary part: a constant, or a polynomial
+/// `sum c x^px y^py` given as `{ poly = [[c, px, py], ...] }`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum Profile {
+    /// The same value everywhere.
+    Const(f64),
+    /// A polynomial in x and y.
+    Poly {
+        /// Terms `[coefficient, power of x, power of y]`.
+        poly: Vec<[f64; 3]>,
+    },
+}
+
+impl Profile {
+    /// The value at `p`.
+    pub fn eval(&self, p: [f64; 2]) -> f64 {
+        match self {
+            Profile::Const(v) => *v,
+            Profile::Poly { poly } => poly
+                .iter()
+                .map(|t| t[0] * p[0].powi(t[1] as i32) * p[1].powi(t[2] as i32))
+                .sum(),
+        }
+    }
+    /// Highest total degree (0 for a constant).
+    pub fn degree(&self) -> u32 {
+        match self {
+            Profile::Const(_) => 0,
+            Profile::Poly { poly } => poly.iter().map(|t| (t[1] + t[2]) as u32).max().unwrap_or(0),
+        }
+    }
+}
+
+/// Where a boundary condition applies.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Selector {
+    /// A named boundary part (`left`, `hole.top`, a Gmsh physical group).
+    Part(String),
+    /// The particle at this position (a corner, typically).
+    Point([f64; 2]),
+}
+
+/// Prescribed displacement components and/or tractions on one selector.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoundaryCondition {
+    /// Where.
+    pub on: Selector,
+    /// Prescribed u_x.
+    pub ux: Option<Profile>,
+    /// Prescribed u_y.
+    pub uy: Option<Profile>,
+    /// Traction t_x (MPa), as consistent nodal forces.
+    pub tx: Option<Profile>,
+    /// Traction t_y (MPa).
+    pub ty: Option<Profile>,
+}
+
+/// An output line: the particles of a boundary part, ordered along it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OutputLine {
+    /// File name stem: `line_NAME.csv`.
+    pub name: String,
+    /// The boundary part.
+    pub on: String,
+}
+
+/// Where the particles come from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Geometry {
+    /// Generated in a rectangle with holes and notches.
+    Generated(Domain),
+    /// Read from a Gmsh .msh 4.1 file.
+    Mesh(PathBuf),
+}
+
+/// A validated scene.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scene {
+    /// Case name.
+    pub name: String,
+    /// The file it came from.
+    pub source: PathBuf,
+    /// Lattice model.
+    pub model: Model,
+    /// Young's modulus (MPa).
+    pub e: f64,
+    /// Poisson's ratio.
+    pub nu: f64,
+    /// Plane stress or strain.
+    pub plane: Plane,
+    /// Thickness Delta (m).
+    pub thickness: f64,
+    /// Nominal lattice spacing (m).
+    pub h: f64,
+    /// Lattice structure.
+    pub structure: Structure,
+    /// Seed of the random structures.
+    pub seed: u64,
+    /// The geometry.
+    pub geometry: Geometry,
+    /// The support variant in use, if the scene has several.
+    pub supports: Option<String>,
+    /// Boundary conditions of that variant.
+    pub bcs: Vec<BoundaryCondition>,
+    /// Output lines.
+    pub lines: Vec<OutputLine>,
+    /// Default relative tolerance of the iterative solver.
+    pub rtol: f64,
+}
+
+/// Values from the command line that override the file's.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Overrides {
+    /// `-model`.
+    pub model: Option<String>,
+    /// `-E`.
+    pub e: Option<f64>,
+    /// `-nu`.
+    pub nu: Option<f64>,
+    /// `-plane`.
+    pub plane: Option<String>,
+    /// `-h`.
+    pub h: Option<f64>,
+    /// `-structure`.
+    pub structure: Option<String>,
+    /// `-seed`.
+    pub seed: Option<i64>,
+    /// `-supports`.
+    pub supports: Option<String>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawScene {
+    name: String,
+    #[serde(default)]
+    description: Option<String>,
+    #[serde(default)]
+    model: Option<String>,
+    #[serde(default)]
+    supports: Option<String>,
+    material: RawMaterial,
+    lattice: RawLattice,
+    geometry: RawGeometry,
+    #[serde(default)]
+    bc: Vec<RawBc>,
+    #[serde(default)]
+    line: Vec<RawLine>,
+    #[serde(default)]
+    solver: Option<RawSolver>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawMaterial {
+    #[serde(rename = "E")]
+    e: f64,
+    nu: f64,
+    #[serde(default)]
+    plane: Option<String>,
+    #[serde(default)]
+    thickness: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawLattice {
+    h: f64,
+    #[serde(default)]
+    structure: Option<String>,
+    #[serde(default)]
+    seed: Option<i64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawCutout {
+    name: String,
+    rect: [f64; 4],
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawGeometry {
+    #[serde(default)]
+    domain: Option<[f64; 4]>,
+    #[serde(default)]
+    holes: Vec<RawCutout>,
+    #[serde(default)]
+    notches: Vec<RawCutout>,
+    #[serde(default)]
+    mesh: Option<String>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawBc {
+    #[serde(default)]
+    on: Option<String>,
+    #[serde(default)]
+    at: Option<[f64; 2]>,
+    #[serde(default)]
+    supports: Option<String>,
+    #[serde(default)]
+    ux: Option<Profile>,
+    #[serde(default)]
+    uy: Option<Profile>,
+    #[serde(default)]
+    tx: Option<Profile>,
+    #[serde(default)]
+    ty: Option<Profile>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawLine {
+    name: String,
+    on: String,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSolver {
+    #[serde(default)]
+    rtol: Option<f64>,
+}
+
+/// Directories searched for `-case NAME`: `$DLSM_MESHES`, `./meshes`, and
+/// the source tree's `meshes/`.
+pub fn scene_dirs() -> Vec<PathBuf> {
+    let mut v = Vec::new();
+    if let Ok(d) = std::env::var("DLSM_MESHES") {
+        v.push(PathBuf::from(d));
+    }
+    v.push(PathBuf::from("meshes"));
+    v.push(Path::new(env!("CARGO_MANIFEST_DIR")).join("meshes"));
+    v
+}
+
+/// Resolves `-case`: a path (contains `/` or ends in `.toml`) or a name
+/// looked up as `NAME.toml` in [`scene_dirs`].
+pub fn resolve_case(case: &str) -> Result<PathBuf> {
+    if case.contains('/') || case.ends_with(".toml") {
+        let p = PathBuf::from(case);
+        if !p.is_file() {
+            return Err(Error::Input(format!("-case {case}: no such scene file")));
+        }
+        return Ok(p);
+    }
+    for d in scene_dirs() {
+        let p = d.join(format!("{case}.toml"));
+        if p.is_file() {
+            return Ok(p);
+        }
+    }
+    let mut known: Vec<String> = scene_dirs()
+        .iter()
+        .filter_map(|d| std::fs::read_dir(d).ok())
+        .flatten()
+        .filter_map(|e| {
+            let p = e.ok()?.path();
+            if p.extension()? != "toml" {
+                return None;
+            }
+            Some(p.file_stem()?.to_string_lossy().into_owned())
+        })
+        .collect();
+    known.sort();
+    known.dedup();
+    Err(Error::Input(format!(
+        "-case {case}: no scene of that name (known scenes: {})",
+        known.join(", ")
+    )))
+}
+
+/// Reads, overrides and validates a scene file.
+pub fn load(path: &Path, ov: &Overrides) -> Result<Scene> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| Error::Input(format!("{}: cannot read scene file: {e}", path.display())))?;
+    parse(&text, path, ov)
+}
+
+/// Parses and validates scene text (`path` names it in messages and anchors
+/// relative mesh paths).
+pub fn parse(text: &str, path: &Path, ov: &Overrides) -> Result<Scene> {
+    let file = path.display().to_string();
+    let raw: RawScene =
+        toml::from_str(text).map_err(|e| Error::Input(format!("{file}: {}", e.to_string().trim_end())))?;
+    let bad = |key: &str, msg: String| Error::Input(format!("{file}: key '{key}': {msg}"));
+
+    let model_s = ov
+        .model
+        .clone()
+        .or(raw.model.clone())
+        .unwrap_or_else(|| "dlsm".into());
+    let model = Model::parse(&model_s)
+        .ok_or_else(|| bad("model", format!("'{model_s}' is not one of dlsm, clsm")))?;
+
+    let e = ov.e.unwrap_or(raw.material.e);
+    if !(e.is_finite() && e > 0.0) {
+        return Err(bad("material.E", format!("Young's modulus must be > 0, got {e}")));
+    }
+    let nu = ov.nu.unwrap_or(raw.material.nu);
+    if !(nu.is_finite() && nu > -1.0 && nu < 0.5) {
+        return Err(bad(
+            "material.nu",
+            format!("Poisson's ratio must satisfy -1 < nu < 0.5, got {nu}"),
+        ));
+    }
+    let plane_s = ov
+        .plane
+        .clone()
+        .or(raw.material.plane.clone())
+        .unwrap_or_else(|| "stress".into());
+    let plane = match plane_s.as_str() {
+        "stress" => Plane::Stress,
+        "strain" => Plane::Strain,
+        other => {
+            return Err(bad(
+                "material.plane",
+                format!("'{other}' is not one of stress, strain"),
+            ))
+        }
+    };
+    let thickness = raw.material.thickness.unwrap_or(1.0);
+    if !(thickness.is_finite() && thickness > 0.0) {
+        return Err(bad("material.thickness", format!("must be > 0, got {thickness}")));
+    }
+    let h = ov.h.unwrap_or(raw.lattice.h);
+    if !(h.is_finite() && h > 0.0) {
+        return Err(bad("lattice.h", format!("lattice spacing must be > 0, got {h}")));
+    }
+    let st_s = ov
+        .structure
+        .clone()
+        .or(raw.lattice.structure.clone())
+        .unwrap_or_else(|| "c".into());
+    let structure = Structure::parse(&st_s)
+        .ok_or_else(|| bad("lattice.structure", format!("'{st_s}' is not one of a, b, c, d")))?;
+    let seed_i = ov.seed.or(raw.lattice.seed).unwrap_or(1);
+    let seed =
+        u64::try_from(seed_i).map_err(|_| bad("lattice.seed", format!("must be >= 0, got {seed_i}")))?;
+
+    let geometry = match (&raw.geometry.domain, &raw.geometry.mesh) {
+        (Some(_), Some(_)) => return Err(bad("geometry", "give either 'domain' or 'mesh', not both".into())),
+        (None, None) => {
+            return Err(bad(
+                "geometry",
+                "missing 'domain' (a rectangle [x0, y0, x1, y1]) or 'mesh'".into(),
+            ))
+        }
+        (None, Some(m)) => {
+            if !raw.geometry.holes.is_empty() || !raw.geometry.notches.is_empty() {
+                return Err(bad(
+                    "geometry",
+                    "'holes' and 'notches' only apply to a generated 'domain'".into(),
+                ));
+            }
+            let base = path.parent().unwrap_or(Path::new("."));
+            Geometry::Mesh(base.join(m))
+        }
+        (Some(d), None) => {
+            let cut = |c: &RawCutout| Cutout {
+                name: c.name.clone(),
+                rect: Rect::from_array(c.rect),
+            };
+            let dom = Domain {
+                outer: Rect::from_array(*d),
+                holes: raw.geometry.holes.iter().map(cut).collect(),
+                notches: raw.geometry.notches.iter().map(cut).collect(),
+            };
+            dom.validate().map_err(|m| bad("geometry", m))?;
+            let feature = dom.smallest_feature();
+            if h > feature * (1.0 + 1e-9) {
+                return Err(bad(
+                    "lattice.h",
+                    format!("h = {h} is larger than the smallest feature of the geometry ({feature}); the lattice could not resolve it"),
+                ));
+            }
+            if dom.area() / (h * h) > 5e8 {
+                return Err(bad(
+                    "lattice.h",
+                    format!("h = {h} would need more than 5e8 particles"),
+                ));
+            }
+            Geometry::Generated(dom)
+        }
+    };
+
+    // Support variants: bcs tagged `supports = "NAME"` apply only when that
+    // variant is selected; untagged bcs always apply.
+    let mut variants: Vec<String> = raw.bc.iter().filter_map(|b| b.supports.clone()).collect();
+    variants.sort();
+    variants.dedup();
+    let supports = match ov.supports.clone().or(raw.supports.clone()) {
+        Some(s) if variants.contains(&s) => Some(s),
+        Some(s) => {
+            return Err(bad(
+                "supports",
+                if variants.is_empty() {
+                    format!("'{s}' given, but the scene defines no support variants")
+                } else {
+                    format!("'{s}' is not one of {}", variants.join(", "))
+                },
+            ))
+        }
+        None if variants.is_empty() => None,
+        None => {
+            return Err(bad(
+                "supports",
+                format!("the scene has variants {}; choose one", variants.join(", ")),
+            ))
+        }
+    };
+    let part_names = match &geometry {
+        Geometry::Generated(d) => Some(d.part_names()),
+        Geometry::Mesh(_) => None,
+    };
+    let mut bcs = Vec::new();
+    for (k, b) in raw.bc.iter().enumerate() {
+        let key = format!("bc[{k}]");
+        if b.supports.is_some() && b.supports != supports {
+            continue;
+        }
+        let on = match (&b.on, b.at) {
+            (Some(_), Some(_)) => return Err(bad(&key, "give either 'on' or 'at', not both".into())),
+            (None, None) => {
+                return Err(bad(
+                    &key,
+                    "missing 'on' (a boundary part) or 'at' (a point)".into(),
+                ))
+            }
+            (Some(p), None) => {
+                if let Some(names) = &part_names {
+                    if !names.contains(p) {
+                        return Err(bad(
+                            &format!("{key}.on"),
+                            format!("no boundary part '{p}' (parts: {})", names.join(", ")),
+                        ));
+                    }
+                }
+                Selector::Part(p.clone())
+            }
+            (None, Some(a)) => Selector::Point(a),
+        };
+        if b.ux.is_none() && b.uy.is_none() && b.tx.is_none() && b.ty.is_none() {
+            return Err(bad(&key, "prescribes nothing: give ux, uy, tx or ty".into()));
+        }
+        if (b.ux.is_some() && b.tx.is_some()) || (b.uy.is_some() && b.ty.is_some()) {
+            return Err(bad(
+                &key,
+                "a component cannot have both a displacement and a traction".into(),
+            ));
+        }
+        if matches!(on, Selector::Point(_)) && (b.tx.is_some() || b.ty.is_some()) {
+            return Err(bad(
+                &key,
+                "a traction needs a boundary part ('on'), not a point".into(),
+            ));
+        }
+        for (c, p) in [("ux", &b.ux), ("uy", &b.uy), ("tx", &b.tx), ("ty", &b.ty)] {
+            if let Some(p) = p {
+                check_profile(p).map_err(|m| bad(&format!("{key}.{c}"), m))?;
+            }
+        }
+        bcs.push(BoundaryCondition {
+            on,
+            ux: b.ux.clone(),
+            uy: b.uy.clone(),
+            tx: b.tx.clone(),
+            ty: b.ty.clone(),
+        });
+    }
+    if bcs.iter().all(|b| b.ux.is_none() && b.uy.is_none()) {
+        return Err(bad(
+            "bc",
+            "no displacement is prescribed anywhere: the body would be free to move".into(),
+        ));
+    }
+    let mut lines = Vec::new();
+    for (k, l) in raw.line.iter().enumerate() {
+        if let Some(names) = &part_names {
+            if !names.contains(&l.on) {
+                return Err(bad(
+                    &format!("line[{k}].on"),
+                    format!("no boundary part '{}'", l.on),
+                ));
+            }
+        }
+        if l.name.is_empty()
+            || !l
+                .name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+        {
+            return Err(bad(
+                &format!("line[{k}].name"),
+                format!("'{}' must be letters, digits, '_' or '-'", l.name),
+            ));
+        }
+        lines.push(OutputLine {
+            name: l.name.clone(),
+            on: l.on.clone(),
+        });
+    }
+    let rtol = raw.solver.as_ref().and_then(|s| s.rtol).unwrap_or(1e-8);
+    if !(rtol > 0.0 && rtol < 1.0) {
+        return Err(bad("solver.rtol", format!("must be in (0, 1), got {rtol}")));
+    }
+    let _ = raw.description;
+    Ok(Scene {
+        name: raw.name,
+        source: path.to_path_buf(),
+        model,
+        e,
+        nu,
+        plane,
+        thickness,
+        h,
+        structure,
+        seed,
+        geometry,
+        supports,
+        bcs,
+        lines,
+        rtol,
+    })
+}
+
+fn check_profile(p: &Profile) -> std::result::Result<(), String> {
+    match p {
+        Profile::Const(v) if !v.is_finite() => Err(format!("value {v} is not finite")),
+        Profile::Const(_) => Ok(()),
+        Profile::Poly { poly } => {
+            for t in poly {
+                let ok_pow = |x: f64| x >= 0.0 && x <= 8.0 && x.fract() == 0.0;
+                if !t[0].is_finite() || !ok_pow(t[1]) || !ok_pow(t[2]) {
+                    return Err(format!(
+                        "term {t:?}: need [coefficient, px, py] with integer powers 0..8"
+                    ));
+                }
+            }
+            Ok(())
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = r#"
+name = "t"
+[material]
+E = 1000.0
+nu = 0.2
+[lattice]
+h = 2.0
+[geometry]
+domain = [0, 0, 100, 100]
+holes = [{ name = "hole", rect = [30, 30, 70, 70] }]
+[[bc]]
+on = "bottom"
+uy = 0.0
+[[bc]]
+at = [0.0, 0.0]
+ux = 0.0
+[[bc]]
+on = "top"
+ty = -1.0
+[[line]]
+name = "hole_top"
+on = "hole.top"
+"#;
+
+    fn p(text: &str) -> Result<Scene> {
+        parse(text, Path::new("test.toml"), &Overrides::default())
+    }
+
+    #[test]
+    fn good_scene_and_overrides() {
+        let s = p(GOOD).unwrap();
+        assert_eq!(s.structure, Structure::C);
+        assert_eq!(s.bcs.len(), 3);
+        let ov = Overrides {
+            nu: Some(0.4),
+            h: Some(1.0),
+            structure: Some("b".into()),
+            ..Default::default()
+        };
+        let s = parse(GOOD, Path::new("t.toml"), &ov).unwrap();
+        assert_eq!((s.nu, s.h, s.structure), (0.4, 1.0, Structure::B));
+    }
+
+    fn err(text: &str) -> String {
+        p(text).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn errors_name_file_and_key() {
+        let e = err(&GOOD.replace("nu = 0.2", "nu = 0.5"));
+        assert!(e.contains("test.toml") && e.contains("material.nu"), "{e}");
+        let e = err(&GOOD.replace("E = 1000.0", "E = -1.0"));
+        assert!(e.contains("material.E"), "{e}");
+        let e = err(&GOOD.replace("h = 2.0", "h = 0.0"));
+        assert!(e.contains("lattice.h"), "{e}");
+        let e = err(&GOOD.replace("h = 2.0", "h = 50.0"));
+        assert!(e.contains("smallest feature"), "{e}");
+        let e = err(&GOOD.replace("on = \"top\"", "on = \"roof\""));
+        assert!(e.contains("bc[2].on") && e.contains("roof"), "{e}");
+        let e = err(&GOOD.replace("[lattice]", "[lattice]\ncolour = 3"));
+        assert!(e.contains("colour"), "{e}");
+        let e = err(&GOOD.replace("rect = [30, 30, 70, 70]", "rect = [90, 30, 130, 70]"));
+        assert!(e.contains("hole 'hole'"), "{e}");
+        let e = err(&GOOD.replace("nu = 0.2", "nu = \"x\""));
+        assert!(e.contains("nu"), "{e}");
+    }
+
+    #[test]
+    fn support_variants() {
+        let text = GOOD.replace("[[bc]]\nat = [0.0, 0.0]\nux = 0.0", "[[bc]]\nat = [0.0, 0.0]\nux = 0.0\nsupports = \"paper\"\n[[bc]]\non = \"left\"\nux = 0.0\nsupports = \"clamped\"");
+        assert!(err(&text).contains("choose one"));
+        let text = format!("supports = \"clamped\"\n{text}");
+        let s = p(&text).unwrap();
+        assert_eq!(s.supports.as_deref(), Some("clamped"));
+        assert_eq!(s.bcs.len(), 3);
+    }
+
+    #[test]
+    fn polynomial_profile() {
+        let pr = Profile::Poly {
+            poly: vec![[2.0, 1.0, 0.0], [3.0, 0.0, 2.0]],
+        };
+        assert_eq!(pr.eval([2.0, 3.0]), 4.0 + 27.0);
+        assert_eq!(pr.degree(), 2);
+    }
+}
