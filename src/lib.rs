@@ -4,9 +4,14 @@
 #![warn(missing_docs)]
 
 pub mod assembly;
+pub mod bc;
+pub mod driver;
 pub mod error;
+pub mod io;
 pub mod lattice;
+pub mod options;
 pub mod partition;
 pub mod petsc;
 pub mod physics;
 pub mod scene;
+pub mod solver;

@@ -1,0 +1,221 @@
+//! Boundary conditions as in FEM: tractions become consistent nodal forces
+//! on the boundary segments, prescribed displacements become a list of
+//! constrained dofs (eliminated symmetrically by the solver layer).
+
+use crate::error::{Error, Result};
+use crate::lattice::Lattice;
+use crate::scene::{BoundaryCondition, Profile, Selector};
+
+/// A prescribed displacement component: particle (original id), component
+/// (0 = x, 1 = y), value.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Constraint {
+    /// Particle.
+    pub particle: u32,
+    /// 0 for u_x, 1 for u_y.
+    pub component: usize,
+    /// Prescribed value.
+    pub value: f64,
+}
+
+/// Loads and constraints of a scene on a lattice.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Loading {
+    /// Nodal force per particle (original ids).
+    pub forces: Vec<[f64; 2]>,
+    /// Constraints, sorted by (particle, component), unique.
+    pub constraints: Vec<Constraint>,
+}
+
+/// 4-point Gauss-Legendre on [0, 1]: exact for polynomials of degree 7, so
+/// nodal forces of tractions up to degree 6 are exact.
+const GAUSS: [(f64, f64); 4] = [
+    (0.069_431_844_202_973_71, 0.173_927_422_568_726_93),
+    (0.330_009_478_207_571_87, 0.326_072_577_431_273_07),
+    (0.669_990_521_792_428_1, 0.326_072_577_431_273_07),
+    (0.930_568_155_797_026_3, 0.173_927_422_568_726_93),
+];
+
+/// Particles a selector names; a point selects the particle at that spot
+/// (within 1e-6 of the lattice spacing `h`).
+pub fn select(lattice: &Lattice, on: &Selector, h: f64) -> Result<Vec<u32>> {
+    match on {
+        Selector::Part(name) => lattice.parts.get(name).map(|p| p.nodes.clone()).ok_or_else(|| {
+            Error::Input(format!(
+                "no boundary part '{name}' (parts: {})",
+                part_list(lattice)
+            ))
+        }),
+        Selector::Point(x) => {
+            let (best, d) = lattice
+                .points
+                .iter()
+                .enumerate()
+                .map(|(k, p)| (k, (p[0] - x[0]).hypot(p[1] - x[1])))
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .ok_or_else(|| Error::Input("empty lattice".into()))?;
+            if d > 1e-6 * h {
+                return Err(Error::Input(format!(
+                    "no particle at ({}, {}): the nearest is particle {best} at distance {d:.3e}",
+                    x[0], x[1]
+                )));
+            }
+            Ok(vec![best as u32])
+        }
+    }
+}
+
+fn part_list(lattice: &Lattice) -> String {
+    lattice.parts.keys().cloned().collect::<Vec<_>>().join(", ")
+}
+
+/// Builds nodal forces and constraints. Two conditions prescribing
+/// different values on the same dof are an error naming the particle.
+pub fn loading(lattice: &Lattice, bcs: &[BoundaryCondition], h: f64) -> Result<Loading> {
+    let n = lattice.points.len();
+    let mut forces = vec![[0.0; 2]; n];
+    let mut constraints: Vec<Constraint> = Vec::new();
+    for bc in bcs {
+        let nodes = select(lattice, &bc.on, h)?;
+        for (c, prof) in [(0usize, &bc.ux), (1, &bc.uy)] {
+            if let Some(p) = prof {
+                for &k in &nodes {
+                    constraints.push(Constraint {
+                        particle: k,
+                        component: c,
+                        value: p.eval(lattice.points[k as usize]),
+                    });
+                }
+            }
+        }
+        if bc.tx.is_some() || bc.ty.is_some() {
+            let Selector::Part(name) = &bc.on else {
+                return Err(Error::Input("a traction needs a boundary part".into()));
+            };
+            let part = &lattice.parts[name];
+            for (c, prof) in [(0usize, &bc.tx), (1, &bc.ty)] {
+                let Some(p) = prof else { continue };
+                if p.degree() > 6 {
+                    return Err(Error::Input(format!(
+                        "traction on '{name}': polynomial degree above 6"
+                    )));
+                }
+                for &[a, b] in &part.segments {
+                    let (fa, fb) = segment_forces(lattice.points[a as usize], lattice.points[b as usize], p);
+                    forces[a as usize][c] += fa;
+                    forces[b as usize][c] += fb;
+                }
+            }
+        }
+    }
+    constraints.sort_by(|a, b| (a.particle, a.component).cmp(&(b.particle, b.component)));
+    let mut unique: Vec<Constraint> = Vec::with_capacity(constraints.len());
+    for c in constraints {
+        match unique.last() {
+            Some(l) if l.particle == c.particle && l.component == c.component => {
+                let scale = l.value.abs().max(c.value.abs()).max(f64::MIN_POSITIVE);
+                if (l.value - c.value).abs() > 1e-12 * scale {
+                    return Err(Error::Input(format!(
+                        "particle {} at ({}, {}): u_{} prescribed twice with different values ({} and {})",
+                        c.particle,
+                        lattice.points[c.particle as usize][0],
+                        lattice.points[c.particle as usize][1],
+                        ["x", "y"][c.component],
+                        l.value,
+                        c.value
+                    )));
+                }
+            }
+            _ => unique.push(c),
+        }
+    }
+    check_rigid_modes(lattice, &unique)?;
+    Ok(Loading {
+        forces,
+        constraints: unique,
+    })
+}
+
+/// Consistent nodal forces `(f_a, f_b)` of traction `t` on segment `a b`
+/// with linear shape functions (per unit thickness).
+pub fn segment_forces(a: [f64; 2], b: [f64; 2], t: &Profile) -> (f64, f64) {
+    let len = (b[0] - a[0]).hypot(b[1] - a[1]);
+    let (mut fa, mut fb) = (0.0, 0.0);
+    for (s, w) in GAUSS {
+        let x = [a[0] + s * (b[0] - a[0]), a[1] + s * (b[1] - a[1])];
+        let tv = t.eval(x);
+        fa += w * (1.0 - s) * tv * len;
+        fb += w * s * tv * len;
+    }
+    (fa, fb)
+}
+
+/// The constraints must remove every rigid-body mode (two translations and
+/// the rotation); otherwise the stiffness matrix is singular. The test: the
+/// rigid modes restricted to the constrained dofs must have rank 3.
+pub fn check_rigid_modes(lattice: &Lattice, cs: &[Constraint]) -> Result<()> {
+    // Gram matrix of the three modes on the constrained dofs, with
+    // coordinates centred and scaled for conditioning.
+    let n = lattice.points.len() as f64;
+    let c = lattice
+        .points
+        .iter()
+        .fold([0.0; 2], |s, p| [s[0] + p[0] / n, s[1] + p[1] / n]);
+    let scale = lattice
+        .points
+        .iter()
+        .map(|p| (p[0] - c[0]).hypot(p[1] - c[1]))
+        .fold(0.0, f64::max)
+        .max(1e-300);
+    let mut g = [[0.0; 3]; 3];
+    for k in cs {
+        let p = lattice.points[k.particle as usize];
+        let (x, y) = ((p[0] - c[0]) / scale, (p[1] - c[1]) / scale);
+        let row = if k.component == 0 {
+            [1.0, 0.0, -y]
+        } else {
+            [0.0, 1.0, x]
+        };
+        for i in 0..3 {
+            for j in 0..3 {
+                g[i][j] += row[i] * row[j];
+            }
+        }
+    }
+    let missing = if g[0][0] == 0.0 {
+        Some("translation in x")
+    } else if g[1][1] == 0.0 {
+        Some("translation in y")
+    } else {
+        let det = g[0][0] * (g[1][1] * g[2][2] - g[1][2] * g[2][1])
+            - g[0][1] * (g[1][0] * g[2][2] - g[1][2] * g[2][0])
+            + g[0][2] * (g[1][0] * g[2][1] - g[1][1] * g[2][0]);
+        let tr = g[0][0] + g[1][1] + g[2][2];
+        (det <= 1e-12 * tr * tr * tr).then_some("rotation")
+    };
+    match missing {
+        Some(m) => Err(Error::Input(format!(
+            "insufficient supports: the prescribed displacements ({} constrained dofs) leave the rigid-body {m} free, so the stiffness matrix would be singular",
+            cs.len()
+        ))),
+        None => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nodal_forces_of_polynomial_traction_are_exact() {
+        // t = 1 + 2 y + 3 y^2 on the segment x = 0, y in [0, 2]:
+        // f_a = int (1 - y/2) t dy = 2 + 4/3... computed by hand:
+        // int_0^2 t dy = 2 + 4 + 8 = 14; int_0^2 (y/2) t dy = 1 + 8/3 + 6 = 29/3.
+        let t = Profile::Poly {
+            poly: vec![[1.0, 0.0, 0.0], [2.0, 0.0, 1.0], [3.0, 0.0, 2.0]],
+        };
+        let (fa, fb) = segment_forces([0.0, 0.0], [0.0, 2.0], &t);
+        assert!((fb - 29.0 / 3.0).abs() < 1e-12);
+        assert!((fa - (14.0 - 29.0 / 3.0)).abs() < 1e-12);
+    }
+}

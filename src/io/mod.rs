@@ -1,0 +1,82 @@
+//! Output: every file is written under a temporary name and renamed into
+//! place only when the whole run has succeeded, so a failed run leaves no
+//! half-written result.
+
+pub mod vtk;
+
+use crate::error::{Error, Result};
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+/// A set of output files staged in a directory.
+#[derive(Debug)]
+pub struct Staged {
+    dir: PathBuf,
+    files: Vec<(PathBuf, PathBuf)>,
+    committed: bool,
+}
+
+impl Staged {
+    /// Creates `dir` if needed and checks that it can be written.
+    pub fn new(dir: &Path) -> Result<Staged> {
+        std::fs::create_dir_all(dir).map_err(|e| {
+            Error::Input(format!(
+                "-out {}: cannot create the output directory: {e}",
+                dir.display()
+            ))
+        })?;
+        let probe = dir.join(".dlsm-petsc-write-test");
+        File::create(&probe)
+            .and_then(|_| std::fs::remove_file(&probe))
+            .map_err(|e| {
+                Error::Input(format!(
+                    "-out {}: the output directory is not writable: {e}",
+                    dir.display()
+                ))
+            })?;
+        Ok(Staged {
+            dir: dir.to_path_buf(),
+            files: Vec::new(),
+            committed: false,
+        })
+    }
+
+    /// Writes `name` (temporarily as `.name.tmp`) with `f`.
+    pub fn write(&mut self, name: &str, f: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> Result<()> {
+        let fin = self.dir.join(name);
+        let tmp = self.dir.join(format!(".{name}.tmp"));
+        let err = |e: std::io::Error| Error::Output(format!("{}: {e}", fin.display()));
+        let file = File::create(&tmp).map_err(err)?;
+        let mut w = BufWriter::new(file);
+        f(&mut w).map_err(err)?;
+        w.flush().map_err(err)?;
+        w.into_inner()
+            .map_err(|e| err(e.into_error()))?
+            .sync_all()
+            .map_err(err)?;
+        self.files.push((tmp, fin));
+        Ok(())
+    }
+
+    /// Renames every staged file into place.
+    pub fn commit(mut self) -> Result<Vec<PathBuf>> {
+        let mut out = Vec::new();
+        for (tmp, fin) in &self.files {
+            std::fs::rename(tmp, fin).map_err(|e| Error::Output(format!("{}: {e}", fin.display())))?;
+            out.push(fin.clone());
+        }
+        self.committed = true;
+        Ok(out)
+    }
+}
+
+impl Drop for Staged {
+    fn drop(&mut self) {
+        if !self.committed {
+            for (tmp, _) in &self.files {
+                let _ = std::fs::remove_file(tmp);
+            }
+        }
+    }
+}

@@ -1,0 +1,107 @@
+//! The linear solve: a strategy chosen from the springs (CG + GAMG with the
+//! rigid-body near-null space when k_s >= 0; a direct MUMPS LDL^T
+//! factorization when k_s < 0), then overridden by whatever the user put in
+//! the PETSc options database. A diverged solve or a NaN is an error.
+
+use crate::error::{Error, Result};
+use crate::petsc::{Ksp, Mat, NullSpace, PVec};
+use crate::physics::Springs;
+use serde::Serialize;
+
+/// The default solver for a case.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Strategy {
+    /// CG preconditioned by smoothed-aggregation AMG (GAMG).
+    CgGamg,
+    /// Direct sparse LDL^T (MUMPS), for indefinite-capable solves.
+    MumpsCholesky,
+}
+
+impl Strategy {
+    /// CG + GAMG needs a positive definite matrix, which k_s < 0 can break.
+    pub fn for_springs(s: Springs) -> Strategy {
+        if s.k_s < 0.0 {
+            Strategy::MumpsCholesky
+        } else {
+            Strategy::CgGamg
+        }
+    }
+}
+
+/// What the solve did.
+#[derive(Debug, Clone, Serialize)]
+pub struct SolveInfo {
+    /// The default strategy for the case (before option overrides).
+    pub strategy: Strategy,
+    /// KSP type actually used.
+    pub ksp_type: String,
+    /// PC type actually used.
+    pub pc_type: String,
+    /// Factorization package, for a factor PC.
+    pub factor_solver: Option<String>,
+    /// Iterations.
+    pub iterations: i32,
+    /// Residual norm monitored by the KSP.
+    pub residual_norm: f64,
+    /// ||b - A x|| / ||b||, computed afterwards.
+    pub true_relative_residual: f64,
+    /// PETSc's converged reason.
+    pub converged_reason: String,
+}
+
+/// Solves `A x = b`. `coords` (block size 2) gives GAMG its rigid-body modes.
+pub fn solve(a: &Mat, b: &PVec, x: &PVec, coords: &PVec, strategy: Strategy, rtol: f64) -> Result<SolveInfo> {
+    let ksp = Ksp::new(a)?;
+    match strategy {
+        Strategy::CgGamg => {
+            let ns = NullSpace::rigid_body(coords)?;
+            a.set_near_null_space(&ns)?;
+            ksp.set_type("cg")?;
+            ksp.set_pc_type("gamg")?;
+        }
+        Strategy::MumpsCholesky => {
+            ksp.set_type("preonly")?;
+            ksp.set_pc_type("cholesky")?;
+            ksp.set_factor_solver("mumps")?;
+        }
+    }
+    // The unpreconditioned norm makes rtol bound the true residual (CG's
+    // default preconditioned norm left 1e-5 true residual at rtol 1e-8).
+    ksp.set_unpreconditioned_norm()?;
+    ksp.set_tolerances(rtol, 10_000)?;
+    ksp.set_from_options()?;
+    let rep = ksp.solve(b, x)?;
+    let ksp_type = ksp.ksp_type()?;
+    let pc_type = ksp.pc_type()?;
+    let factor_solver = ksp.factor_solver()?;
+    if rep.reason < 0 {
+        return Err(Error::Numerical(format!(
+            "the linear solve failed: {} after {} iterations ({ksp_type} + {pc_type}); no result was written",
+            rep.reason_name, rep.iterations
+        )));
+    }
+    let xn = x.norm2()?;
+    if !xn.is_finite() {
+        return Err(Error::Numerical(format!(
+            "the solution contains NaN or Inf ({ksp_type} + {pc_type}, {}); no result was written",
+            rep.reason_name
+        )));
+    }
+    let r = b.duplicate()?;
+    a.mult(x, &r)?;
+    r.axpy(-1.0, b)?;
+    let bn = b.norm2()?;
+    let rn = r.norm2()?;
+    let true_relative_residual = if bn > 0.0 { rn / bn } else { rn };
+    Ok(SolveInfo {
+        strategy,
+        ksp_type,
+        pc_type,
+        factor_solver,
+        iterations: rep.iterations,
+        residual_norm: rep.residual_norm,
+        true_relative_residual,
+        converged_reason: rep.reason_name,
+    })
+}
