@@ -52,6 +52,12 @@ pub const PERTURBATION: f64 = 0.2;
 /// `h_mean_nn` in summary.json).
 pub const POISSON_RADIUS: f64 = 0.8;
 
+/// Laplacian smoothing sweeps applied to structure a, as a mesh generator
+/// does to its nodes: raw Poisson-disc sets make a lattice about 14 % too
+/// soft, smoothed ones behave like the mesh-generator point sets SCENES.md
+/// has in mind.
+pub const SMOOTHING_SWEEPS: usize = 4;
+
 /// Generated particles: boundary particles first, then interior ones, and
 /// the boundary segments between consecutive boundary particles with the
 /// part each belongs to.
@@ -72,7 +78,11 @@ pub fn generate(domain: &Domain, h: f64, structure: Structure, seed: u64) -> Par
     let loops = domain.loops();
     let mut p = boundary_particles(&loops, h);
     let interior = match structure {
-        Structure::A | Structure::C => poisson_disc(domain, &loops, &p.points, h, seed),
+        Structure::A | Structure::C => {
+            let mut q = poisson_disc(domain, &loops, &p.points, h, seed);
+            smooth(domain, &loops, &p.points, &mut q, h, SMOOTHING_SWEEPS);
+            q
+        }
         Structure::B | Structure::D => triangular(domain, &loops, h),
     };
     let mut interior = interior;
@@ -220,6 +230,55 @@ fn poisson_disc(
         }
     }
     pts.split_off(boundary.len())
+}
+
+/// Laplacian smoothing: each interior particle moves to the mean of its
+/// Delaunay neighbours (boundary particles stay), if the new position keeps
+/// the clearance of `0.4 h` from the boundary.
+fn smooth(
+    domain: &Domain,
+    loops: &[Vec<Edge>],
+    boundary: &[[f64; 2]],
+    interior: &mut [[f64; 2]],
+    h: f64,
+    sweeps: usize,
+) {
+    use spade::{DelaunayTriangulation, Point2, Triangulation};
+    let nb = boundary.len();
+    for _ in 0..sweeps {
+        let all: Vec<Point2<f64>> = boundary
+            .iter()
+            .chain(interior.iter())
+            .map(|p| Point2::new(p[0], p[1]))
+            .collect();
+        let Ok(dt) = DelaunayTriangulation::<Point2<f64>>::bulk_load_stable(all) else {
+            return;
+        };
+        if dt.num_vertices() != nb + interior.len() {
+            return;
+        }
+        let mut moved = interior.to_vec();
+        for v in dt.vertices() {
+            let k = v.fix().index();
+            if k < nb {
+                continue;
+            }
+            let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
+            for e in v.out_edges() {
+                let q = e.to().position();
+                sx += q.x;
+                sy += q.y;
+                n += 1.0;
+            }
+            if n > 0.0 {
+                let q = [sx / n, sy / n];
+                if domain.contains(q) && domain.distance_to_boundary(q, loops) >= 0.4 * h {
+                    moved[k - nb] = q;
+                }
+            }
+        }
+        interior.copy_from_slice(&moved);
+    }
 }
 
 /// Moves every interior particle by a uniform offset in a disc of radius

@@ -1,0 +1,50 @@
+# dlsm-petsc: what a newcomer types.
+#   make run    set up everything, then solve the default scene on 2 ranks
+#   make test   set up everything, then run every test
+#   make check  rustfmt, clippy (warnings denied), cargo doc (warnings denied)
+SHELL := /bin/bash
+.DEFAULT_GOAL := run
+
+NP    ?= 2
+CASE  ?= square_hole
+ARGS  ?=
+BIN   := target/release/dlsm-petsc
+# Debian packages the build and the runs need (TOOLCHAIN.md). OpenBLAS takes
+# over libblas/liblapack through Debian's alternatives (MUMPS 3-5x faster).
+APT_PACKAGES := petsc-dev libmetis-dev libclang-dev pkg-config openmpi-bin libopenblas0-serial gcc
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+
+# mpirun refuses to run as root without these (CI runs as root).
+export OMPI_ALLOW_RUN_AS_ROOT := 1
+export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM := 1
+
+.PHONY: deps build run test check clean
+
+deps:
+	@missing=""; for p in $(APT_PACKAGES); do \
+	  dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q 'install ok installed' || missing="$$missing $$p"; \
+	done; \
+	if [ -n "$$missing" ]; then \
+	  echo "make deps: installing Debian packages:$$missing"; \
+	  $(SUDO) apt-get update -q && \
+	  DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -q --no-install-recommends $$missing; \
+	fi
+	@command -v cargo >/dev/null || { echo "make deps: cargo not found; install Rust from https://rustup.rs" >&2; exit 1; }
+
+build: deps
+	cargo build --release --locked
+
+run: deps build
+	mpirun -n $(NP) $(BIN) -case $(CASE) $(ARGS)
+
+test: deps build
+	cargo test --release --locked
+
+check: deps
+	cargo fmt --check
+	cargo clippy --release --locked --all-targets -- -D warnings
+	RUSTDOCFLAGS="-D warnings" cargo doc --release --locked --no-deps
+
+clean:
+	cargo clean
+	rm -rf out

@@ -1,0 +1,95 @@
+//! Helpers for the integration tests: run the binary (under mpirun for more
+//! than one rank) and read what it wrote.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+pub const BIN: &str = env!("CARGO_BIN_EXE_dlsm-petsc");
+
+/// A fresh, empty output directory for one test.
+pub fn out_dir(name: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// Runs the program on `np` ranks with `args`.
+pub fn run(np: usize, args: &[&str]) -> Output {
+    let mut cmd = if np == 1 {
+        Command::new(BIN)
+    } else {
+        let mut c = Command::new("mpirun");
+        c.args(["--oversubscribe", "-n", &np.to_string(), BIN]);
+        c
+    };
+    cmd.args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        .output()
+        .expect("cannot start dlsm-petsc")
+}
+
+/// Runs and insists on success.
+pub fn run_ok(np: usize, args: &[&str]) -> Output {
+    let o = run(np, args);
+    assert!(
+        o.status.success(),
+        "dlsm-petsc {args:?} on {np} ranks failed ({:?}):\nstdout:\n{}\nstderr:\n{}",
+        o.status.code(),
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    o
+}
+
+/// Reads a CSV file of numbers into rows keyed by the header.
+pub fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    let header: Vec<String> = lines
+        .next()
+        .expect("header")
+        .split(',')
+        .map(String::from)
+        .collect();
+    let rows = lines
+        .map(|l| l.split(',').map(|v| v.parse::<f64>().expect("number")).collect())
+        .collect();
+    (header, rows)
+}
+
+/// Displacements (ux, uy) per particle from particles.csv.
+pub fn displacements(dir: &Path) -> Vec<[f64; 2]> {
+    let (h, rows) = read_csv(&dir.join("particles.csv"));
+    assert_eq!(h, ["id", "x", "y", "ux", "uy"]);
+    rows.iter().map(|r| [r[3], r[4]]).collect()
+}
+
+/// Coordinates per particle from particles.csv.
+pub fn coordinates(dir: &Path) -> Vec<[f64; 2]> {
+    let (_, rows) = read_csv(&dir.join("particles.csv"));
+    rows.iter().map(|r| [r[1], r[2]]).collect()
+}
+
+pub fn summary(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json");
+    serde_json::from_str(&text).expect("valid JSON")
+}
+
+/// max_i |a_i - b_i| / max_i |b_i| over vector norms.
+pub fn max_rel_diff(a: &[[f64; 2]], b: &[[f64; 2]]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    let num = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| (x[0] - y[0]).hypot(x[1] - y[1]))
+        .fold(0.0, f64::max);
+    let den = b.iter().map(|y| y[0].hypot(y[1])).fold(0.0, f64::max);
+    num / den
+}
+
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
