@@ -26,12 +26,17 @@ impl BondOperator {
     /// `(u_n, u_s)` for the stencil displacements `u`.
     pub fn deformation(&self, u: &[[f64; 2]]) -> [f64; 2] {
         debug_assert_eq!(u.len(), self.nodes);
+        // Every operator annihilates rigid translations, so the stencil's
+        // mean displacement is subtracted first (exact, and it keeps the
+        // digits that a large translation would cancel).
+        let n = u.len() as f64;
+        let m = u.iter().fold([0.0; 2], |a, v| [a[0] + v[0] / n, a[1] + v[1] / n]);
         let mut out = [0.0; 2];
         for (r, row) in self.d.iter().enumerate() {
             out[r] = u
                 .iter()
                 .enumerate()
-                .map(|(a, ua)| row[2 * a] * ua[0] + row[2 * a + 1] * ua[1])
+                .map(|(a, ua)| row[2 * a] * (ua[0] - m[0]) + row[2 * a + 1] * (ua[1] - m[1]))
                 .sum();
         }
         out

@@ -97,11 +97,17 @@ pub fn mls_gradients(p: &[[f64; 2]; 4], xm: [f64; 2]) -> Option<[[f64; 2]; 4]> {
 /// displacements of the same stencil.
 pub fn strain_from_gradients(grads: &[[f64; 2]], u: &[[f64; 2]]) -> Strain {
     debug_assert_eq!(grads.len(), u.len());
+    // The gradients sum to zero, so subtracting the stencil's mean
+    // displacement changes nothing exactly and removes a rigid translation
+    // from the sums (which would otherwise cost digits when |u| >> h |eps|).
+    let n = u.len() as f64;
+    let m = u.iter().fold([0.0; 2], |a, v| [a[0] + v[0] / n, a[1] + v[1] / n]);
     let mut s = [0.0; 3];
     for (g, u) in grads.iter().zip(u) {
-        s[0] += g[0] * u[0];
-        s[1] += g[1] * u[1];
-        s[2] += 0.5 * (g[1] * u[0] + g[0] * u[1]);
+        let (ux, uy) = (u[0] - m[0], u[1] - m[1]);
+        s[0] += g[0] * ux;
+        s[1] += g[1] * uy;
+        s[2] += 0.5 * (g[1] * ux + g[0] * uy);
     }
     s
 }

@@ -1,0 +1,155 @@
+//! End-to-end runs of the binary on the scenes of SCENES.md.
+//!
+//! - np = 1 and np = 2 agree to solver tolerance (rank-count invariance);
+//! - CG + GAMG and MUMPS agree;
+//! - outputs are complete, preallocation exact (no mallocs), and the
+//!   solution satisfies Clapeyron's theorem f.u = 2 U (zero prescribed
+//!   displacements), an independent check on assembly, loads and energy.
+//! Tolerance: runs use -ksp_rtol 1e-10 (true residual, unpreconditioned
+//! norm); with condition numbers below ~1e4 at these sizes the displacement
+//! error stays below 1e-6 of max |u|.
+mod common;
+use common::*;
+
+fn solve(case: &str, np: usize, tag: &str, extra: &[&str]) -> std::path::PathBuf {
+    let dir = out_dir(&format!("{case}_{tag}_np{np}"));
+    let mut args = vec!["-case", case, "-out", dir.to_str().unwrap(), "-ksp_rtol", "1e-10"];
+    args.extend_from_slice(extra);
+    run_ok(np, &args);
+    dir
+}
+
+#[test]
+fn beam_and_square_hole_same_on_one_and_two_ranks() {
+    for case in ["beam_bending", "square_hole"] {
+        let d1 = solve(case, 1, "ranks", &[]);
+        let d2 = solve(case, 2, "ranks", &[]);
+        let diff = max_rel_diff(&displacements(&d2), &displacements(&d1));
+        assert!(diff < 1e-6, "{case}: np=2 vs np=1 differ by {diff:e}");
+        let (s1, s2) = (summary(&d1), summary(&d2));
+        assert_eq!(s1["n_particles"], s2["n_particles"]);
+        assert_eq!(s2["ranks"], 2);
+        for s in [&s1, &s2] {
+            assert_eq!(s["assembly_mallocs"], 0.0, "{case}: preallocation must be exact");
+            assert_eq!(s["ksp_type"], "cg");
+            assert_eq!(s["pc_type"], "gamg");
+            assert!(s["true_relative_residual"].as_f64().unwrap() < 1e-9);
+            let e = s["strain_energy"].as_f64().unwrap();
+            let w = s["external_work"].as_f64().unwrap();
+            assert!(
+                (w - 2.0 * e).abs() < 1e-8 * w.abs(),
+                "{case}: Clapeyron f.u = {w} vs 2U = {}",
+                2.0 * e
+            );
+            let n = s["n_bonds"].as_u64().unwrap();
+            assert_eq!(s["n_type1"].as_u64().unwrap() + s["n_type2"].as_u64().unwrap(), n);
+        }
+    }
+}
+
+#[test]
+fn gamg_and_mumps_agree() {
+    let d_it = solve("beam_bending", 2, "gamg", &[]);
+    let d_lu = solve(
+        "beam_bending",
+        2,
+        "mumps",
+        &[
+            "-ksp_type",
+            "preonly",
+            "-pc_type",
+            "lu",
+            "-pc_factor_mat_solver_type",
+            "mumps",
+        ],
+    );
+    let s = summary(&d_lu);
+    assert_eq!(s["pc_type"], "lu");
+    assert_eq!(s["factor_solver"], "mumps");
+    let diff = max_rel_diff(&displacements(&d_it), &displacements(&d_lu));
+    assert!(diff < 1e-6, "GAMG vs MUMPS: {diff:e}");
+}
+
+#[test]
+fn negative_shear_spring_selects_direct_solver() {
+    let d = solve("square_hole", 2, "nu04", &["-nu", "0.4"]);
+    let s = summary(&d);
+    assert!(s["k_s"].as_f64().unwrap() < 0.0);
+    assert_eq!(s["strategy"], "mumps_cholesky");
+    assert_eq!(s["factor_solver"], "mumps");
+    assert!(s["true_relative_residual"].as_f64().unwrap() < 1e-10);
+}
+
+#[test]
+fn outputs_are_complete() {
+    let d = solve("square_hole", 2, "outputs", &[]);
+    let s = summary(&d);
+    for key in [
+        "case",
+        "model",
+        "plane",
+        "E",
+        "nu",
+        "h",
+        "structure",
+        "seed",
+        "n_particles",
+        "n_bonds",
+        "n_type1",
+        "n_type2",
+        "alpha",
+        "k_n",
+        "k_s",
+        "ranks",
+        "ksp_type",
+        "pc_type",
+        "iterations",
+        "residual_norm",
+        "converged_reason",
+        "strain_energy",
+    ] {
+        assert!(!s[key].is_null(), "summary.json lacks {key}");
+    }
+    for stage in ["lattice", "partition", "assembly", "solve", "output"] {
+        assert!(
+            s["wall_seconds"][stage].as_f64().unwrap() >= 0.0,
+            "no time for {stage}"
+        );
+    }
+    let n = s["n_particles"].as_u64().unwrap() as usize;
+    assert_eq!(displacements(&d).len(), n);
+    // Output lines are ordered along the part and lie on it.
+    let (h, rows) = read_csv(&d.join("line_hole_top.csv"));
+    assert_eq!(h, ["x", "y", "ux", "uy"]);
+    assert!(rows.len() >= 10);
+    assert!(rows.windows(2).all(|w| w[0][0] < w[1][0]));
+    assert!(rows.iter().all(|r| r[1] == 70.0 && (30.0..=70.0).contains(&r[0])));
+    // Compression: the top of the hole moves down.
+    assert!(rows.iter().all(|r| r[3] < 0.0));
+    let vtu = std::fs::read_to_string(d.join("result.vtu")).unwrap();
+    assert!(vtu.contains(&format!("NumberOfPoints=\"{n}\"")));
+    assert!(vtu.contains("normal_force") && vtu.contains("bond_type"));
+    // No temporary files left behind.
+    assert!(std::fs::read_dir(&d).unwrap().all(|e| !e
+        .unwrap()
+        .file_name()
+        .to_string_lossy()
+        .ends_with(".tmp")));
+}
+
+/// The paper's supports variant and CLSM run; CLSM differs from DLSM by far
+/// more than solver tolerance (the paper's point: Table 1).
+#[test]
+fn paper_supports_and_clsm_run() {
+    let d = solve("beam_bending", 1, "paper", &["-supports", "paper", "-nu", "0.1"]);
+    assert_eq!(summary(&d)["supports"], "paper");
+    let c = solve(
+        "beam_bending",
+        1,
+        "paper_clsm",
+        &["-supports", "paper", "-nu", "0.1", "-model", "clsm"],
+    );
+    assert_eq!(summary(&c)["model"], "clsm");
+    let diff = max_rel_diff(&displacements(&c), &displacements(&d));
+    assert!(diff > 0.3, "CLSM vs DLSM at nu = 0.1 differ by only {diff}");
+}
