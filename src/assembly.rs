@@ -182,7 +182,7 @@ impl MatrixSink for TripletMatrix {
 impl TripletMatrix {
     /// Sums duplicates and sorts by (row, col).
     pub fn compress(&mut self) {
-        self.entries.sort_by(|a, b| (a.0, a.1).cmp(&(b.0, b.1)));
+        self.entries.sort_by_key(|e| (e.0, e.1));
         let mut out: Vec<(i32, i32, f64)> = Vec::with_capacity(self.entries.len());
         for &(r, c, v) in &self.entries {
             match out.last_mut() {
@@ -254,7 +254,7 @@ mod tests {
                     (ro, co, v)
                 })
                 .collect();
-            back.sort_by(|a, b| (a.0, a.1).cmp(&(b.0, b.1)));
+            back.sort_by_key(|e| (e.0, e.1));
             assert_eq!(back.len(), serial.entries.len());
             for (a, b) in back.iter().zip(&serial.entries) {
                 assert_eq!((a.0, a.1), (b.0, b.1));
@@ -295,7 +295,7 @@ mod tests {
             let k = global(&l, Model::Dlsm, &map, 1);
             let mut t = k.entries.clone();
             t.iter_mut().for_each(|e| std::mem::swap(&mut e.0, &mut e.1));
-            t.sort_by(|a, b| (a.0, a.1).cmp(&(b.0, b.1)));
+            t.sort_by_key(|e| (e.0, e.1));
             for (a, b) in t.iter().zip(&k.entries) {
                 assert!((a.2 - b.2).abs() <= 1e-10 * S.k_n);
             }

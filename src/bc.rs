@@ -108,7 +108,7 @@ pub fn loading(lattice: &Lattice, bcs: &[BoundaryCondition], h: f64) -> Result<L
             }
         }
     }
-    constraints.sort_by(|a, b| (a.particle, a.component).cmp(&(b.particle, b.component)));
+    constraints.sort_by_key(|c| (c.particle, c.component));
     let mut unique: Vec<Constraint> = Vec::with_capacity(constraints.len());
     for c in constraints {
         match unique.last() {

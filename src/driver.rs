@@ -83,10 +83,9 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
         ranks,
         times: Vec::new(),
     };
+    // -help: PETSc prints our help text (given to PetscInitialize) and then
+    // each object's options as they are set from the database.
     let settings: Settings = options::read()?;
-    if settings.help {
-        run.say(&options::help_text());
-    }
     let path = scene::resolve_case(&settings.case)?;
     let scene = scene::load(&path, &settings.overrides)?;
     let out_dir = settings
@@ -244,6 +243,7 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
         );
     }
     if unused > 0 && rank == 0 {
+        println!("dlsm-petsc: warning: {unused} option(s) were given but never used (misspelt?):");
         Options::report_unused()?;
     }
     Ok(())

@@ -2,6 +2,10 @@
 //! on PETSc, MPI and METIS. See ARCHITECTURE.md for the code map.
 #![deny(unsafe_code)]
 #![warn(missing_docs)]
+// Numerical kernels index small fixed arrays by dof; iterator rewrites hide
+// the formulas. Negated comparisons are deliberate: `!(x > 0.0)` is true for
+// NaN, which is what the validity checks need.
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod assembly;
 pub mod bc;

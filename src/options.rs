@@ -46,38 +46,44 @@ pub struct Settings {
     pub overrides: Overrides,
     /// `-out`.
     pub out: Option<PathBuf>,
-    /// `-help` was given.
-    pub help: bool,
 }
 
 fn opt<T>(name: &str, r: crate::petsc::Result<Option<T>>) -> Result<Option<T>> {
     r.map_err(|e| Error::Input(format!("option {name}: {}", e.message)))
 }
 
+/// A numeric option, parsed here (not by PETSc) so that a bad value gets
+/// our message instead of a PETSc traceback.
+fn number<T: std::str::FromStr>(name: &str) -> Result<Option<T>> {
+    match opt(name, Options::string(name))? {
+        None => Ok(None),
+        Some(v) => v.trim().parse::<T>().map(Some).map_err(|_| {
+            Error::Input(format!(
+                "option {name}: '{v}' is not a valid {}",
+                std::any::type_name::<T>()
+            ))
+        }),
+    }
+}
+
 /// Reads our options.
 pub fn read() -> Result<Settings> {
-    let help = Options::help()?;
     let case = opt("-case", Options::string("-case"))?.unwrap_or_else(|| "square_hole".into());
     let overrides = Overrides {
         model: opt("-model", Options::string("-model"))?,
-        e: opt("-E", Options::real("-E"))?,
-        nu: opt("-nu", Options::real("-nu"))?,
+        e: number::<f64>("-E")?,
+        nu: number::<f64>("-nu")?,
         plane: opt("-plane", Options::string("-plane"))?,
-        h: opt("-h", Options::real("-h"))?,
+        h: number::<f64>("-h")?,
         structure: opt("-structure", Options::string("-structure"))?,
-        seed: opt("-seed", Options::int("-seed"))?,
+        seed: number::<i64>("-seed")?,
         supports: opt("-supports", Options::string("-supports"))?,
     };
     let out = opt("-out", Options::string("-out"))?.map(PathBuf::from);
     if case.is_empty() {
         return Err(Error::Input("option -case needs a value".into()));
     }
-    Ok(Settings {
-        case,
-        overrides,
-        out,
-        help,
-    })
+    Ok(Settings { case, overrides, out })
 }
 
 /// Our part of `-help`, in PETSc's layout.

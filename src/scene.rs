@@ -573,7 +573,7 @@ fn check_profile(p: &Profile) -> std::result::Result<(), String> {
         Profile::Const(_) => Ok(()),
         Profile::Poly { poly } => {
             for t in poly {
-                let ok_pow = |x: f64| x >= 0.0 && x <= 8.0 && x.fract() == 0.0;
+                let ok_pow = |x: f64| (0.0..=8.0).contains(&x) && x.fract() == 0.0;
                 if !t[0].is_finite() || !ok_pow(t[1]) || !ok_pow(t[2]) {
                     return Err(format!(
                         "term {t:?}: need [coefficient, px, py] with integer powers 0..8"

@@ -5,6 +5,7 @@
 //! - outputs are complete, preallocation exact (no mallocs), and the
 //!   solution satisfies Clapeyron's theorem f.u = 2 U (zero prescribed
 //!   displacements), an independent check on assembly, loads and energy.
+//!
 //! Tolerance: runs use -ksp_rtol 1e-10 (true residual, unpreconditioned
 //! norm); with condition numbers below ~1e4 at these sizes the displacement
 //! error stays below 1e-6 of max |u|.

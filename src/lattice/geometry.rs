@@ -94,7 +94,7 @@ impl Domain {
     /// rectangle (the scene loader adds file and key).
     pub fn validate(&self) -> Result<(), String> {
         let o = &self.outer;
-        if !(o.width() > 0.0 && o.height() > 0.0) || ![o.x0, o.y0, o.x1, o.y1].iter().all(|v| v.is_finite()) {
+        if !(o.width() > 0.0 && o.height() > 0.0 && [o.x0, o.y0, o.x1, o.y1].iter().all(|v| v.is_finite())) {
             return Err(format!(
                 "domain [{}, {}, {}, {}] must have x1 > x0 and y1 > y0",
                 o.x0, o.y0, o.x1, o.y1

@@ -146,7 +146,8 @@ mod tests {
     fn rigid_modes_in_null_space() {
         for (idx, (pts, op)) in stencils().into_iter().enumerate() {
             let k = bond_stiffness(&op, S);
-            let modes: [Box<dyn Fn([f64; 2]) -> [f64; 2]>; 3] = [
+            type Mode = Box<dyn Fn([f64; 2]) -> [f64; 2]>;
+            let modes: [Mode; 3] = [
                 Box::new(|_| [1.0, 0.0]),
                 Box::new(|_| [0.0, 1.0]),
                 Box::new(|x| [-x[1], x[0]]),
