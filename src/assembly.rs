@@ -51,6 +51,11 @@ pub fn bond_kernel(lattice: &Lattice, b: usize, model: Model) -> BondKernel {
                     let g = mls_gradients(&p, xm).expect("MLS stencil checked at lattice construction");
                     dlsm_operator(pi, pj, &g)
                 }
+                StencilKind::Central => {
+                    let mut op = clsm_operator(pi, pj);
+                    op.d[1] = [0.0; 8];
+                    op
+                }
                 StencilKind::Triangle | StencilKind::MlsFallback => {
                     let p = [pt(s.nodes[0]), pt(s.nodes[1]), pt(s.nodes[2])];
                     let g = cst_gradients(&p).expect("triangles checked at lattice construction");
@@ -113,39 +118,51 @@ pub fn preallocation(lattice: &Lattice, map: &DofMap, rank: usize, model: Model)
 }
 
 /// Adds the stiffness of every bond `rank` owns to `sink` (global dofs in
-/// the new numbering). Returns the number of bonds assembled.
+/// the new numbering), skipping bonds marked in `broken`. Returns the
+/// number of bonds assembled.
 pub fn assemble<S: MatrixSink>(
     lattice: &Lattice,
     map: &DofMap,
     rank: usize,
     model: Model,
     springs: Springs,
+    broken: Option<&[bool]>,
     sink: &mut S,
 ) -> Result<usize, S::Error> {
     let mut count = 0;
-    let mut dofs = [0i32; 8];
-    let mut vals = [0.0f64; 64];
     for b in 0..lattice.bonds.len() {
-        if !is_owned(lattice, map, rank, b) {
+        if !is_owned(lattice, map, rank, b) || broken.is_some_and(|br| br[b]) {
             continue;
         }
-        let k = bond_kernel(lattice, b, model);
-        let m = 2 * k.len;
-        for (a, &p) in k.nodes[..k.len].iter().enumerate() {
-            let new = map.new_of_old[p as usize] as i32;
-            dofs[2 * a] = 2 * new;
-            dofs[2 * a + 1] = 2 * new + 1;
-        }
-        let ke = bond_stiffness(&k.op, springs);
-        for r in 0..m {
-            for c in 0..m {
-                vals[r * m + c] = ke[r][c];
-            }
-        }
-        sink.add_block(&dofs[..m], &vals[..m * m])?;
+        add_kernel(&bond_kernel(lattice, b, model), map, springs, 1.0, sink)?;
         count += 1;
     }
     Ok(count)
+}
+
+/// Adds `sign` times one bond's stiffness to `sink` (sign -1 removes it).
+pub fn add_kernel<S: MatrixSink>(
+    k: &BondKernel,
+    map: &DofMap,
+    springs: Springs,
+    sign: f64,
+    sink: &mut S,
+) -> Result<(), S::Error> {
+    let mut dofs = [0i32; 8];
+    let mut vals = [0.0f64; 64];
+    let m = 2 * k.len;
+    for (a, &p) in k.nodes[..k.len].iter().enumerate() {
+        let new = map.new_of_old[p as usize] as i32;
+        dofs[2 * a] = 2 * new;
+        dofs[2 * a + 1] = 2 * new + 1;
+    }
+    let ke = bond_stiffness(&k.op, springs);
+    for r in 0..m {
+        for c in 0..m {
+            vals[r * m + c] = sign * ke[r][c];
+        }
+    }
+    sink.add_block(&dofs[..m], &vals[..m * m])
 }
 
 /// Strain energy of the whole lattice for displacements `u` (original ids).
@@ -226,7 +243,7 @@ mod tests {
     fn global(l: &Lattice, model: Model, map: &DofMap, ranks: usize) -> TripletMatrix {
         let mut m = TripletMatrix::default();
         for r in 0..ranks {
-            assemble(l, map, r, model, S, &mut m).unwrap();
+            assemble(l, map, r, model, S, None, &mut m).unwrap();
         }
         m.compress();
         m

@@ -151,55 +151,49 @@ pub fn segment_forces(a: [f64; 2], b: [f64; 2], t: &Profile) -> (f64, f64) {
 }
 
 /// The constraints must remove every rigid-body mode (two translations and
-/// the rotation); otherwise the stiffness matrix is singular. The test: the
-/// rigid modes restricted to the constrained dofs must have rank 3.
+/// the rotation); otherwise the stiffness matrix is singular.
 pub fn check_rigid_modes(lattice: &Lattice, cs: &[Constraint]) -> Result<()> {
-    // Gram matrix of the three modes on the constrained dofs, with
-    // coordinates centred and scaled for conditioning.
-    let n = lattice.points.len() as f64;
-    let c = lattice
-        .points
-        .iter()
-        .fold([0.0; 2], |s, p| [s[0] + p[0] / n, s[1] + p[1] / n]);
-    let scale = lattice
-        .points
-        .iter()
-        .map(|p| (p[0] - c[0]).hypot(p[1] - c[1]))
-        .fold(0.0, f64::max)
-        .max(1e-300);
-    let mut g = [[0.0; 3]; 3];
-    for k in cs {
-        let p = lattice.points[k.particle as usize];
-        let (x, y) = ((p[0] - c[0]) / scale, (p[1] - c[1]) / scale);
-        let row = if k.component == 0 {
-            [1.0, 0.0, -y]
-        } else {
-            [0.0, 1.0, x]
-        };
-        for i in 0..3 {
-            for j in 0..3 {
-                g[i][j] += row[i] * row[j];
-            }
-        }
-    }
-    let missing = if g[0][0] == 0.0 {
-        Some("translation in x")
-    } else if g[1][1] == 0.0 {
-        Some("translation in y")
-    } else {
-        let det = g[0][0] * (g[1][1] * g[2][2] - g[1][2] * g[2][1])
-            - g[0][1] * (g[1][0] * g[2][2] - g[1][2] * g[2][0])
-            + g[0][2] * (g[1][0] * g[2][1] - g[1][1] * g[2][0]);
-        let tr = g[0][0] + g[1][1] + g[2][2];
-        (det <= 1e-12 * tr * tr * tr).then_some("rotation")
-    };
-    match missing {
+    let dofs: Vec<([f64; 2], usize)> = cs.iter().map(|c| (lattice.points[c.particle as usize], c.component)).collect();
+    match free_rigid_mode(&dofs) {
         Some(m) => Err(Error::Input(format!(
             "insufficient supports: the prescribed displacements ({} constrained dofs) leave the rigid-body {m} free, so the stiffness matrix would be singular",
             cs.len()
         ))),
         None => Ok(()),
     }
+}
+
+/// Which rigid-body mode (if any) constrained dofs `(position, component)`
+/// leave free: the modes restricted to those dofs must have rank 3.
+pub fn free_rigid_mode(dofs: &[([f64; 2], usize)]) -> Option<&'static str> {
+    if !dofs.iter().any(|d| d.1 == 0) {
+        return Some("translation in x");
+    }
+    if !dofs.iter().any(|d| d.1 == 1) {
+        return Some("translation in y");
+    }
+    // Gram matrix of the three modes on the constrained dofs, coordinates
+    // centred and scaled for conditioning.
+    let n = dofs.len() as f64;
+    let c = dofs.iter().fold([0.0; 2], |s, (p, _)| [s[0] + p[0] / n, s[1] + p[1] / n]);
+    let scale = dofs.iter().map(|(p, _)| (p[0] - c[0]).hypot(p[1] - c[1])).fold(0.0, f64::max);
+    if scale == 0.0 {
+        return Some("rotation");
+    }
+    let mut g = [[0.0; 3]; 3];
+    for (p, comp) in dofs {
+        let (x, y) = ((p[0] - c[0]) / scale, (p[1] - c[1]) / scale);
+        let row = if *comp == 0 { [1.0, 0.0, -y] } else { [0.0, 1.0, x] };
+        for i in 0..3 {
+            for j in 0..3 {
+                g[i][j] += row[i] * row[j];
+            }
+        }
+    }
+    let det = g[0][0] * (g[1][1] * g[2][2] - g[1][2] * g[2][1]) - g[0][1] * (g[1][0] * g[2][2] - g[1][2] * g[2][0])
+        + g[0][2] * (g[1][0] * g[2][1] - g[1][1] * g[2][0]);
+    let tr = g[0][0] + g[1][1] + g[2][2];
+    (det <= 1e-12 * tr * tr * tr).then_some("rotation")
 }
 
 #[cfg(test)]

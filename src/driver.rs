@@ -10,30 +10,14 @@ use crate::options::{self, Settings};
 use crate::partition::{self, DofMap};
 use crate::petsc::{self, Mat, Options, PVec, Petsc};
 use crate::physics::{springs, Springs};
-use crate::scene::{self, Geometry, Scene};
+use crate::scene::{self, Effect, Geometry, Scene};
 use crate::solver::{self, SolveInfo, Strategy};
 use mpi::traits::*;
 use std::path::PathBuf;
 use std::time::Instant;
 
-/// Everything one run knows about itself: the inputs and where each stage
-/// got to. Collected into summary.json.
-struct Run {
-    rank: usize,
-    ranks: usize,
-    times: Vec<(&'static str, f64)>,
-}
-
-impl Run {
-    fn say(&self, msg: &str) {
-        if self.rank == 0 {
-            println!("{msg}");
-        }
-    }
-}
-
 /// PETSc's Mat as an assembly target.
-struct PetscSink<'a>(&'a Mat);
+pub(crate) struct PetscSink<'a>(pub(crate) &'a Mat);
 
 impl MatrixSink for PetscSink<'_> {
     type Error = petsc::PetscError;
@@ -76,28 +60,153 @@ pub fn main_with_args(args: Vec<String>) -> i32 {
     code
 }
 
+/// What every effect's run shares: the scene, its lattice and loading, the
+/// partition, the springs, and this rank's place in it.
+pub(crate) struct Setup {
+    pub scene: Scene,
+    pub lattice: Lattice,
+    pub loading: bc::Loading,
+    pub map: DofMap,
+    pub sp: Springs,
+    pub alpha: f64,
+    pub rank: usize,
+    pub ranks: usize,
+    pub own: std::ops::Range<u32>,
+    /// Original id of each owned particle, in local order.
+    pub owned_old: Vec<u32>,
+    pub out_dir: PathBuf,
+    pub restart: Option<PathBuf>,
+    pub times: Vec<(&'static str, f64)>,
+    pub t_total: Instant,
+}
+
+impl Setup {
+    pub(crate) fn say(&self, msg: &str) {
+        if self.rank == 0 {
+            println!("{msg}");
+        }
+    }
+
+    /// The stiffness of every bond not in `broken`, with exact preallocation
+    /// (from the stencils the lattice has now).
+    pub(crate) fn stiffness(&self, broken: Option<&[bool]>) -> Result<Mat> {
+        let n_own = (self.own.end - self.own.start) as usize;
+        let (d_nnz, o_nnz) = assembly::preallocation(&self.lattice, &self.map, self.rank, self.scene.model);
+        let k = Mat::aij_preallocated(2 * n_own, 2, &d_nnz, &o_nnz)?;
+        assembly::assemble(&self.lattice, &self.map, self.rank, self.scene.model, self.sp, broken, &mut PetscSink(&k))?;
+        k.assemble()?;
+        let (mallocs, _) = k.assembly_info()?;
+        if mallocs > 0.0 {
+            return Err(Error::Numerical(format!("assembly needed {mallocs} mallocs: the preallocation is wrong (a bug)")));
+        }
+        Ok(k)
+    }
+
+    /// A distributed vector with 2 entries per owned particle.
+    pub(crate) fn vector(&self) -> Result<PVec> {
+        Ok(PVec::mpi(2 * (self.own.end - self.own.start) as usize, 2)?)
+    }
+
+    /// The particle coordinates (for GAMG's rigid-body modes).
+    pub(crate) fn coordinates(&self) -> Result<PVec> {
+        let c = self.vector()?;
+        c.write(|s| {
+            for (k, &p) in self.owned_old.iter().enumerate() {
+                s[2 * k] = self.lattice.points[p as usize][0];
+                s[2 * k + 1] = self.lattice.points[p as usize][1];
+            }
+        })?;
+        Ok(c)
+    }
+
+    /// The linear system at load factor `lambda`: `a = k` with the scene's
+    /// prescribed displacements (times lambda) and the `held` particles
+    /// eliminated symmetrically, `b` = lambda times the nodal forces.
+    pub(crate) fn system(&self, k: &Mat, a: &Mat, b: &PVec, lambda: f64, held: &[(u32, [f64; 2])], diag: f64) -> Result<()> {
+        a.copy_from(k)?;
+        let x0 = b.duplicate()?;
+        let own = self.own.clone();
+        b.write(|s| {
+            for (k, &p) in self.owned_old.iter().enumerate() {
+                s[2 * k] = lambda * self.loading.forces[p as usize][0];
+                s[2 * k + 1] = lambda * self.loading.forces[p as usize][1];
+            }
+        })?;
+        let mut rows = Vec::new();
+        x0.write(|s| {
+            let mut put = |particle: u32, comp: usize, value: f64| {
+                let new = self.map.new_of_old[particle as usize];
+                if own.contains(&new) {
+                    let dof = 2 * new as usize + comp;
+                    s[dof - 2 * own.start as usize] = value;
+                    rows.push(dof as i32);
+                }
+            };
+            for c in &self.loading.constraints {
+                put(c.particle, c.component, lambda * c.value);
+            }
+            for &(p, u) in held {
+                put(p, 0, u[0]);
+                put(p, 1, u[1]);
+            }
+        })?;
+        rows.sort_unstable();
+        rows.dedup();
+        a.zero_rows_columns(&rows, diag, &x0, b)?;
+        Ok(())
+    }
+
+    /// Displacements per original particle from a gathered solution (new numbering).
+    pub(crate) fn to_particles(&self, xs: &[f64]) -> Vec<[f64; 2]> {
+        (0..self.lattice.points.len())
+            .map(|old| {
+                let new = self.map.new_of_old[old] as usize;
+                [xs[2 * new], xs[2 * new + 1]]
+            })
+            .collect()
+    }
+}
+
+/// The plan for a scene: which runner the effects need. An elastic scene
+/// never builds fracture state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Plan {
+    /// One linear solve.
+    Elastic,
+    /// Load stepping with bond breaking.
+    Fracture,
+}
+
+/// Chooses the runner from the scene's effects.
+pub fn plan(scene: &Scene) -> Plan {
+    if scene.effects.contains(&Effect::Fracture) {
+        Plan::Fracture
+    } else {
+        Plan::Elastic
+    }
+}
+
+/// Names of the effects that run for a plan (summary.json `effects`).
+pub fn effect_names(plan: Plan) -> Vec<&'static str> {
+    match plan {
+        Plan::Elastic => vec!["elasticity"],
+        Plan::Fracture => vec!["elasticity", Effect::Fracture.name()],
+    }
+}
+
 fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> Result<()> {
     let t_total = Instant::now();
-    let mut run = Run {
-        rank,
-        ranks,
-        times: Vec::new(),
-    };
-    // -help: PETSc prints our help text (given to PetscInitialize) and then
-    // each object's options as they are set from the database.
     let settings: Settings = options::read()?;
     let path = scene::resolve_case(&settings.case)?;
     let scene = scene::load(&path, &settings.overrides)?;
     let out_dir = settings
         .out
         .clone()
+        .or_else(|| settings.restart.clone())
         .unwrap_or_else(|| PathBuf::from("out").join(&scene.name));
     // Check the output directory before any work is done.
-    let staged = if rank == 0 {
-        Some(Staged::new(&out_dir)?)
-    } else {
-        None
-    };
+    let staged = if rank == 0 { Some(Staged::new(&out_dir)?) } else { None };
+    let mut times = Vec::new();
 
     // Lattice: every rank builds the same lattice (deterministic for a seed).
     let t = Instant::now();
@@ -113,19 +222,7 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
             )));
         }
     }
-    run.times.push(("lattice", t.elapsed().as_secs_f64()));
-    let (n1, n2) = lattice.bond_type_counts();
-    run.say(&format!(
-        "dlsm-petsc: case {} ({}), model {}, {} particles, {} bonds ({} type-I, {} type-II), {} ranks",
-        scene.name,
-        scene.source.display(),
-        scene.model.name(),
-        lattice.points.len(),
-        lattice.bonds.len(),
-        n1,
-        n2,
-        ranks
-    ));
+    times.push(("lattice", t.elapsed().as_secs_f64()));
 
     // Partition on rank 0, broadcast.
     let t = Instant::now();
@@ -136,117 +233,111 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
     };
     world.process_at_rank(0).broadcast_into(&mut parts[..]);
     let map = DofMap::from_parts(&parts, ranks);
-    run.times.push(("partition", t.elapsed().as_secs_f64()));
+    times.push(("partition", t.elapsed().as_secs_f64()));
 
     // Springs from the lattice (Eq. 29 alpha, Eq. 27/28).
     let alpha = springs::alpha(lattice.sum_l2(), lattice.area, scene.thickness);
     let sp = springs::spring_constants(scene.e, scene.nu, scene.plane, alpha);
-
-    // Assembly.
-    let t = Instant::now();
     let own = map.owned(rank);
-    let n_own = (own.end - own.start) as usize;
-    let (d_nnz, o_nnz) = assembly::preallocation(&lattice, &map, rank, scene.model);
-    let a = Mat::aij_preallocated(2 * n_own, 2, &d_nnz, &o_nnz)?;
-    assembly::assemble(&lattice, &map, rank, scene.model, sp, &mut PetscSink(&a))?;
-    a.assemble()?;
-    let (mallocs, nonzeros) = a.assembly_info()?;
-    if mallocs > 0.0 {
-        return Err(Error::Numerical(format!(
-            "assembly needed {mallocs} mallocs: the preallocation is wrong (a bug)"
-        )));
-    }
-    let b = PVec::mpi(2 * n_own, 2)?;
-    let x0 = b.duplicate()?;
-    let coords = b.duplicate()?;
     let owned_old: Vec<u32> = own.clone().map(|p| map.old_of_new[p as usize]).collect();
-    b.write(|s| {
-        for (k, &p) in owned_old.iter().enumerate() {
-            s[2 * k] = loading.forces[p as usize][0];
-            s[2 * k + 1] = loading.forces[p as usize][1];
-        }
-    })?;
-    coords.write(|s| {
-        for (k, &p) in owned_old.iter().enumerate() {
-            s[2 * k] = lattice.points[p as usize][0];
-            s[2 * k + 1] = lattice.points[p as usize][1];
-        }
-    })?;
-    // Dirichlet dofs owned here, eliminated symmetrically.
-    let mut rows = Vec::new();
-    x0.write(|s| {
-        for c in &loading.constraints {
-            let new = map.new_of_old[c.particle as usize];
-            if own.contains(&new) {
-                let dof = 2 * new as usize + c.component;
-                s[dof - 2 * own.start as usize] = c.value;
-                rows.push(dof as i32);
+    let setup = Setup {
+        scene,
+        lattice,
+        loading,
+        map,
+        sp,
+        alpha,
+        rank,
+        ranks,
+        own,
+        owned_old,
+        out_dir,
+        restart: settings.restart.clone(),
+        times,
+        t_total,
+    };
+    let (n1, n2) = setup.lattice.bond_type_counts();
+    setup.say(&format!(
+        "dlsm-petsc: case {} ({}), model {}, {} particles, {} bonds ({} type-I, {} type-II), {} ranks",
+        setup.scene.name,
+        setup.scene.source.display(),
+        setup.scene.model.name(),
+        setup.lattice.points.len(),
+        setup.lattice.bonds.len(),
+        n1,
+        n2,
+        ranks
+    ));
+    match plan(&setup.scene) {
+        Plan::Elastic => {
+            if setup.restart.is_some() {
+                return Err(Error::Input("-restart needs a scene with the effect 'fracture'".into()));
             }
+            run_elastic(setup, staged)?
         }
-    })?;
-    let diag = mean_diagonal(&a, &b)?;
-    a.zero_rows_columns(&rows, diag, &x0, &b)?;
-    run.times.push(("assembly", t.elapsed().as_secs_f64()));
+        Plan::Fracture => crate::fracture::run::run(world, setup, staged)?,
+    }
+    if Options::unused_count()? > 0 && rank == 0 {
+        println!("dlsm-petsc: warning: {} option(s) were given but never used (misspelt?):", Options::unused_count()?);
+        Options::report_unused()?;
+    }
+    Ok(())
+}
 
-    // Solve.
+fn run_elastic(mut setup: Setup, staged: Option<Staged>) -> Result<()> {
+    let t = Instant::now();
+    let k = setup.stiffness(None)?;
+    let (mallocs, nonzeros) = k.assembly_info()?;
+    let a = k.duplicate()?;
+    let b = setup.vector()?;
+    let coords = setup.coordinates()?;
+    let diag = mean_diagonal(&k, &b)?;
+    setup.system(&k, &a, &b, 1.0, &[], diag)?;
+    drop(k);
+    setup.times.push(("assembly", t.elapsed().as_secs_f64()));
+
     let t = Instant::now();
     let x = b.duplicate()?;
-    let strategy = Strategy::for_springs(sp);
-    let info = solver::solve(&a, &b, &x, &coords, strategy, scene.rtol)?;
-    run.times.push(("solve", t.elapsed().as_secs_f64()));
-    run.say(&format!(
-        "dlsm-petsc: {} + {}{}: {} after {} iterations, true relative residual {:.2e}",
-        info.ksp_type,
-        info.pc_type,
-        info.factor_solver
-            .as_ref()
-            .map(|s| format!(" ({s})"))
-            .unwrap_or_default(),
-        info.converged_reason,
-        info.iterations,
-        info.true_relative_residual
-    ));
+    let strategy = Strategy::for_springs(setup.sp);
+    let info = solver::solve(&a, &b, &x, &coords, strategy, setup.scene.rtol)?;
+    setup.times.push(("solve", t.elapsed().as_secs_f64()));
+    setup.say(&solve_line(&info));
 
     // Output (rank 0 gathers and writes).
     let t = Instant::now();
     let xs = x.gather_to_zero()?;
-    let unused = Options::unused_count()?;
     if let Some(mut staged) = staged {
-        let mut u = vec![[0.0; 2]; lattice.points.len()];
-        for (old, uu) in u.iter_mut().enumerate() {
-            let new = map.new_of_old[old] as usize;
-            *uu = [xs[2 * new], xs[2 * new + 1]];
-        }
-        let energy = assembly::strain_energy(&lattice, scene.model, sp, &u);
-        let work: f64 = loading
-            .forces
-            .iter()
-            .zip(&u)
-            .map(|(f, u)| f[0] * u[0] + f[1] * u[1])
-            .sum();
-        write_outputs(&mut staged, &scene, &lattice, sp, &u)?;
-        let t_out = t.elapsed().as_secs_f64();
-        run.times.push(("output", t_out));
-        run.times.push(("total", t_total.elapsed().as_secs_f64()));
-        let summary = summary_json(
-            &scene, &lattice, &run, alpha, sp, &info, energy, work, &u, mallocs, nonzeros,
-        );
+        let u = setup.to_particles(&xs);
+        let scene = &setup.scene;
+        let lattice = &setup.lattice;
+        let energy = assembly::strain_energy(lattice, scene.model, setup.sp, &u);
+        let work: f64 = setup.loading.forces.iter().zip(&u).map(|(f, u)| f[0] * u[0] + f[1] * u[1]).sum();
+        write_outputs(&mut staged, scene, lattice, setup.sp, &u)?;
+        setup.times.push(("output", t.elapsed().as_secs_f64()));
+        setup.times.push(("total", setup.t_total.elapsed().as_secs_f64()));
+        let mut summary = summary_json(&setup, &info, energy, &u, mallocs, nonzeros);
+        summary["external_work"] = serde_json::json!(work);
         staged.write("summary.json", |w| {
             serde_json::to_writer_pretty(&mut *w, &summary)?;
             writeln!(w)
         })?;
         let files = staged.commit()?;
-        println!(
-            "dlsm-petsc: strain energy {energy:.6e}, wrote {} files to {}",
-            files.len(),
-            out_dir.display()
-        );
-    }
-    if unused > 0 && rank == 0 {
-        println!("dlsm-petsc: warning: {unused} option(s) were given but never used (misspelt?):");
-        Options::report_unused()?;
+        println!("dlsm-petsc: strain energy {energy:.6e}, wrote {} files to {}", files.len(), setup.out_dir.display());
     }
     Ok(())
+}
+
+/// One line about a solve, for rank 0 to print.
+pub(crate) fn solve_line(info: &SolveInfo) -> String {
+    format!(
+        "dlsm-petsc: {} + {}{}: {} after {} iterations, true relative residual {:.2e}",
+        info.ksp_type,
+        info.pc_type,
+        info.factor_solver.as_ref().map(|s| format!(" ({s})")).unwrap_or_default(),
+        info.converged_reason,
+        info.iterations,
+        info.true_relative_residual
+    )
 }
 
 fn in_file(scene: &Scene, e: Error) -> Error {
@@ -266,7 +357,7 @@ fn build_lattice(scene: &Scene) -> Result<Lattice> {
 
 /// The mean of the diagonal, used on eliminated rows so that they do not
 /// change the matrix's scale.
-fn mean_diagonal(a: &Mat, like: &PVec) -> Result<f64> {
+pub(crate) fn mean_diagonal(a: &Mat, like: &PVec) -> Result<f64> {
     let d = like.duplicate()?;
     a.diagonal(&d)?;
     let ones = like.duplicate()?;
@@ -347,23 +438,19 @@ fn write_outputs(
     })
 }
 
-#[allow(clippy::too_many_arguments)]
-fn summary_json(
-    scene: &Scene,
-    lattice: &Lattice,
-    run: &Run,
-    alpha: f64,
-    sp: Springs,
+/// summary.json's common part.
+pub(crate) fn summary_json(
+    setup: &Setup,
     info: &SolveInfo,
     energy: f64,
-    work: f64,
     u: &[[f64; 2]],
     mallocs: f64,
     nonzeros: f64,
 ) -> serde_json::Value {
+    let (scene, lattice, sp, alpha) = (&setup.scene, &setup.lattice, setup.sp, setup.alpha);
     let (n1, n2) = lattice.bond_type_counts();
     let umax = u.iter().map(|d| d[0].hypot(d[1])).fold(0.0, f64::max);
-    let times: serde_json::Map<String, serde_json::Value> = run
+    let times: serde_json::Map<String, serde_json::Value> = setup
         .times
         .iter()
         .map(|(k, v)| (k.to_string(), serde_json::json!(v)))
@@ -391,7 +478,8 @@ fn summary_json(
         "alpha": alpha,
         "k_n": sp.k_n,
         "k_s": sp.k_s,
-        "ranks": run.ranks,
+        "ranks": setup.ranks,
+        "effects": effect_names(plan(scene)),
         "strategy": info.strategy,
         "ksp_type": info.ksp_type,
         "pc_type": info.pc_type,
@@ -402,7 +490,6 @@ fn summary_json(
         "true_relative_residual": info.true_relative_residual,
         "converged_reason": info.converged_reason,
         "strain_energy": energy,
-        "external_work": work,
         "max_displacement": umax,
         "assembly_mallocs": mallocs,
         "matrix_nonzeros": nonzeros,

@@ -4,7 +4,7 @@
 
 use crate::error::{Error, Result};
 use crate::petsc::Options;
-use crate::scene::Overrides;
+use crate::scene::{FractureOverrides, Overrides};
 use std::path::PathBuf;
 
 /// Option name, default shown in -help, and description.
@@ -35,6 +35,16 @@ pub const OPTIONS: &[(&str, &str, &str)] = &[
         "support variant of the scene (e.g. clamped | paper for beam_bending)",
     ),
     ("-out", "out/CASE", "output directory"),
+    ("-gamma_t", "scene's", "fracture: limit normal deformation of a bond (m), > 0"),
+    ("-fracture_steps", "scene's (100)", "fracture: number of load steps"),
+    ("-fracture_policy", "scene's (most_overloaded)", "fracture: most_overloaded | all"),
+    ("-fracture_stencils", "scene's (crack)", "fracture: crack (stencils stop at the crack) | delete (only the bond goes)"),
+    ("-weibull_modulus", "none", "fracture: Weibull modulus of per-bond strength (mean gamma_t)"),
+    ("-weibull_seed", "1", "fracture: seed of the strength draw"),
+    ("-checkpoint_every", "0", "fracture: write a checkpoint every N steps (0: never)"),
+    ("-fracture_pc_reuse", "5", "fracture: reuse the preconditioner for at most N solves"),
+    ("-fracture_full_reassembly", "false", "fracture: re-assemble everything after each break (for comparison)"),
+    ("-restart", "none", "fracture: continue from the checkpoint in this output directory"),
 ];
 
 /// What the command line asked for.
@@ -46,6 +56,8 @@ pub struct Settings {
     pub overrides: Overrides,
     /// `-out`.
     pub out: Option<PathBuf>,
+    /// `-restart`.
+    pub restart: Option<PathBuf>,
 }
 
 fn opt<T>(name: &str, r: crate::petsc::Result<Option<T>>) -> Result<Option<T>> {
@@ -78,12 +90,42 @@ pub fn read() -> Result<Settings> {
         structure: opt("-structure", Options::string("-structure"))?,
         seed: number::<i64>("-seed")?,
         supports: opt("-supports", Options::string("-supports"))?,
+        fracture: FractureOverrides {
+            gamma_t: number::<f64>("-gamma_t")?,
+            steps: number::<i64>("-fracture_steps")?,
+            policy: opt("-fracture_policy", Options::string("-fracture_policy"))?,
+            stencils: opt("-fracture_stencils", Options::string("-fracture_stencils"))?,
+            weibull_modulus: number::<f64>("-weibull_modulus")?,
+            weibull_seed: number::<i64>("-weibull_seed")?,
+            checkpoint_every: number::<i64>("-checkpoint_every")?,
+            pc_reuse: number::<i64>("-fracture_pc_reuse")?,
+            full_reassembly: opt("-fracture_full_reassembly", Options::bool("-fracture_full_reassembly"))?,
+            given: Vec::new(),
+        },
     };
+    let restart = opt("-restart", Options::string("-restart"))?.map(PathBuf::from);
+    let mut overrides = overrides;
+    for name in [
+        "-gamma_t",
+        "-fracture_steps",
+        "-fracture_policy",
+        "-fracture_stencils",
+        "-weibull_modulus",
+        "-weibull_seed",
+        "-checkpoint_every",
+        "-fracture_pc_reuse",
+        "-fracture_full_reassembly",
+        "-restart",
+    ] {
+        if Options::has(name)? {
+            overrides.fracture.given.push(name.to_string());
+        }
+    }
     let out = opt("-out", Options::string("-out"))?.map(PathBuf::from);
     if case.is_empty() {
         return Err(Error::Input("option -case needs a value".into()));
     }
-    Ok(Settings { case, overrides, out })
+    Ok(Settings { case, overrides, out, restart })
 }
 
 /// Our part of `-help`, in PETSc's layout.

@@ -37,6 +37,106 @@ impl Model {
     }
 }
 
+/// A physical effect a scene asks for. Elasticity is always on; the driver
+/// builds only what the listed effects need.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Effect {
+    /// Quasi-static bond breaking under a ramped load.
+    Fracture,
+}
+
+impl Effect {
+    /// Every known effect.
+    pub const ALL: [Effect; 1] = [Effect::Fracture];
+    /// The name in scene files and summary.json.
+    pub fn name(self) -> &'static str {
+        match self {
+            Effect::Fracture => "fracture",
+        }
+    }
+    /// Parses a name.
+    pub fn parse(s: &str) -> Option<Effect> {
+        Effect::ALL.into_iter().find(|e| e.name() == s)
+    }
+}
+
+/// Which overloaded bonds break before the step is solved again.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BreakPolicy {
+    /// Only the most overloaded bond (largest u_n / strength; ties by bond id).
+    MostOverloaded,
+    /// Every overloaded bond at once.
+    All,
+}
+
+/// What a broken bond does to its neighbours' strain stencils.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StencilUpdate {
+    /// Bonds whose stencil used a triangle with a broken edge fall back to
+    /// their intact triangle (or to a central spring): the crack separates.
+    Crack,
+    /// Only the broken bond is deleted; other stencils still reach across.
+    Delete,
+}
+
+/// Per-bond strength from a Weibull distribution.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Weibull {
+    /// Weibull modulus m (> 0): larger is less scatter.
+    pub modulus: f64,
+    /// Seed of the draw.
+    pub seed: u64,
+}
+
+/// Settings of the fracture effect.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FractureSpec {
+    /// Limit normal deformation gamma_t (m): a bond breaks when u_n > gamma_t.
+    pub gamma_t: f64,
+    /// Number of equal load steps from 0 to the full prescribed values.
+    pub steps: usize,
+    /// Breaking policy.
+    pub policy: BreakPolicy,
+    /// Stencil update after a break.
+    pub stencils: StencilUpdate,
+    /// Heterogeneous strength, if any (mean gamma_t).
+    pub weibull: Option<Weibull>,
+    /// Checkpoint every N steps (0: never).
+    pub checkpoint_every: usize,
+    /// The boundary part whose displacement and reaction go to load.csv.
+    pub load_part: String,
+    /// Reuse the preconditioner for at most this many solves.
+    pub pc_reuse: usize,
+    /// Re-assemble the whole matrix after each break instead of updating it
+    /// in place (for measuring what the in-place update saves).
+    pub full_reassembly: bool,
+}
+
+/// Command-line values for the fracture effect.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct FractureOverrides {
+    /// `-gamma_t`.
+    pub gamma_t: Option<f64>,
+    /// `-fracture_steps`.
+    pub steps: Option<i64>,
+    /// `-fracture_policy`.
+    pub policy: Option<String>,
+    /// `-fracture_stencils`.
+    pub stencils: Option<String>,
+    /// `-weibull_modulus`.
+    pub weibull_modulus: Option<f64>,
+    /// `-weibull_seed`.
+    pub weibull_seed: Option<i64>,
+    /// `-checkpoint_every`.
+    pub checkpoint_every: Option<i64>,
+    /// `-fracture_pc_reuse`.
+    pub pc_reuse: Option<i64>,
+    /// `-fracture_full_reassembly`.
+    pub full_reassembly: Option<bool>,
+    /// Names of the options above that were given (for error messages).
+    pub given: Vec<String>,
+}
+
 /// A value that may vary along a boundary part: a constant, or a polynomial
 /// `sum c x^px y^py` given as `{ poly = [[c, px, py], ...] }`.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -146,6 +246,10 @@ pub struct Scene {
     pub lines: Vec<OutputLine>,
     /// Default relative tolerance of the iterative solver.
     pub rtol: f64,
+    /// Effects beyond elasticity, in the order listed.
+    pub effects: Vec<Effect>,
+    /// Fracture settings, present iff `effects` lists fracture.
+    pub fracture: Option<FractureSpec>,
 }
 
 /// Values from the command line that override the file's.
@@ -167,6 +271,8 @@ pub struct Overrides {
     pub seed: Option<i64>,
     /// `-supports`.
     pub supports: Option<String>,
+    /// Options of the fracture effect.
+    pub fracture: FractureOverrides,
 }
 
 #[derive(Debug, Deserialize)]
@@ -188,6 +294,32 @@ struct RawScene {
     line: Vec<RawLine>,
     #[serde(default)]
     solver: Option<RawSolver>,
+    #[serde(default)]
+    effects: Vec<String>,
+    #[serde(default)]
+    fracture: Option<RawFracture>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawFracture {
+    gamma_t: f64,
+    #[serde(default)]
+    steps: Option<i64>,
+    #[serde(default)]
+    policy: Option<String>,
+    #[serde(default)]
+    stencils: Option<String>,
+    #[serde(default)]
+    weibull_modulus: Option<f64>,
+    #[serde(default)]
+    weibull_seed: Option<i64>,
+    #[serde(default)]
+    checkpoint_every: Option<i64>,
+    #[serde(default)]
+    load_part: Option<String>,
+    #[serde(default)]
+    pc_reuse: Option<i64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -543,7 +675,36 @@ pub fn parse(text: &str, path: &Path, ov: &Overrides) -> Result<Scene> {
             on: l.on.clone(),
         });
     }
-    let rtol = raw.solver.as_ref().and_then(|s| s.rtol).unwrap_or(1e-8);
+    let mut effects = Vec::new();
+    for (k, e) in raw.effects.iter().enumerate() {
+        let eff = Effect::parse(e).ok_or_else(|| {
+            let known: Vec<&str> = Effect::ALL.iter().map(|e| e.name()).collect();
+            bad(&format!("effects[{k}]"), format!("unknown effect '{e}' (known: elasticity is always on; {})", known.join(", ")))
+        })?;
+        if effects.contains(&eff) {
+            return Err(bad(&format!("effects[{k}]"), format!("effect '{e}' listed twice")));
+        }
+        effects.push(eff);
+    }
+    let fracture = if effects.contains(&Effect::Fracture) {
+        let rf = raw
+            .fracture
+            .as_ref()
+            .ok_or_else(|| bad("fracture", "the scene lists the effect 'fracture' but has no [fracture] table (gamma_t is required)".into()))?;
+        Some(fracture_spec(rf, &ov.fracture, &bad, part_names.as_deref())?)
+    } else {
+        if raw.fracture.is_some() {
+            return Err(bad("fracture", "a [fracture] table, but the scene does not list the effect 'fracture' in 'effects'".into()));
+        }
+        if let Some(o) = ov.fracture.given.first() {
+            return Err(Error::Input(format!(
+                "option {o} belongs to the effect 'fracture', which scene {file} does not list in 'effects'"
+            )));
+        }
+        None
+    };
+    let rtol_default = if fracture.is_some() { 1e-10 } else { 1e-8 };
+    let rtol = raw.solver.as_ref().and_then(|s| s.rtol).unwrap_or(rtol_default);
     if !(rtol > 0.0 && rtol < 1.0) {
         return Err(bad("solver.rtol", format!("must be in (0, 1), got {rtol}")));
     }
@@ -564,6 +725,65 @@ pub fn parse(text: &str, path: &Path, ov: &Overrides) -> Result<Scene> {
         bcs,
         lines,
         rtol,
+        effects,
+        fracture,
+    })
+}
+
+fn fracture_spec(
+    rf: &RawFracture,
+    ov: &FractureOverrides,
+    bad: &dyn Fn(&str, String) -> Error,
+    part_names: Option<&[String]>,
+) -> Result<FractureSpec> {
+    let gamma_t = ov.gamma_t.unwrap_or(rf.gamma_t);
+    if !(gamma_t.is_finite() && gamma_t > 0.0) {
+        return Err(bad("fracture.gamma_t", format!("the limit stretch must be > 0, got {gamma_t}")));
+    }
+    let steps = ov.steps.or(rf.steps).unwrap_or(100);
+    if !(1..=1_000_000).contains(&steps) {
+        return Err(bad("fracture.steps", format!("must be between 1 and 1e6, got {steps}")));
+    }
+    let policy = match ov.policy.clone().or(rf.policy.clone()).as_deref().unwrap_or("most_overloaded") {
+        "most_overloaded" | "one" => BreakPolicy::MostOverloaded,
+        "all" => BreakPolicy::All,
+        o => return Err(bad("fracture.policy", format!("'{o}' is not one of most_overloaded, all"))),
+    };
+    let stencils = match ov.stencils.clone().or(rf.stencils.clone()).as_deref().unwrap_or("crack") {
+        "crack" => StencilUpdate::Crack,
+        "delete" => StencilUpdate::Delete,
+        o => return Err(bad("fracture.stencils", format!("'{o}' is not one of crack, delete"))),
+    };
+    let weibull = match ov.weibull_modulus.or(rf.weibull_modulus) {
+        None => None,
+        Some(m) if m.is_finite() && m > 0.0 => {
+            let seed = ov.weibull_seed.or(rf.weibull_seed).unwrap_or(1);
+            let seed = u64::try_from(seed).map_err(|_| bad("fracture.weibull_seed", format!("must be >= 0, got {seed}")))?;
+            Some(Weibull { modulus: m, seed })
+        }
+        Some(m) => return Err(bad("fracture.weibull_modulus", format!("must be > 0, got {m}"))),
+    };
+    let checkpoint_every = ov.checkpoint_every.or(rf.checkpoint_every).unwrap_or(0);
+    let checkpoint_every = usize::try_from(checkpoint_every)
+        .map_err(|_| bad("fracture.checkpoint_every", format!("must be >= 0, got {checkpoint_every}")))?;
+    let pc_reuse = ov.pc_reuse.or(rf.pc_reuse).unwrap_or(5);
+    let pc_reuse = usize::try_from(pc_reuse).ok().filter(|&n| n >= 1).ok_or_else(|| bad("fracture.pc_reuse", format!("must be >= 1, got {pc_reuse}")))?;
+    let load_part = rf.load_part.clone().unwrap_or_else(|| "top".into());
+    if let Some(names) = part_names {
+        if !names.contains(&load_part) {
+            return Err(bad("fracture.load_part", format!("no boundary part '{load_part}'")));
+        }
+    }
+    Ok(FractureSpec {
+        gamma_t,
+        steps: steps as usize,
+        policy,
+        stencils,
+        weibull,
+        checkpoint_every,
+        load_part,
+        pc_reuse,
+        full_reassembly: ov.full_reassembly.unwrap_or(false),
     })
 }
 

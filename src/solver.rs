@@ -50,58 +50,94 @@ pub struct SolveInfo {
     pub converged_reason: String,
 }
 
-/// Solves `A x = b`. `coords` (block size 2) gives GAMG its rigid-body modes.
+/// A configured KSP for one matrix, reusable across solves (load steps).
+pub struct LinearSolver {
+    ksp: Ksp,
+    strategy: Strategy,
+    // Held so that the near-null space outlives the solves that use it.
+    _null_space: Option<NullSpace>,
+}
+
+impl LinearSolver {
+    /// Sets up the solver for `a`: the strategy's defaults, then the
+    /// options database. `coords` (block size 2) gives GAMG its rigid-body
+    /// modes.
+    pub fn new(a: &Mat, coords: &PVec, strategy: Strategy, rtol: f64) -> Result<LinearSolver> {
+        let ksp = Ksp::new(a)?;
+        let mut null_space = None;
+        match strategy {
+            Strategy::CgGamg => {
+                let ns = NullSpace::rigid_body(coords)?;
+                a.set_near_null_space(&ns)?;
+                null_space = Some(ns);
+                ksp.set_type("cg")?;
+                ksp.set_pc_type("gamg")?;
+            }
+            Strategy::MumpsCholesky => {
+                ksp.set_type("preonly")?;
+                ksp.set_pc_type("cholesky")?;
+                ksp.set_factor_solver("mumps")?;
+            }
+        }
+        // The unpreconditioned norm makes rtol bound the true residual (CG's
+        // default preconditioned norm left 1e-5 true residual at rtol 1e-8).
+        ksp.set_unpreconditioned_norm()?;
+        ksp.set_tolerances(rtol, 10_000)?;
+        ksp.set_from_options()?;
+        Ok(LinearSolver { ksp, strategy, _null_space: null_space })
+    }
+
+    /// Whether the method in use is iterative (a reused preconditioner then
+    /// only costs iterations; with `preonly` it would give a wrong answer).
+    pub fn is_iterative(&self) -> Result<bool> {
+        Ok(self.ksp.ksp_type()? != "preonly")
+    }
+
+    /// Keep (or rebuild at the next solve) the preconditioner.
+    pub fn reuse_preconditioner(&self, reuse: bool) -> Result<()> {
+        Ok(self.ksp.set_reuse_preconditioner(reuse)?)
+    }
+
+    /// Solves `A x = b` for the matrix given at construction (whose values
+    /// may have changed). A diverged solve or a NaN is an error.
+    pub fn solve(&self, a: &Mat, b: &PVec, x: &PVec) -> Result<SolveInfo> {
+        let rep = self.ksp.solve(b, x)?;
+        let ksp_type = self.ksp.ksp_type()?;
+        let pc_type = self.ksp.pc_type()?;
+        let factor_solver = self.ksp.factor_solver()?;
+        if rep.reason < 0 {
+            return Err(Error::Numerical(format!(
+                "the linear solve failed: {} after {} iterations ({ksp_type} + {pc_type}); no result was written",
+                rep.reason_name, rep.iterations
+            )));
+        }
+        let xn = x.norm2()?;
+        if !xn.is_finite() {
+            return Err(Error::Numerical(format!(
+                "the solution contains NaN or Inf ({ksp_type} + {pc_type}, {}); no result was written",
+                rep.reason_name
+            )));
+        }
+        let r = b.duplicate()?;
+        a.mult(x, &r)?;
+        r.axpy(-1.0, b)?;
+        let bn = b.norm2()?;
+        let rn = r.norm2()?;
+        let true_relative_residual = if bn > 0.0 { rn / bn } else { rn };
+        Ok(SolveInfo {
+            strategy: self.strategy,
+            ksp_type,
+            pc_type,
+            factor_solver,
+            iterations: rep.iterations,
+            residual_norm: rep.residual_norm,
+            true_relative_residual,
+            converged_reason: rep.reason_name,
+        })
+    }
+}
+
+/// Solves `A x = b` once (see [`LinearSolver`]).
 pub fn solve(a: &Mat, b: &PVec, x: &PVec, coords: &PVec, strategy: Strategy, rtol: f64) -> Result<SolveInfo> {
-    let ksp = Ksp::new(a)?;
-    match strategy {
-        Strategy::CgGamg => {
-            let ns = NullSpace::rigid_body(coords)?;
-            a.set_near_null_space(&ns)?;
-            ksp.set_type("cg")?;
-            ksp.set_pc_type("gamg")?;
-        }
-        Strategy::MumpsCholesky => {
-            ksp.set_type("preonly")?;
-            ksp.set_pc_type("cholesky")?;
-            ksp.set_factor_solver("mumps")?;
-        }
-    }
-    // The unpreconditioned norm makes rtol bound the true residual (CG's
-    // default preconditioned norm left 1e-5 true residual at rtol 1e-8).
-    ksp.set_unpreconditioned_norm()?;
-    ksp.set_tolerances(rtol, 10_000)?;
-    ksp.set_from_options()?;
-    let rep = ksp.solve(b, x)?;
-    let ksp_type = ksp.ksp_type()?;
-    let pc_type = ksp.pc_type()?;
-    let factor_solver = ksp.factor_solver()?;
-    if rep.reason < 0 {
-        return Err(Error::Numerical(format!(
-            "the linear solve failed: {} after {} iterations ({ksp_type} + {pc_type}); no result was written",
-            rep.reason_name, rep.iterations
-        )));
-    }
-    let xn = x.norm2()?;
-    if !xn.is_finite() {
-        return Err(Error::Numerical(format!(
-            "the solution contains NaN or Inf ({ksp_type} + {pc_type}, {}); no result was written",
-            rep.reason_name
-        )));
-    }
-    let r = b.duplicate()?;
-    a.mult(x, &r)?;
-    r.axpy(-1.0, b)?;
-    let bn = b.norm2()?;
-    let rn = r.norm2()?;
-    let true_relative_residual = if bn > 0.0 { rn / bn } else { rn };
-    Ok(SolveInfo {
-        strategy,
-        ksp_type,
-        pc_type,
-        factor_solver,
-        iterations: rep.iterations,
-        residual_norm: rep.residual_norm,
-        true_relative_residual,
-        converged_reason: rep.reason_name,
-    })
+    LinearSolver::new(a, coords, strategy, rtol)?.solve(a, b, x)
 }

@@ -2,6 +2,8 @@
 //! place only when the whole run has succeeded, so a failed run leaves no
 //! half-written result.
 
+pub mod plot;
+pub mod raster;
 pub mod vtk;
 
 use crate::error::{Error, Result};

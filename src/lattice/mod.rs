@@ -49,6 +49,10 @@ pub enum StencilKind {
     /// Type-II whose MLS denominator vanished (nearly collinear 4 nodes):
     /// falls back to the CST of its larger triangle.
     MlsFallback,
+    /// A bond left with no intact triangle by fracture: only its normal
+    /// spring acts, on the stretch of its own two particles (central force,
+    /// rotation invariant); no strain is computed across the crack.
+    Central,
 }
 
 /// The particles whose displacements a bond's strain depends on.
@@ -236,6 +240,21 @@ impl Lattice {
         (self.bonds.len() - n2, n2)
     }
 
+    /// The three bonds (edges) of every triangle.
+    pub fn triangle_bonds(&self) -> Vec<[u32; 3]> {
+        let mut tb = vec![[NONE; 3]; self.triangles.len()];
+        let mut fill = vec![0usize; self.triangles.len()];
+        for (k, b) in self.bonds.iter().enumerate() {
+            for &t in &b.triangles {
+                if t != NONE {
+                    tb[t as usize][fill[t as usize]] = k as u32;
+                    fill[t as usize] += 1;
+                }
+            }
+        }
+        tb
+    }
+
     /// Type-II bonds whose MLS stencil was degenerate and fell back to a triangle.
     pub fn mls_fallbacks(&self) -> usize {
         self.stencils
@@ -267,6 +286,22 @@ impl Lattice {
             nn[b.j as usize] = nn[b.j as usize].min(l);
         }
         nn.iter().sum::<f64>() / nn.len() as f64
+    }
+}
+
+/// The stencil of bond `b` when only its triangles marked in `intact` may be
+/// used (fracture: a triangle with a broken edge is no longer material):
+/// both intact gives the normal stencil, one gives that triangle's CST, none
+/// gives [`StencilKind::Central`].
+pub fn stencil_with_intact(points: &[[f64; 2]], b: &Bond, intact: [bool; 2]) -> Stencil {
+    let has = [b.opposite[0] != NONE && intact[0], b.opposite[1] != NONE && intact[1]];
+    match has {
+        [true, true] => stencil_of(points, b),
+        [true, false] | [false, true] => {
+            let k = if has[0] { b.opposite[0] } else { b.opposite[1] };
+            Stencil { nodes: [b.i, b.j, k, NONE], len: 3, kind: StencilKind::Triangle }
+        }
+        [false, false] => Stencil { nodes: [b.i, b.j, NONE, NONE], len: 2, kind: StencilKind::Central },
     }
 }
 

@@ -40,6 +40,14 @@ impl Ksp {
         Ok(pc)
     }
 
+    /// Keeps the current preconditioner when the matrix values change
+    /// (`true`), or rebuilds it at the next solve (`false`).
+    pub fn set_reuse_preconditioner(&self, reuse: bool) -> Result<()> {
+        let flag = if reuse { sys::PETSC_TRUE } else { sys::PETSC_FALSE };
+        // SAFETY: valid KSP.
+        check(unsafe { sys::KSPSetReusePreconditioner(self.raw, flag) }, "KSPSetReusePreconditioner")
+    }
+
     /// Sets the Krylov method (`cg`, `preonly`, ...).
     pub fn set_type(&self, t: &str) -> Result<()> {
         let t = cstring(t, "KSPSetType")?;

@@ -103,6 +103,12 @@ impl Mat {
         Ok(Mat { raw })
     }
 
+    /// Copies the values of `other` (same nonzero pattern) into `self`.
+    pub fn copy_from(&self, other: &Mat) -> Result<()> {
+        // SAFETY: both valid, same layout and pattern (checked by PETSc).
+        check(unsafe { sys::MatCopy(other.raw, self.raw, sys::SAME_NONZERO_PATTERN) }, "MatCopy")
+    }
+
     /// `y = A x`.
     pub fn mult(&self, x: &PVec, y: &PVec) -> Result<()> {
         // SAFETY: valid objects of matching layout.

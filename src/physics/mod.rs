@@ -6,6 +6,7 @@
 //! deformation `(u_n, u_s)`; its stiffness is `D^T diag(k_n, k_s) D` (paper
 //! Eq. 17 for DLSM with `D = T B`, Eq. 18 for CLSM with `D = T^`).
 
+pub mod fracture;
 pub mod springs;
 pub mod stiffness;
 pub mod strain;

@@ -1,0 +1,7 @@
+//! The fracture effect: quasi-static load stepping with bond breaking.
+//! `crack` holds the state and rules (no PETSc); `run` drives the solves.
+
+pub mod crack;
+pub mod run;
+
+pub use crack::{Change, Checkpoint, Crack};

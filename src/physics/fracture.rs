@@ -1,0 +1,87 @@
+//! Bond failure: the tension criterion (paper Eq. 30, with SCENES.md's sign
+//! convention) and heterogeneous strength.
+
+/// A bond breaks when its normal deformation exceeds its limit stretch:
+/// `u_n > gamma` (stretch positive). Equality does not break it.
+pub fn breaks(u_n: f64, gamma: f64) -> bool {
+    u_n > gamma
+}
+
+/// How far a bond is past its limit: `u_n / gamma` (> 1 means broken).
+pub fn overload(u_n: f64, gamma: f64) -> f64 {
+    u_n / gamma
+}
+
+/// Gamma function for x > 0 (Lanczos, g = 7, 9 terms; relative error
+/// below 1e-13 on [0.5, 20]).
+pub fn gamma_fn(x: f64) -> f64 {
+    const G: f64 = 7.0;
+    const C: [f64; 9] = [
+        0.999_999_999_999_809_9,
+        676.520_368_121_885_1,
+        -1_259.139_216_722_402_8,
+        771.323_428_777_653_1,
+        -176.615_029_162_140_6,
+        12.507_343_278_686_905,
+        -0.138_571_095_265_720_12,
+        9.984_369_578_019_572e-6,
+        1.505_632_735_149_311_6e-7,
+    ];
+    if x < 0.5 {
+        return std::f64::consts::PI / ((std::f64::consts::PI * x).sin() * gamma_fn(1.0 - x));
+    }
+    let x = x - 1.0;
+    let mut a = C[0];
+    let t = x + G + 0.5;
+    for (i, c) in C.iter().enumerate().skip(1) {
+        a += c / (x + i as f64);
+    }
+    (2.0 * std::f64::consts::PI).sqrt() * t.powf(x + 0.5) * (-t).exp() * a
+}
+
+/// A Weibull-distributed strength with modulus `m` and mean `mean`, from a
+/// uniform draw `u` in [0, 1): scale `mean / Gamma(1 + 1/m)`, inverse CDF
+/// `scale (-ln(1 - u))^(1/m)`.
+pub fn weibull_strength(mean: f64, m: f64, u: f64) -> f64 {
+    let scale = mean / gamma_fn(1.0 + 1.0 / m);
+    scale * (-(1.0 - u).ln()).powf(1.0 / m)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lattice::rng::Rng;
+
+    #[test]
+    fn breaks_exactly_past_the_threshold() {
+        let g = 3e-4;
+        assert!(!breaks(g, g), "at the threshold the bond holds");
+        assert!(!breaks(g * (1.0 - f64::EPSILON), g));
+        assert!(breaks(g * (1.0 + 2.0 * f64::EPSILON), g));
+        assert!(!breaks(-1.0, g), "compression never breaks a bond");
+    }
+
+    #[test]
+    fn gamma_function_values() {
+        assert!((gamma_fn(1.0) - 1.0).abs() < 1e-13);
+        assert!((gamma_fn(5.0) - 24.0).abs() < 1e-11);
+        assert!((gamma_fn(0.5) - std::f64::consts::PI.sqrt()).abs() < 1e-13);
+        assert!((gamma_fn(1.5) - 0.5 * std::f64::consts::PI.sqrt()).abs() < 1e-13);
+    }
+
+    /// Sample mean and the median of the draw match the distribution's.
+    #[test]
+    fn weibull_mean_and_median() {
+        let (mean, m) = (3e-4, 4.0);
+        let mut r = Rng::new(9);
+        let n = 200_000;
+        let mut v: Vec<f64> = (0..n).map(|_| weibull_strength(mean, m, r.uniform())).collect();
+        let avg = v.iter().sum::<f64>() / n as f64;
+        // CV of Weibull(m = 4) is 0.28: standard error 0.28 / sqrt(n) = 6e-4.
+        assert!((avg / mean - 1.0).abs() < 4e-3, "mean {avg}");
+        v.sort_by(f64::total_cmp);
+        let median = v[n / 2];
+        let exact = mean / gamma_fn(1.25) * std::f64::consts::LN_2.powf(0.25);
+        assert!((median / exact - 1.0).abs() < 5e-3);
+    }
+}
