@@ -51,11 +51,6 @@ pub fn bond_kernel(lattice: &Lattice, b: usize, model: Model) -> BondKernel {
                     let g = mls_gradients(&p, xm).expect("MLS stencil checked at lattice construction");
                     dlsm_operator(pi, pj, &g)
                 }
-                StencilKind::Central => {
-                    let mut op = clsm_operator(pi, pj);
-                    op.d[1] = [0.0; 8];
-                    op
-                }
                 StencilKind::Triangle | StencilKind::MlsFallback => {
                     let p = [pt(s.nodes[0]), pt(s.nodes[1]), pt(s.nodes[2])];
                     let g = cst_gradients(&p).expect("triangles checked at lattice construction");

@@ -153,7 +153,10 @@ pub fn segment_forces(a: [f64; 2], b: [f64; 2], t: &Profile) -> (f64, f64) {
 /// The constraints must remove every rigid-body mode (two translations and
 /// the rotation); otherwise the stiffness matrix is singular.
 pub fn check_rigid_modes(lattice: &Lattice, cs: &[Constraint]) -> Result<()> {
-    let dofs: Vec<([f64; 2], usize)> = cs.iter().map(|c| (lattice.points[c.particle as usize], c.component)).collect();
+    let dofs: Vec<([f64; 2], usize)> = cs
+        .iter()
+        .map(|c| (lattice.points[c.particle as usize], c.component))
+        .collect();
     match free_rigid_mode(&dofs) {
         Some(m) => Err(Error::Input(format!(
             "insufficient supports: the prescribed displacements ({} constrained dofs) leave the rigid-body {m} free, so the stiffness matrix would be singular",
@@ -175,8 +178,13 @@ pub fn free_rigid_mode(dofs: &[([f64; 2], usize)]) -> Option<&'static str> {
     // Gram matrix of the three modes on the constrained dofs, coordinates
     // centred and scaled for conditioning.
     let n = dofs.len() as f64;
-    let c = dofs.iter().fold([0.0; 2], |s, (p, _)| [s[0] + p[0] / n, s[1] + p[1] / n]);
-    let scale = dofs.iter().map(|(p, _)| (p[0] - c[0]).hypot(p[1] - c[1])).fold(0.0, f64::max);
+    let c = dofs
+        .iter()
+        .fold([0.0; 2], |s, (p, _)| [s[0] + p[0] / n, s[1] + p[1] / n]);
+    let scale = dofs
+        .iter()
+        .map(|(p, _)| (p[0] - c[0]).hypot(p[1] - c[1]))
+        .fold(0.0, f64::max);
     if scale == 0.0 {
         return Some("rotation");
     }
@@ -190,7 +198,8 @@ pub fn free_rigid_mode(dofs: &[([f64; 2], usize)]) -> Option<&'static str> {
             }
         }
     }
-    let det = g[0][0] * (g[1][1] * g[2][2] - g[1][2] * g[2][1]) - g[0][1] * (g[1][0] * g[2][2] - g[1][2] * g[2][0])
+    let det = g[0][0] * (g[1][1] * g[2][2] - g[1][2] * g[2][1])
+        - g[0][1] * (g[1][0] * g[2][2] - g[1][2] * g[2][0])
         + g[0][2] * (g[1][0] * g[2][1] - g[1][1] * g[2][0]);
     let tr = g[0][0] + g[1][1] + g[2][2];
     (det <= 1e-12 * tr * tr * tr).then_some("rotation")

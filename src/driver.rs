@@ -93,11 +93,21 @@ impl Setup {
         let n_own = (self.own.end - self.own.start) as usize;
         let (d_nnz, o_nnz) = assembly::preallocation(&self.lattice, &self.map, self.rank, self.scene.model);
         let k = Mat::aij_preallocated(2 * n_own, 2, &d_nnz, &o_nnz)?;
-        assembly::assemble(&self.lattice, &self.map, self.rank, self.scene.model, self.sp, broken, &mut PetscSink(&k))?;
+        assembly::assemble(
+            &self.lattice,
+            &self.map,
+            self.rank,
+            self.scene.model,
+            self.sp,
+            broken,
+            &mut PetscSink(&k),
+        )?;
         k.assemble()?;
         let (mallocs, _) = k.assembly_info()?;
         if mallocs > 0.0 {
-            return Err(Error::Numerical(format!("assembly needed {mallocs} mallocs: the preallocation is wrong (a bug)")));
+            return Err(Error::Numerical(format!(
+                "assembly needed {mallocs} mallocs: the preallocation is wrong (a bug)"
+            )));
         }
         Ok(k)
     }
@@ -122,7 +132,15 @@ impl Setup {
     /// The linear system at load factor `lambda`: `a = k` with the scene's
     /// prescribed displacements (times lambda) and the `held` particles
     /// eliminated symmetrically, `b` = lambda times the nodal forces.
-    pub(crate) fn system(&self, k: &Mat, a: &Mat, b: &PVec, lambda: f64, held: &[(u32, [f64; 2])], diag: f64) -> Result<()> {
+    pub(crate) fn system(
+        &self,
+        k: &Mat,
+        a: &Mat,
+        b: &PVec,
+        lambda: f64,
+        held: &[(u32, [f64; 2])],
+        diag: f64,
+    ) -> Result<()> {
         a.copy_from(k)?;
         let x0 = b.duplicate()?;
         let own = self.own.clone();
@@ -205,7 +223,11 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
         .or_else(|| settings.restart.clone())
         .unwrap_or_else(|| PathBuf::from("out").join(&scene.name));
     // Check the output directory before any work is done.
-    let staged = if rank == 0 { Some(Staged::new(&out_dir)?) } else { None };
+    let staged = if rank == 0 {
+        Some(Staged::new(&out_dir)?)
+    } else {
+        None
+    };
     let mut times = Vec::new();
 
     // Lattice: every rank builds the same lattice (deterministic for a seed).
@@ -271,14 +293,19 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
     match plan(&setup.scene) {
         Plan::Elastic => {
             if setup.restart.is_some() {
-                return Err(Error::Input("-restart needs a scene with the effect 'fracture'".into()));
+                return Err(Error::Input(
+                    "-restart needs a scene with the effect 'fracture'".into(),
+                ));
             }
             run_elastic(setup, staged)?
         }
         Plan::Fracture => crate::fracture::run::run(world, setup, staged)?,
     }
     if Options::unused_count()? > 0 && rank == 0 {
-        println!("dlsm-petsc: warning: {} option(s) were given but never used (misspelt?):", Options::unused_count()?);
+        println!(
+            "dlsm-petsc: warning: {} option(s) were given but never used (misspelt?):",
+            Options::unused_count()?
+        );
         Options::report_unused()?;
     }
     Ok(())
@@ -311,7 +338,13 @@ fn run_elastic(mut setup: Setup, staged: Option<Staged>) -> Result<()> {
         let scene = &setup.scene;
         let lattice = &setup.lattice;
         let energy = assembly::strain_energy(lattice, scene.model, setup.sp, &u);
-        let work: f64 = setup.loading.forces.iter().zip(&u).map(|(f, u)| f[0] * u[0] + f[1] * u[1]).sum();
+        let work: f64 = setup
+            .loading
+            .forces
+            .iter()
+            .zip(&u)
+            .map(|(f, u)| f[0] * u[0] + f[1] * u[1])
+            .sum();
         write_outputs(&mut staged, scene, lattice, setup.sp, &u)?;
         setup.times.push(("output", t.elapsed().as_secs_f64()));
         setup.times.push(("total", setup.t_total.elapsed().as_secs_f64()));
@@ -322,7 +355,11 @@ fn run_elastic(mut setup: Setup, staged: Option<Staged>) -> Result<()> {
             writeln!(w)
         })?;
         let files = staged.commit()?;
-        println!("dlsm-petsc: strain energy {energy:.6e}, wrote {} files to {}", files.len(), setup.out_dir.display());
+        println!(
+            "dlsm-petsc: strain energy {energy:.6e}, wrote {} files to {}",
+            files.len(),
+            setup.out_dir.display()
+        );
     }
     Ok(())
 }
@@ -333,7 +370,10 @@ pub(crate) fn solve_line(info: &SolveInfo) -> String {
         "dlsm-petsc: {} + {}{}: {} after {} iterations, true relative residual {:.2e}",
         info.ksp_type,
         info.pc_type,
-        info.factor_solver.as_ref().map(|s| format!(" ({s})")).unwrap_or_default(),
+        info.factor_solver
+            .as_ref()
+            .map(|s| format!(" ({s})"))
+            .unwrap_or_default(),
         info.converged_reason,
         info.iterations,
         info.true_relative_residual
@@ -433,6 +473,7 @@ fn write_outputs(
                 bond_type: &types,
                 normal_force: &normal,
                 shear_force: &shear,
+                damage: None,
             },
         )
     })

@@ -35,16 +35,52 @@ pub const OPTIONS: &[(&str, &str, &str)] = &[
         "support variant of the scene (e.g. clamped | paper for beam_bending)",
     ),
     ("-out", "out/CASE", "output directory"),
-    ("-gamma_t", "scene's", "fracture: limit normal deformation of a bond (m), > 0"),
-    ("-fracture_steps", "scene's (100)", "fracture: number of load steps"),
-    ("-fracture_policy", "scene's (most_overloaded)", "fracture: most_overloaded | all"),
-    ("-fracture_stencils", "scene's (crack)", "fracture: crack (stencils stop at the crack) | delete (only the bond goes)"),
-    ("-weibull_modulus", "none", "fracture: Weibull modulus of per-bond strength (mean gamma_t)"),
+    (
+        "-gamma_t",
+        "scene's",
+        "fracture: limit normal deformation of a bond (m), > 0",
+    ),
+    (
+        "-fracture_steps",
+        "scene's (100)",
+        "fracture: number of load steps",
+    ),
+    (
+        "-fracture_policy",
+        "scene's (most_overloaded)",
+        "fracture: most_overloaded | all",
+    ),
+    (
+        "-fracture_stencils",
+        "scene's (crack)",
+        "fracture: crack (stencils stop at the crack) | delete (only the bond goes)",
+    ),
+    (
+        "-weibull_modulus",
+        "none",
+        "fracture: Weibull modulus of per-bond strength (mean gamma_t)",
+    ),
     ("-weibull_seed", "1", "fracture: seed of the strength draw"),
-    ("-checkpoint_every", "0", "fracture: write a checkpoint every N steps (0: never)"),
-    ("-fracture_pc_reuse", "5", "fracture: reuse the preconditioner for at most N solves"),
-    ("-fracture_full_reassembly", "false", "fracture: re-assemble everything after each break (for comparison)"),
-    ("-restart", "none", "fracture: continue from the checkpoint in this output directory"),
+    (
+        "-checkpoint_every",
+        "0",
+        "fracture: write a checkpoint every N steps (0: never)",
+    ),
+    (
+        "-fracture_pc_reuse",
+        "5",
+        "fracture: reuse the preconditioner for at most N solves",
+    ),
+    (
+        "-fracture_full_reassembly",
+        "false",
+        "fracture: re-assemble everything after each break (for comparison)",
+    ),
+    (
+        "-restart",
+        "none",
+        "fracture: continue from the checkpoint in this output directory",
+    ),
 ];
 
 /// What the command line asked for.
@@ -99,7 +135,10 @@ pub fn read() -> Result<Settings> {
             weibull_seed: number::<i64>("-weibull_seed")?,
             checkpoint_every: number::<i64>("-checkpoint_every")?,
             pc_reuse: number::<i64>("-fracture_pc_reuse")?,
-            full_reassembly: opt("-fracture_full_reassembly", Options::bool("-fracture_full_reassembly"))?,
+            full_reassembly: opt(
+                "-fracture_full_reassembly",
+                Options::bool("-fracture_full_reassembly"),
+            )?,
             given: Vec::new(),
         },
     };
@@ -125,7 +164,12 @@ pub fn read() -> Result<Settings> {
     if case.is_empty() {
         return Err(Error::Input("option -case needs a value".into()));
     }
-    Ok(Settings { case, overrides, out, restart })
+    Ok(Settings {
+        case,
+        overrides,
+        out,
+        restart,
+    })
 }
 
 /// Our part of `-help`, in PETSc's layout.

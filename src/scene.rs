@@ -679,22 +679,37 @@ pub fn parse(text: &str, path: &Path, ov: &Overrides) -> Result<Scene> {
     for (k, e) in raw.effects.iter().enumerate() {
         let eff = Effect::parse(e).ok_or_else(|| {
             let known: Vec<&str> = Effect::ALL.iter().map(|e| e.name()).collect();
-            bad(&format!("effects[{k}]"), format!("unknown effect '{e}' (known: elasticity is always on; {})", known.join(", ")))
+            bad(
+                &format!("effects[{k}]"),
+                format!(
+                    "unknown effect '{e}' (known: elasticity is always on; {})",
+                    known.join(", ")
+                ),
+            )
         })?;
         if effects.contains(&eff) {
-            return Err(bad(&format!("effects[{k}]"), format!("effect '{e}' listed twice")));
+            return Err(bad(
+                &format!("effects[{k}]"),
+                format!("effect '{e}' listed twice"),
+            ));
         }
         effects.push(eff);
     }
     let fracture = if effects.contains(&Effect::Fracture) {
-        let rf = raw
-            .fracture
-            .as_ref()
-            .ok_or_else(|| bad("fracture", "the scene lists the effect 'fracture' but has no [fracture] table (gamma_t is required)".into()))?;
+        let rf = raw.fracture.as_ref().ok_or_else(|| {
+            bad(
+                "fracture",
+                "the scene lists the effect 'fracture' but has no [fracture] table (gamma_t is required)"
+                    .into(),
+            )
+        })?;
         Some(fracture_spec(rf, &ov.fracture, &bad, part_names.as_deref())?)
     } else {
         if raw.fracture.is_some() {
-            return Err(bad("fracture", "a [fracture] table, but the scene does not list the effect 'fracture' in 'effects'".into()));
+            return Err(bad(
+                "fracture",
+                "a [fracture] table, but the scene does not list the effect 'fracture' in 'effects'".into(),
+            ));
         }
         if let Some(o) = ov.fracture.given.first() {
             return Err(Error::Input(format!(
@@ -738,40 +753,79 @@ fn fracture_spec(
 ) -> Result<FractureSpec> {
     let gamma_t = ov.gamma_t.unwrap_or(rf.gamma_t);
     if !(gamma_t.is_finite() && gamma_t > 0.0) {
-        return Err(bad("fracture.gamma_t", format!("the limit stretch must be > 0, got {gamma_t}")));
+        return Err(bad(
+            "fracture.gamma_t",
+            format!("the limit stretch must be > 0, got {gamma_t}"),
+        ));
     }
     let steps = ov.steps.or(rf.steps).unwrap_or(100);
     if !(1..=1_000_000).contains(&steps) {
-        return Err(bad("fracture.steps", format!("must be between 1 and 1e6, got {steps}")));
+        return Err(bad(
+            "fracture.steps",
+            format!("must be between 1 and 1e6, got {steps}"),
+        ));
     }
-    let policy = match ov.policy.clone().or(rf.policy.clone()).as_deref().unwrap_or("most_overloaded") {
+    let policy = match ov
+        .policy
+        .clone()
+        .or(rf.policy.clone())
+        .as_deref()
+        .unwrap_or("most_overloaded")
+    {
         "most_overloaded" | "one" => BreakPolicy::MostOverloaded,
         "all" => BreakPolicy::All,
-        o => return Err(bad("fracture.policy", format!("'{o}' is not one of most_overloaded, all"))),
+        o => {
+            return Err(bad(
+                "fracture.policy",
+                format!("'{o}' is not one of most_overloaded, all"),
+            ))
+        }
     };
-    let stencils = match ov.stencils.clone().or(rf.stencils.clone()).as_deref().unwrap_or("crack") {
+    let stencils = match ov
+        .stencils
+        .clone()
+        .or(rf.stencils.clone())
+        .as_deref()
+        .unwrap_or("crack")
+    {
         "crack" => StencilUpdate::Crack,
         "delete" => StencilUpdate::Delete,
-        o => return Err(bad("fracture.stencils", format!("'{o}' is not one of crack, delete"))),
+        o => {
+            return Err(bad(
+                "fracture.stencils",
+                format!("'{o}' is not one of crack, delete"),
+            ))
+        }
     };
     let weibull = match ov.weibull_modulus.or(rf.weibull_modulus) {
         None => None,
         Some(m) if m.is_finite() && m > 0.0 => {
             let seed = ov.weibull_seed.or(rf.weibull_seed).unwrap_or(1);
-            let seed = u64::try_from(seed).map_err(|_| bad("fracture.weibull_seed", format!("must be >= 0, got {seed}")))?;
+            let seed = u64::try_from(seed)
+                .map_err(|_| bad("fracture.weibull_seed", format!("must be >= 0, got {seed}")))?;
             Some(Weibull { modulus: m, seed })
         }
         Some(m) => return Err(bad("fracture.weibull_modulus", format!("must be > 0, got {m}"))),
     };
     let checkpoint_every = ov.checkpoint_every.or(rf.checkpoint_every).unwrap_or(0);
-    let checkpoint_every = usize::try_from(checkpoint_every)
-        .map_err(|_| bad("fracture.checkpoint_every", format!("must be >= 0, got {checkpoint_every}")))?;
+    let checkpoint_every = usize::try_from(checkpoint_every).map_err(|_| {
+        bad(
+            "fracture.checkpoint_every",
+            format!("must be >= 0, got {checkpoint_every}"),
+        )
+    })?;
     let pc_reuse = ov.pc_reuse.or(rf.pc_reuse).unwrap_or(5);
-    let pc_reuse = usize::try_from(pc_reuse).ok().filter(|&n| n >= 1).ok_or_else(|| bad("fracture.pc_reuse", format!("must be >= 1, got {pc_reuse}")))?;
+    let pc_reuse = usize::try_from(pc_reuse)
+        .ok()
+        .filter(|&n| n >= 1)
+        .ok_or_else(|| bad("fracture.pc_reuse", format!("must be >= 1, got {pc_reuse}")))?;
     let load_part = rf.load_part.clone().unwrap_or_else(|| "top".into());
     if let Some(names) = part_names {
         if !names.contains(&load_part) {
-            return Err(bad("fracture.load_part", format!("no boundary part '{load_part}'")));
+            return Err(bad(
+                "fracture.load_part",
+                format!("no boundary part '{load_part}'"),
+            ));
         }
     }
     Ok(FractureSpec {

@@ -84,7 +84,11 @@ impl LinearSolver {
         ksp.set_unpreconditioned_norm()?;
         ksp.set_tolerances(rtol, 10_000)?;
         ksp.set_from_options()?;
-        Ok(LinearSolver { ksp, strategy, _null_space: null_space })
+        Ok(LinearSolver {
+            ksp,
+            strategy,
+            _null_space: null_space,
+        })
     }
 
     /// Whether the method in use is iterative (a reused preconditioner then

@@ -34,6 +34,8 @@ pub struct Crack {
     tri_bonds: Vec<[u32; 3]>,
     /// Bonds in the order they broke, with the load step.
     pub order: Vec<(usize, u32)>,
+    /// Bonds detached because no intact triangle was left around them.
+    pub detached: Vec<(usize, u32)>,
     /// Per particle: taken out of the solve (held at `frozen_at`).
     pub frozen: Vec<bool>,
     /// Displacement a frozen particle is held at.
@@ -51,7 +53,9 @@ impl Crack {
             None => vec![spec.gamma_t; nb],
             Some(w) => {
                 let mut r = Rng::new(w.seed ^ 0xB0_4D5);
-                (0..nb).map(|_| weibull_strength(spec.gamma_t, w.modulus, r.uniform())).collect()
+                (0..nb)
+                    .map(|_| weibull_strength(spec.gamma_t, w.modulus, r.uniform()))
+                    .collect()
             }
         };
         Crack {
@@ -60,6 +64,7 @@ impl Crack {
             triangle_intact: vec![true; lattice.triangles.len()],
             tri_bonds: lattice.triangle_bonds(),
             order: Vec::new(),
+            detached: Vec::new(),
             frozen: vec![false; lattice.points.len()],
             frozen_at: vec![[0.0; 2]; lattice.points.len()],
             mode: spec.stencils,
@@ -110,10 +115,15 @@ impl Crack {
 
     /// Breaks bond `b` at load step `step`: removes it and, in crack mode,
     /// moves every bond whose stencil used one of its triangles onto what is
-    /// left (`stencil_with_intact`). Returns the matrix changes.
+    /// left (`stencil_with_intact`); a bond with no intact triangle left is
+    /// detached (removed, listed in `detached`). Returns the matrix changes.
     pub fn break_bond(&mut self, lattice: &mut Lattice, b: usize, step: usize) -> Vec<Change> {
         assert!(!self.broken[b], "bond {b} broken twice");
-        let mut changes = vec![Change { bond: b, old: bond_kernel(lattice, b, self.model), new: None }];
+        let mut changes = vec![Change {
+            bond: b,
+            old: bond_kernel(lattice, b, self.model),
+            new: None,
+        }];
         self.broken[b] = true;
         self.order.push((step, b as u32));
         for &t in &lattice.bonds[b].triangles {
@@ -130,12 +140,29 @@ impl Crack {
                     continue;
                 }
                 let bond = lattice.bonds[e];
-                let intact = bond.triangles.map(|tt| tt != NONE && self.triangle_intact[tt as usize]);
-                let s = stencil_with_intact(&lattice.points, &bond, intact);
-                if s != lattice.stencils[e] {
-                    let old = bond_kernel(lattice, e, self.model);
-                    lattice.stencils[e] = s;
-                    changes.push(Change { bond: e, old, new: Some(bond_kernel(lattice, e, self.model)) });
+                let intact = bond
+                    .triangles
+                    .map(|tt| tt != NONE && self.triangle_intact[tt as usize]);
+                match stencil_with_intact(&lattice.points, &bond, intact) {
+                    Some(s) if s == lattice.stencils[e] => {}
+                    Some(s) => {
+                        let old = bond_kernel(lattice, e, self.model);
+                        lattice.stencils[e] = s;
+                        changes.push(Change {
+                            bond: e,
+                            old,
+                            new: Some(bond_kernel(lattice, e, self.model)),
+                        });
+                    }
+                    None => {
+                        changes.push(Change {
+                            bond: e,
+                            old: bond_kernel(lattice, e, self.model),
+                            new: None,
+                        });
+                        self.broken[e] = true;
+                        self.detached.push((step, e as u32));
+                    }
                 }
             }
         }
@@ -148,7 +175,12 @@ impl Crack {
     /// stiffness block has lost rank (e.g. held by one central spring).
     /// Newly found ones are marked frozen at their displacement in `u`;
     /// returns the clusters found (each a list of particles).
-    pub fn freeze_floating(&mut self, lattice: &Lattice, constraints: &[Constraint], u: &[[f64; 2]]) -> Vec<Vec<u32>> {
+    pub fn freeze_floating(
+        &mut self,
+        lattice: &Lattice,
+        constraints: &[Constraint],
+        u: &[[f64; 2]],
+    ) -> Vec<Vec<u32>> {
         let n = lattice.points.len();
         let mut parent: Vec<u32> = (0..n as u32).collect();
         fn find(p: &mut [u32], mut x: u32) -> u32 {
@@ -210,9 +242,17 @@ impl Crack {
                 tr <= 0.0 || lmin <= 1e-10 * tr || det <= 0.0
             };
             let cluster: Vec<u32> = if free_rigid_mode(&dofs_of[r]).is_some() {
-                comp[r].iter().copied().filter(|&p| !self.frozen[p as usize]).collect()
+                comp[r]
+                    .iter()
+                    .copied()
+                    .filter(|&p| !self.frozen[p as usize])
+                    .collect()
             } else {
-                comp[r].iter().copied().filter(|&p| !self.frozen[p as usize] && weak_single(p)).collect()
+                comp[r]
+                    .iter()
+                    .copied()
+                    .filter(|&p| !self.frozen[p as usize] && weak_single(p))
+                    .collect()
             };
             if !cluster.is_empty() {
                 for &p in &cluster {
@@ -270,7 +310,11 @@ mod tests {
     }
 
     fn lattice() -> Lattice {
-        let d = Domain { outer: Rect::from_array([0.0, 0.0, 10.0, 5.0]), holes: vec![], notches: vec![] };
+        let d = Domain {
+            outer: Rect::from_array([0.0, 0.0, 10.0, 5.0]),
+            holes: vec![],
+            notches: vec![],
+        };
         Lattice::generate(&d, 1.0, Structure::C, 4).unwrap()
     }
 
@@ -282,7 +326,10 @@ mod tests {
         let mut c = Crack::new(&l, &spec(), Model::Dlsm);
         let b = (0..l.bonds.len()).find(|&b| l.bonds[b].is_type2()).unwrap();
         let changes = c.break_bond(&mut l, b, 1);
-        assert!(changes.len() >= 3, "the bond and its 4 triangle neighbours change");
+        assert!(
+            changes.len() >= 3,
+            "the bond and its 4 triangle neighbours change"
+        );
         for e in 0..l.bonds.len() {
             if c.broken[e] {
                 continue;
@@ -294,7 +341,10 @@ mod tests {
                     // That triangle's opposite vertex is not in the stencil.
                     let o = bond.opposite[k];
                     let other = bond.opposite[1 - k];
-                    assert!(!s.ids()[2..].contains(&o) || o == other, "bond {e} still uses broken triangle {t}");
+                    assert!(
+                        !s.ids()[2..].contains(&o) || o == other,
+                        "bond {e} still uses broken triangle {t}"
+                    );
                     assert_ne!(s.kind, StencilKind::Mls);
                 }
             }
@@ -330,20 +380,40 @@ mod tests {
     fn isolated_particle_is_frozen() {
         let mut l = lattice();
         let mut c = Crack::new(&l, &spec(), Model::Dlsm);
-        let p = (0..l.points.len() as u32).find(|&p| l.points[p as usize][0] > 4.0 && l.points[p as usize][1] > 2.0).unwrap();
-        let around: Vec<usize> = (0..l.bonds.len()).filter(|&b| l.bonds[b].i == p || l.bonds[b].j == p).collect();
+        let p = (0..l.points.len() as u32)
+            .find(|&p| l.points[p as usize][0] > 4.0 && l.points[p as usize][1] > 2.0)
+            .unwrap();
+        let around: Vec<usize> = (0..l.bonds.len())
+            .filter(|&b| l.bonds[b].i == p || l.bonds[b].j == p)
+            .collect();
         for b in around {
             c.break_bond(&mut l, b, 1);
         }
         let cs: Vec<Constraint> = (0..l.points.len() as u32)
             .filter(|&q| l.points[q as usize][0] == 0.0)
-            .flat_map(|q| [Constraint { particle: q, component: 0, value: 0.0 }, Constraint { particle: q, component: 1, value: 0.0 }])
+            .flat_map(|q| {
+                [
+                    Constraint {
+                        particle: q,
+                        component: 0,
+                        value: 0.0,
+                    },
+                    Constraint {
+                        particle: q,
+                        component: 1,
+                        value: 0.0,
+                    },
+                ]
+            })
             .collect();
         let u = vec![[0.0; 2]; l.points.len()];
         let found = c.freeze_floating(&l, &cs, &u);
         assert!(found.iter().any(|cl| cl.contains(&p)), "{found:?}");
         assert!(c.frozen[p as usize]);
-        assert_eq!(c.frozen.iter().filter(|f| **f).count(), found.iter().map(|c| c.len()).sum::<usize>());
+        assert_eq!(
+            c.frozen.iter().filter(|f| **f).count(),
+            found.iter().map(|c| c.len()).sum::<usize>()
+        );
         assert!(c.frozen.iter().filter(|f| **f).count() < 5);
     }
 }

@@ -1,8 +1,559 @@
-//! Placeholder.
-use crate::driver::Setup;
-use crate::error::Result;
+//! The fracture runner: ramp the prescribed loads in equal steps; at each
+//! step solve, break what the criterion says, update the matrix in place,
+//! take floating fragments out, and solve the same step again until no bond
+//! breaks. Then record the step (load.csv), and now and then a frame, a
+//! stage picture and a checkpoint.
+
+use super::crack::{Change, Checkpoint, Crack};
+use crate::assembly::{self, add_kernel, bond_kernel};
+use crate::driver::{mean_diagonal, solve_line, summary_json, PetscSink, Setup};
+use crate::error::{Error, Result};
+use crate::io::plot::{crack_picture, line_plot, Series};
+use crate::io::vtk::{write_pvd, write_vtu, VtuData};
 use crate::io::Staged;
-/// Runs the fracture effect.
-pub(crate) fn run(_w: &mpi::topology::SimpleCommunicator, _s: Setup, _st: Option<Staged>) -> Result<()> {
+use crate::petsc::Mat;
+use crate::scene::{BreakPolicy, FractureSpec, StencilUpdate};
+use crate::solver::{LinearSolver, SolveInfo, Strategy};
+use std::io::{IsTerminal, Write};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Checkpoint format version.
+const CHECKPOINT_VERSION: u32 = 1;
+/// Loading stages (percent of the final displacement) with crack pictures.
+const STAGES: [u32; 4] = [25, 50, 75, 100];
+/// At most this many ParaView frames per run.
+const MAX_FRAMES: usize = 50;
+
+/// Counters of the run, for summary.json and the closing line.
+#[derive(Debug, Default)]
+struct Costs {
+    solves: usize,
+    iterations: usize,
+    pc_builds: usize,
+    t_solve: f64,
+    t_update: f64,
+    t_system: f64,
+    t_steps: f64,
+    updates: usize,
+}
+
+/// What the user needs to know to rerun a step identically: used to refuse
+/// a checkpoint made by other inputs.
+fn fingerprint(setup: &Setup, spec: &FractureSpec) -> String {
+    let s = &setup.scene;
+    format!(
+        "case={} model={} particles={} bonds={} E={:e} nu={} plane={} h={} structure={} seed={} gamma_t={:e} steps={} policy={:?} stencils={:?} weibull={:?}",
+        s.name,
+        s.model.name(),
+        setup.lattice.points.len(),
+        setup.lattice.bonds.len(),
+        s.e,
+        s.nu,
+        s.plane.name(),
+        s.h,
+        s.structure.name(),
+        s.seed,
+        spec.gamma_t,
+        spec.steps,
+        spec.policy,
+        spec.stencils,
+        spec.weibull
+    )
+}
+
+fn read_checkpoint(dir: &Path) -> Result<Checkpoint> {
+    let p = dir.join("checkpoint.json");
+    let text = std::fs::read_to_string(&p).map_err(|e| {
+        Error::Input(format!(
+            "-restart {}: cannot read {}: {e}",
+            dir.display(),
+            p.display()
+        ))
+    })?;
+    let cp: Checkpoint = serde_json::from_str(&text)
+        .map_err(|e| Error::Input(format!("{}: not a dlsm-petsc checkpoint: {e}", p.display())))?;
+    if cp.version != CHECKPOINT_VERSION {
+        return Err(Error::Input(format!(
+            "{}: checkpoint version {} (need {CHECKPOINT_VERSION})",
+            p.display(),
+            cp.version
+        )));
+    }
+    Ok(cp)
+}
+
+/// Writes `checkpoint.json` atomically: a new file renamed over the old one.
+fn write_checkpoint(dir: &Path, cp: &Checkpoint) -> Result<()> {
+    let fin = dir.join("checkpoint.json");
+    let tmp = dir.join(".checkpoint.json.tmp");
+    let err = |e: std::io::Error| Error::Output(format!("{}: {e}", fin.display()));
+    let mut f = std::fs::File::create(&tmp).map_err(err)?;
+    serde_json::to_writer(&mut f, cp).map_err(|e| Error::Output(format!("{}: {e}", fin.display())))?;
+    f.sync_all().map_err(err)?;
+    std::fs::rename(&tmp, &fin).map_err(err)
+}
+
+/// Writes one file completely under a temporary name, then renames it.
+fn write_now(path: &Path, f: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> Result<()> {
+    let err = |e: std::io::Error| Error::Output(format!("{}: {e}", path.display()));
+    let tmp = path.with_extension("tmp");
+    let file = std::fs::File::create(&tmp).map_err(err)?;
+    let mut w = std::io::BufWriter::new(file);
+    f(&mut w).map_err(err)?;
+    w.flush().map_err(err)?;
+    drop(w);
+    std::fs::rename(&tmp, path).map_err(err)
+}
+
+/// The steps at which each stage is recorded.
+fn stage_steps(steps: usize) -> Vec<(u32, usize)> {
+    STAGES
+        .iter()
+        .map(|&p| (p, ((p as usize * steps).div_ceil(100)).max(1)))
+        .collect()
+}
+
+/// Runs the fracture effect (every rank; rank 0 writes).
+pub(crate) fn run(
+    world: &mpi::topology::SimpleCommunicator,
+    mut setup: Setup,
+    staged: Option<Staged>,
+) -> Result<()> {
+    let _ = world;
+    let spec = setup
+        .scene
+        .fracture
+        .clone()
+        .expect("the plan runs fracture only when the scene lists it");
+    let model = setup.scene.model;
+    let fp = fingerprint(&setup, &spec);
+    let mut crack = Crack::new(&setup.lattice, &spec, model);
+    let mut load_rows: Vec<(usize, f64, f64, usize)> = Vec::new();
+    let mut stages: Vec<(u32, Vec<u32>)> = Vec::new();
+    let mut first = 1;
+    if let Some(dir) = setup.restart.clone() {
+        let cp = read_checkpoint(&dir)?;
+        if cp.fingerprint != fp {
+            return Err(Error::Input(format!(
+                "{}: the checkpoint was written by a different run:\n  checkpoint: {}\n  this run:   {fp}",
+                dir.join("checkpoint.json").display(),
+                cp.fingerprint
+            )));
+        }
+        crack.strength = cp.strength.clone();
+        for &(step, b) in &cp.order {
+            crack.break_bond(&mut setup.lattice, b as usize, step);
+        }
+        for &(p, u) in &cp.frozen {
+            crack.frozen[p as usize] = true;
+            crack.frozen_at[p as usize] = u;
+        }
+        load_rows = cp.load.clone();
+        stages = cp.stages.clone();
+        first = cp.step + 1;
+        setup.say(&format!(
+            "dlsm-petsc: restart from {} after step {} ({} broken bonds)",
+            dir.display(),
+            cp.step,
+            cp.order.len()
+        ));
+    }
+
+    // Assembly of the unconstrained stiffness K (kept; each solve copies it).
+    let t = Instant::now();
+    let mut k = setup.stiffness(Some(&crack.broken))?;
+    let (mallocs, nonzeros) = k.assembly_info()?;
+    let mut a = k.duplicate()?;
+    let b = setup.vector()?;
+    let x = setup.vector()?;
+    let ky = setup.vector()?;
+    let coords = setup.coordinates()?;
+    let diag = mean_diagonal(&k, &b)?;
+    let t_assembly = t.elapsed().as_secs_f64();
+    setup.times.push(("assembly", t_assembly));
+
+    let strategy = Strategy::for_springs(setup.sp);
+    let mut solver = LinearSolver::new(&a, &coords, strategy, setup.scene.rtol)?;
+    let iterative = solver.is_iterative()?;
+    let part = setup.lattice.parts[&spec.load_part].nodes.clone();
+    let frame_every = spec.steps.div_ceil(MAX_FRAMES).max(1);
+    let stage_at = stage_steps(spec.steps);
+    let frames_dir = setup.out_dir.join("frames");
+    if setup.rank == 0 {
+        std::fs::create_dir_all(&frames_dir)
+            .map_err(|e| Error::Input(format!("{}: cannot create: {e}", frames_dir.display())))?;
+    }
+    let mut costs = Costs::default();
+    let mut since_build = usize::MAX;
+    let mut fresh_its = 0usize;
+    let mut last: Option<SolveInfo> = None;
+    let mut u = vec![[0.0; 2]; setup.lattice.points.len()];
+    let progress = Progress::new(setup.rank == 0, spec.steps);
+    let t_loop = Instant::now();
+
+    for step in first..=spec.steps {
+        let lambda = step as f64 / spec.steps as f64;
+        loop {
+            let held: Vec<(u32, [f64; 2])> = (0..u.len() as u32)
+                .filter(|&p| crack.frozen[p as usize])
+                .map(|p| (p, crack.frozen_at[p as usize]))
+                .collect();
+            let t = Instant::now();
+            setup.system(&k, &a, &b, lambda, &held, diag)?;
+            costs.t_system += t.elapsed().as_secs_f64();
+            // Preconditioner reuse: keep it for at most pc_reuse solves, and
+            // rebuild as soon as the iterations grow past twice a fresh build's.
+            let reuse = iterative
+                && since_build < spec.pc_reuse
+                && last
+                    .as_ref()
+                    .is_none_or(|l| (l.iterations as usize) <= 2 * fresh_its.max(1));
+            solver.reuse_preconditioner(reuse)?;
+            let t = Instant::now();
+            let info = match solver.solve(&a, &b, &x) {
+                Ok(i) => i,
+                Err(Error::Numerical(_)) if reuse => {
+                    // A stale preconditioner may fail where a fresh one works.
+                    solver.reuse_preconditioner(false)?;
+                    since_build = 0;
+                    solver.solve(&a, &b, &x)?
+                }
+                Err(e) => return Err(e),
+            };
+            costs.t_solve += t.elapsed().as_secs_f64();
+            if reuse {
+                since_build += 1;
+            } else {
+                since_build = 1;
+                fresh_its = info.iterations as usize;
+                costs.pc_builds += 1;
+            }
+            costs.solves += 1;
+            costs.iterations += info.iterations.max(0) as usize;
+            last = Some(info);
+            u = setup.to_particles(&x.gather_to_all()?);
+            let un = crack.normal_deformations(&setup.lattice, &u);
+            let chosen = crack.select(&un, spec.policy);
+            if chosen.is_empty() {
+                break;
+            }
+            let t = Instant::now();
+            let mut changes: Vec<Change> = Vec::new();
+            for bnd in chosen {
+                changes.extend(crack.break_bond(&mut setup.lattice, bnd, step));
+            }
+            if spec.full_reassembly {
+                // The comparison baseline: build K, the system matrix and the
+                // solver from scratch.
+                k = setup.stiffness(Some(&crack.broken))?;
+                a = k.duplicate()?;
+                solver = LinearSolver::new(&a, &coords, strategy, setup.scene.rtol)?;
+                since_build = usize::MAX;
+            } else {
+                update_in_place(&setup, &k, &changes)?;
+            }
+            costs.t_update += t.elapsed().as_secs_f64();
+            costs.updates += 1;
+            for cluster in crack.freeze_floating(&setup.lattice, &setup.loading.constraints, &u) {
+                setup.say(&format!(
+                    "dlsm-petsc: step {step}: {} particle(s) lost every path to a support (e.g. particle {}); taken out of the solve, held at their last displacement",
+                    cluster.len(),
+                    cluster[0]
+                ));
+            }
+        }
+        // Reaction on the load part: (K u) summed over its particles.
+        k.mult(&x, &ky)?;
+        let kys = ky.gather_to_all()?;
+        let react: f64 = part
+            .iter()
+            .map(|&p| kys[2 * setup.map.new_of_old[p as usize] as usize + 1])
+            .sum();
+        let top = part.iter().map(|&p| u[p as usize][1]).sum::<f64>() / part.len() as f64;
+        load_rows.push((step, top, react, crack.n_broken()));
+        for &(pct, at) in &stage_at {
+            if at == step {
+                stages.push((pct, crack.order.iter().map(|&(_, b)| b).collect()));
+            }
+        }
+        if setup.rank == 0 && (step % frame_every == 0 || step == spec.steps) {
+            let path = frames_dir.join(format!("step_{step:06}.vtu"));
+            write_now(&path, |w| write_frame(w, &setup, &crack, &u))?;
+        }
+        progress.update(step, crack.n_broken());
+        if spec.checkpoint_every > 0 && step % spec.checkpoint_every == 0 && setup.rank == 0 {
+            let cp = Checkpoint {
+                version: CHECKPOINT_VERSION,
+                case: setup.scene.name.clone(),
+                fingerprint: fp.clone(),
+                step,
+                order: crack.order.clone(),
+                strength: crack.strength.clone(),
+                frozen: (0..u.len() as u32)
+                    .filter(|&p| crack.frozen[p as usize])
+                    .map(|p| (p, crack.frozen_at[p as usize]))
+                    .collect(),
+                load: load_rows.clone(),
+                stages: stages.clone(),
+            };
+            write_checkpoint(&setup.out_dir, &cp)?;
+        }
+    }
+    costs.t_steps = t_loop.elapsed().as_secs_f64();
+    progress.finish();
+    setup.times.push(("solve", costs.t_steps));
+    let info = last
+        .clone()
+        .ok_or_else(|| Error::Input("nothing to do: the checkpoint is already at the last step".into()))?;
+    setup.say(&solve_line(&info));
+
+    let Some(mut staged) = staged else { return Ok(()) };
+    let t = Instant::now();
+    write_results(&mut staged, &setup, &spec, &crack, &u, &load_rows, &stages)?;
+    setup.times.push(("output", t.elapsed().as_secs_f64()));
+    setup.times.push(("total", setup.t_total.elapsed().as_secs_f64()));
+    let energy = crack_energy(&setup, &crack, &u);
+    let mut summary = summary_json(&setup, &info, energy, &u, mallocs, nonzeros);
+    let (peak_i, peak) = load_rows
+        .iter()
+        .enumerate()
+        .map(|(i, r)| (i, r.2))
+        .fold((0, f64::NEG_INFINITY), |m, v| if v.1 > m.1 { v } else { m });
+    let steps_run = spec.steps + 1 - first;
+    let resolves = costs.solves.saturating_sub(steps_run);
+    summary["fracture"] = serde_json::json!({
+        "gamma_t": spec.gamma_t,
+        "steps": spec.steps,
+        "first_step": first,
+        "policy": match spec.policy { BreakPolicy::MostOverloaded => "most_overloaded", BreakPolicy::All => "all" },
+        "stencils": match spec.stencils { StencilUpdate::Crack => "crack", StencilUpdate::Delete => "delete" },
+        "weibull_modulus": spec.weibull.map(|w| w.modulus),
+        "weibull_seed": spec.weibull.map(|w| w.seed),
+        "load_part": spec.load_part,
+        "broken_bonds": crack.n_broken(),
+        "detached_bonds": crack.detached.len(),
+        "broken_order": crack.order.iter().map(|&(s, b)| [s as u64, b as u64]).collect::<Vec<_>>(),
+        "frozen_particles": crack.frozen.iter().filter(|f| **f).count(),
+        "peak_reaction": peak,
+        "displacement_at_peak": load_rows.get(peak_i).map(|r| r.1),
+        "final_reaction": load_rows.last().map(|r| r.2),
+        "stages": stages.iter().map(|(p, bonds)| {
+            let at = stage_at.iter().find(|s| s.0 == *p).map(|s| s.1).unwrap_or(0);
+            serde_json::json!({"percent": p, "step": at, "broken_bonds": bonds.len()})
+        }).collect::<Vec<_>>(),
+        "solves": costs.solves,
+        "resolves": resolves,
+        "iterations_total": costs.iterations,
+        "pc_builds": costs.pc_builds,
+        "full_reassembly": spec.full_reassembly,
+        "seconds_initial_assembly": t_assembly,
+        "seconds_per_step": costs.t_steps / steps_run.max(1) as f64,
+        "seconds_per_solve": costs.t_solve / costs.solves.max(1) as f64,
+        "seconds_per_system_copy": costs.t_system / costs.solves.max(1) as f64,
+        "seconds_per_update": if costs.updates > 0 { costs.t_update / costs.updates as f64 } else { 0.0 },
+        "seconds_per_resolve": if costs.updates > 0 {
+            (costs.t_update + costs.t_solve * resolves as f64 / costs.solves.max(1) as f64) / costs.updates as f64
+        } else { 0.0 },
+    });
+    staged.write("summary.json", |w| {
+        serde_json::to_writer_pretty(&mut *w, &summary)?;
+        writeln!(w)
+    })?;
+    let files = staged.commit()?;
+    println!(
+        "dlsm-petsc: {} broken bonds, peak reaction {peak:.6e} at top displacement {:.6e}; {} solves ({resolves} re-solves); wrote {} files to {}",
+        crack.n_broken(),
+        load_rows.get(peak_i).map(|r| r.1).unwrap_or(0.0),
+        costs.solves,
+        files.len(),
+        setup.out_dir.display()
+    );
     Ok(())
+}
+
+/// Subtracts the old and adds the new contribution of every changed bond
+/// (on the rank that owns it), then re-assembles: same nonzero pattern, no
+/// allocation.
+fn update_in_place(setup: &Setup, k: &Mat, changes: &[Change]) -> Result<()> {
+    let mut sink = PetscSink(k);
+    for c in changes {
+        if !assembly::is_owned(&setup.lattice, &setup.map, setup.rank, c.bond) {
+            continue;
+        }
+        add_kernel(&c.old, &setup.map, setup.sp, -1.0, &mut sink)?;
+        if let Some(n) = &c.new {
+            add_kernel(n, &setup.map, setup.sp, 1.0, &mut sink)?;
+        }
+    }
+    k.assemble()?;
+    let (mallocs, _) = k.assembly_info()?;
+    if mallocs > 0.0 {
+        return Err(Error::Numerical(format!(
+            "an in-place update needed {mallocs} mallocs (a bug)"
+        )));
+    }
+    Ok(())
+}
+
+/// Strain energy of the intact bonds.
+fn crack_energy(setup: &Setup, crack: &Crack, u: &[[f64; 2]]) -> f64 {
+    (0..setup.lattice.bonds.len())
+        .filter(|&b| !crack.broken[b])
+        .map(|b| {
+            let k = bond_kernel(&setup.lattice, b, setup.scene.model);
+            let us: Vec<[f64; 2]> = k.nodes[..k.len].iter().map(|&p| u[p as usize]).collect();
+            k.op.energy(&us, setup.sp)
+        })
+        .sum()
+}
+
+fn write_frame(w: &mut dyn Write, setup: &Setup, crack: &Crack, u: &[[f64; 2]]) -> std::io::Result<()> {
+    let l = &setup.lattice;
+    let nb = l.bonds.len();
+    let (mut normal, mut shear, mut damage) = (
+        Vec::with_capacity(nb),
+        Vec::with_capacity(nb),
+        Vec::with_capacity(nb),
+    );
+    for bnd in 0..nb {
+        if crack.broken[bnd] {
+            normal.push(0.0);
+            shear.push(0.0);
+            damage.push(1.0);
+            continue;
+        }
+        let k = bond_kernel(l, bnd, setup.scene.model);
+        let us: Vec<[f64; 2]> = k.nodes[..k.len].iter().map(|&p| u[p as usize]).collect();
+        let [un, us] = k.op.deformation(&us);
+        normal.push(setup.sp.k_n * un);
+        shear.push(setup.sp.k_s * us);
+        damage.push(0.0);
+    }
+    let pairs: Vec<[u32; 2]> = l.bonds.iter().map(|b| [b.i, b.j]).collect();
+    let types: Vec<u8> = l.bonds.iter().map(|b| if b.is_type2() { 2 } else { 1 }).collect();
+    write_vtu(
+        w,
+        &VtuData {
+            points: &l.points,
+            displacement: u,
+            bonds: &pairs,
+            bond_type: &types,
+            normal_force: &normal,
+            shear_force: &shear,
+            damage: Some(&damage),
+        },
+    )
+}
+
+#[allow(clippy::too_many_arguments)]
+fn write_results(
+    staged: &mut Staged,
+    setup: &Setup,
+    spec: &FractureSpec,
+    crack: &Crack,
+    u: &[[f64; 2]],
+    load_rows: &[(usize, f64, f64, usize)],
+    stages: &[(u32, Vec<u32>)],
+) -> Result<()> {
+    staged.write("load.csv", |w| {
+        writeln!(w, "step,top_displacement,reaction_force,broken_bonds")?;
+        for r in load_rows {
+            writeln!(w, "{},{},{},{}", r.0, r.1, r.2, r.3)?;
+        }
+        Ok(())
+    })?;
+    let xy: Vec<(f64, f64)> = std::iter::once((0.0, 0.0))
+        .chain(load_rows.iter().map(|r| (r.1, r.2)))
+        .collect();
+    let label = match spec.stencils {
+        StencilUpdate::Crack => "crack stencils",
+        StencilUpdate::Delete => "delete bond only",
+    };
+    staged.write("load_displacement.png", |w| {
+        line_plot(
+            w,
+            "LOAD - DISPLACEMENT",
+            "TOP DISPLACEMENT (M)",
+            "REACTION (MN)",
+            &[Series { label, xy: &xy }],
+        )
+    })?;
+    let l = &setup.lattice;
+    for (pct, bonds) in stages {
+        let segs: Vec<([f64; 2], [f64; 2])> = bonds
+            .iter()
+            .map(|&b| {
+                (
+                    l.points[l.bonds[b as usize].i as usize],
+                    l.points[l.bonds[b as usize].j as usize],
+                )
+            })
+            .collect();
+        let title = format!("{pct}% OF FINAL DISPLACEMENT: {} BROKEN BONDS", bonds.len());
+        staged.write(&format!("crack_{pct:03}.png"), |w| {
+            crack_picture(w, &title, &l.points, &segs)
+        })?;
+    }
+    // The ParaView series lists every frame written (by this run or, after
+    // a restart, by the run that was stopped).
+    let mut frames: Vec<(f64, String)> = Vec::new();
+    let dir = setup.out_dir.join("frames");
+    for step in 1..=spec.steps {
+        let name = format!("step_{step:06}.vtu");
+        if dir.join(&name).is_file() {
+            frames.push((step as f64 / spec.steps as f64, format!("frames/{name}")));
+        }
+    }
+    staged.write("fracture.pvd", |w| write_pvd(w, &frames))?;
+    staged.write("result.vtu", |w| write_frame(w, setup, crack, u))?;
+    staged.write("particles.csv", |w| {
+        writeln!(w, "id,x,y,ux,uy")?;
+        for (k, (p, d)) in l.points.iter().zip(u).enumerate() {
+            writeln!(w, "{k},{},{},{},{}", p[0], p[1], d[0], d[1])?;
+        }
+        Ok(())
+    })?;
+    Ok(())
+}
+
+/// Progress over the load steps on rank 0's stderr: a bar redrawn in place
+/// on a terminal, a line every 10 % otherwise.
+struct Progress {
+    on: bool,
+    tty: bool,
+    steps: usize,
+}
+
+impl Progress {
+    fn new(on: bool, steps: usize) -> Progress {
+        Progress {
+            on,
+            tty: std::io::stderr().is_terminal(),
+            steps,
+        }
+    }
+    fn update(&self, step: usize, broken: usize) {
+        if !self.on {
+            return;
+        }
+        let width = 40;
+        let done = step * width / self.steps;
+        let bar: String = (0..width).map(|i| if i < done { '#' } else { '.' }).collect();
+        if self.tty {
+            eprint!("\r[{bar}] step {step}/{} broken bonds {broken}", self.steps);
+        } else if (step * 10) % self.steps < 10 || step == self.steps {
+            eprintln!("[{bar}] step {step}/{} broken bonds {broken}", self.steps);
+        }
+    }
+    fn finish(&self) {
+        if self.on && self.tty {
+            eprintln!();
+        }
+    }
+}
+
+/// Where a fracture run would put its checkpoint.
+pub fn checkpoint_path(out_dir: &Path) -> PathBuf {
+    out_dir.join("checkpoint.json")
 }

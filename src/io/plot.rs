@@ -35,12 +35,19 @@ fn tick(v: f64) -> String {
 }
 
 /// Writes a PNG line plot of `series` with axis titles and a legend.
-pub fn line_plot(w: &mut dyn Write, title: &str, xlabel: &str, ylabel: &str, series: &[Series]) -> std::io::Result<()> {
+pub fn line_plot(
+    w: &mut dyn Write,
+    title: &str,
+    xlabel: &str,
+    ylabel: &str,
+    series: &[Series],
+) -> std::io::Result<()> {
     let (wd, ht) = (900usize, 600usize);
-    let (l, r, t, b) = (110.0, 30.0, 50.0, 80.0);
+    let (l, r, t, b) = (110.0, 60.0, 50.0, 80.0);
     let mut c = Canvas::new(wd, ht, WHITE);
     let all = series.iter().flat_map(|s| s.xy.iter());
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    let (mut x0, mut x1, mut y0, mut y1) =
+        (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
     for &(x, y) in all {
         if x.is_finite() && y.is_finite() {
             x0 = x0.min(x);
@@ -52,7 +59,12 @@ pub fn line_plot(w: &mut dyn Write, title: &str, xlabel: &str, ylabel: &str, ser
     if !x0.is_finite() {
         (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
     }
+    // Axes from zero; values within 1e-9 of the range of zero count as zero.
+    x0 = x0.min(0.0);
     y0 = y0.min(0.0);
+    if y0.abs() < 1e-9 * (y1 - y0).abs() {
+        y0 = 0.0;
+    }
     if x1 <= x0 {
         x1 = x0 + 1.0;
     }
@@ -74,13 +86,37 @@ pub fn line_plot(w: &mut dyn Write, title: &str, xlabel: &str, ylabel: &str, ser
         c.line(sx, t + ph, sx, t + ph + 6.0, 1.0, BLACK);
         c.line(l - 6.0, sy, l, sy, 1.0, BLACK);
         let tx = tick(fx);
-        c.text(sx as i64 - Canvas::text_width(&tx, 2) / 2, (t + ph + 12.0) as i64, 2, &tx, BLACK);
+        c.text(
+            sx as i64 - Canvas::text_width(&tx, 2) / 2,
+            (t + ph + 12.0) as i64,
+            2,
+            &tx,
+            BLACK,
+        );
         let ty = tick(fy);
-        c.text(l as i64 - 10 - Canvas::text_width(&ty, 2), sy as i64 - 7, 2, &ty, BLACK);
+        c.text(
+            l as i64 - 10 - Canvas::text_width(&ty, 2),
+            sy as i64 - 7,
+            2,
+            &ty,
+            BLACK,
+        );
     }
-    c.text((l + pw / 2.0) as i64 - Canvas::text_width(xlabel, 2) / 2, ht as i64 - 30, 2, xlabel, BLACK);
+    c.text(
+        (l + pw / 2.0) as i64 - Canvas::text_width(xlabel, 2) / 2,
+        ht as i64 - 30,
+        2,
+        xlabel,
+        BLACK,
+    );
     c.text(10, 12, 2, ylabel, BLACK);
-    c.text((l + pw / 2.0) as i64 - Canvas::text_width(title, 2) / 2 + 80, 12, 2, title, BLACK);
+    c.text(
+        (l + pw / 2.0) as i64 - Canvas::text_width(title, 2) / 2 + 80,
+        12,
+        2,
+        title,
+        BLACK,
+    );
     for (k, s) in series.iter().enumerate() {
         let col = COLOURS[k % COLOURS.len()];
         for w2 in s.xy.windows(2) {
@@ -90,8 +126,20 @@ pub fn line_plot(w: &mut dyn Write, title: &str, xlabel: &str, ylabel: &str, ser
             c.dot(px(s.xy[0].0), py(s.xy[0].1), 3.0, col);
         }
         let ly = t as i64 + 10 + 22 * k as i64;
-        let lx = (l + pw) as i64 - 260;
-        c.line(lx as f64, ly as f64 + 7.0, lx as f64 + 30.0, ly as f64 + 7.0, 3.0, col);
+        let widest = series
+            .iter()
+            .map(|s| Canvas::text_width(s.label, 2))
+            .max()
+            .unwrap_or(0);
+        let lx = (l + pw) as i64 - widest - 50;
+        c.line(
+            lx as f64,
+            ly as f64 + 7.0,
+            lx as f64 + 30.0,
+            ly as f64 + 7.0,
+            3.0,
+            col,
+        );
         c.text(lx + 40, ly, 2, s.label, BLACK);
     }
     c.write_png(w)
@@ -105,7 +153,8 @@ pub fn crack_picture(
     points: &[[f64; 2]],
     broken: &[([f64; 2], [f64; 2])],
 ) -> std::io::Result<()> {
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    let (mut x0, mut x1, mut y0, mut y1) =
+        (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
     for p in points {
         x0 = x0.min(p[0]);
         x1 = x1.max(p[0]);

@@ -18,6 +18,8 @@ pub struct VtuData<'a> {
     pub normal_force: &'a [f64],
     /// Shear spring force k_s u_s.
     pub shear_force: &'a [f64],
+    /// Bond damage (0 intact, 1 broken), for fracture runs.
+    pub damage: Option<&'a [f64]>,
 }
 
 /// Writes `d` as a VTK XML UnstructuredGrid.
@@ -49,7 +51,11 @@ pub fn write_vtu(w: &mut dyn Write, d: &VtuData) -> Result<()> {
         writeln!(w, "{t}")?;
     }
     writeln!(w, "</DataArray>")?;
-    for (name, v) in [("normal_force", d.normal_force), ("shear_force", d.shear_force)] {
+    let mut fields = vec![("normal_force", d.normal_force), ("shear_force", d.shear_force)];
+    if let Some(dm) = d.damage {
+        fields.push(("damage", dm));
+    }
+    for (name, v) in fields {
         writeln!(w, "<DataArray type=\"Float64\" Name=\"{name}\" format=\"ascii\">")?;
         for f in v {
             writeln!(w, "{f:e}")?;
@@ -90,5 +96,23 @@ pub fn write_vtu(w: &mut dyn Write, d: &VtuData) -> Result<()> {
     writeln!(w, "</Cells>")?;
     writeln!(w, "</Piece>")?;
     writeln!(w, "</UnstructuredGrid>")?;
+    writeln!(w, "</VTKFile>")
+}
+
+/// Writes a ParaView collection (.pvd) of `(time, file)` frames.
+pub fn write_pvd(w: &mut dyn Write, frames: &[(f64, String)]) -> Result<()> {
+    writeln!(w, "<?xml version=\"1.0\"?>")?;
+    writeln!(
+        w,
+        "<VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">"
+    )?;
+    writeln!(w, "<Collection>")?;
+    for (t, f) in frames {
+        writeln!(
+            w,
+            "<DataSet timestep=\"{t:e}\" group=\"\" part=\"0\" file=\"{f}\"/>"
+        )?;
+    }
+    writeln!(w, "</Collection>")?;
     writeln!(w, "</VTKFile>")
 }

@@ -49,10 +49,6 @@ pub enum StencilKind {
     /// Type-II whose MLS denominator vanished (nearly collinear 4 nodes):
     /// falls back to the CST of its larger triangle.
     MlsFallback,
-    /// A bond left with no intact triangle by fracture: only its normal
-    /// spring acts, on the stretch of its own two particles (central force,
-    /// rotation invariant); no strain is computed across the crack.
-    Central,
 }
 
 /// The particles whose displacements a bond's strain depends on.
@@ -291,17 +287,26 @@ impl Lattice {
 
 /// The stencil of bond `b` when only its triangles marked in `intact` may be
 /// used (fracture: a triangle with a broken edge is no longer material):
-/// both intact gives the normal stencil, one gives that triangle's CST, none
-/// gives [`StencilKind::Central`].
-pub fn stencil_with_intact(points: &[[f64; 2]], b: &Bond, intact: [bool; 2]) -> Stencil {
-    let has = [b.opposite[0] != NONE && intact[0], b.opposite[1] != NONE && intact[1]];
+/// both intact gives the normal stencil, one gives that triangle's CST.
+/// With none left the bond has no material around it (it stands for a share
+/// of its triangles' area) and its ends may lie on the two faces of the
+/// crack: `None`, the bond is detached.
+pub fn stencil_with_intact(points: &[[f64; 2]], b: &Bond, intact: [bool; 2]) -> Option<Stencil> {
+    let has = [
+        b.opposite[0] != NONE && intact[0],
+        b.opposite[1] != NONE && intact[1],
+    ];
     match has {
-        [true, true] => stencil_of(points, b),
+        [true, true] => Some(stencil_of(points, b)),
         [true, false] | [false, true] => {
             let k = if has[0] { b.opposite[0] } else { b.opposite[1] };
-            Stencil { nodes: [b.i, b.j, k, NONE], len: 3, kind: StencilKind::Triangle }
+            Some(Stencil {
+                nodes: [b.i, b.j, k, NONE],
+                len: 3,
+                kind: StencilKind::Triangle,
+            })
         }
-        [false, false] => Stencil { nodes: [b.i, b.j, NONE, NONE], len: 2, kind: StencilKind::Central },
+        [false, false] => None,
     }
 }
 

@@ -45,7 +45,10 @@ impl Ksp {
     pub fn set_reuse_preconditioner(&self, reuse: bool) -> Result<()> {
         let flag = if reuse { sys::PETSC_TRUE } else { sys::PETSC_FALSE };
         // SAFETY: valid KSP.
-        check(unsafe { sys::KSPSetReusePreconditioner(self.raw, flag) }, "KSPSetReusePreconditioner")
+        check(
+            unsafe { sys::KSPSetReusePreconditioner(self.raw, flag) },
+            "KSPSetReusePreconditioner",
+        )
     }
 
     /// Sets the Krylov method (`cg`, `preonly`, ...).

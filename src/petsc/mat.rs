@@ -106,7 +106,10 @@ impl Mat {
     /// Copies the values of `other` (same nonzero pattern) into `self`.
     pub fn copy_from(&self, other: &Mat) -> Result<()> {
         // SAFETY: both valid, same layout and pattern (checked by PETSc).
-        check(unsafe { sys::MatCopy(other.raw, self.raw, sys::SAME_NONZERO_PATTERN) }, "MatCopy")
+        check(
+            unsafe { sys::MatCopy(other.raw, self.raw, sys::SAME_NONZERO_PATTERN) },
+            "MatCopy",
+        )
     }
 
     /// `y = A x`.
