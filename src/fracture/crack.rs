@@ -387,7 +387,10 @@ mod tests {
             .filter(|&b| l.bonds[b].i == p || l.bonds[b].j == p)
             .collect();
         for b in around {
-            c.break_bond(&mut l, b, 1);
+            // Earlier breaks may already have detached it.
+            if !c.broken[b] {
+                c.break_bond(&mut l, b, 1);
+            }
         }
         let cs: Vec<Constraint> = (0..l.points.len() as u32)
             .filter(|&q| l.points[q as usize][0] == 0.0)
