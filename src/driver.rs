@@ -129,16 +129,17 @@ impl Setup {
         Ok(c)
     }
 
-    /// The linear system at load factor `lambda`: `a = k` with the scene's
-    /// prescribed displacements (times lambda) and the `held` particles
-    /// eliminated symmetrically, `b` = lambda times the nodal forces.
+    /// The linear system at load factor `lambda`: `a = k` with the `held`
+    /// dofs `(particle, component, value)` and the scene's prescribed
+    /// displacements (times lambda, which win over held values) eliminated
+    /// symmetrically, `b` = lambda times the nodal forces.
     pub(crate) fn system(
         &self,
         k: &Mat,
         a: &Mat,
         b: &PVec,
         lambda: f64,
-        held: &[(u32, [f64; 2])],
+        held: &[(u32, usize, f64)],
         diag: f64,
     ) -> Result<()> {
         a.copy_from(k)?;
@@ -160,12 +161,11 @@ impl Setup {
                     rows.push(dof as i32);
                 }
             };
+            for &(p, c, v) in held {
+                put(p, c, v);
+            }
             for c in &self.loading.constraints {
                 put(c.particle, c.component, lambda * c.value);
-            }
-            for &(p, u) in held {
-                put(p, 0, u[0]);
-                put(p, 1, u[1]);
             }
         })?;
         rows.sort_unstable();

@@ -10,6 +10,7 @@ use crate::lattice::{stencil_with_intact, Lattice, NONE};
 use crate::physics::fracture::{breaks, overload, weibull_strength};
 use crate::scene::{BreakPolicy, FractureSpec, Model, StencilUpdate};
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 
 /// A change of one bond's contribution to the stiffness matrix.
 #[derive(Debug, Clone, Copy)]
@@ -36,10 +37,10 @@ pub struct Crack {
     pub order: Vec<(usize, u32)>,
     /// Bonds detached because no intact triangle was left around them.
     pub detached: Vec<(usize, u32)>,
-    /// Per particle: taken out of the solve (held at `frozen_at`).
-    pub frozen: Vec<bool>,
-    /// Displacement a frozen particle is held at.
-    pub frozen_at: Vec<[f64; 2]>,
+    /// Dofs taken out of the solve, `(particle, component) -> value`: whole
+    /// fragments that lost every support, and single dofs pinning a rigid
+    /// mode a crack set free.
+    pub held: BTreeMap<(u32, usize), f64>,
     mode: StencilUpdate,
     model: Model,
 }
@@ -65,8 +66,7 @@ impl Crack {
             tri_bonds: lattice.triangle_bonds(),
             order: Vec::new(),
             detached: Vec::new(),
-            frozen: vec![false; lattice.points.len()],
-            frozen_at: vec![[0.0; 2]; lattice.points.len()],
+            held: BTreeMap::new(),
             mode: spec.stencils,
             model,
         }
@@ -118,6 +118,17 @@ impl Crack {
     /// left (`stencil_with_intact`); a bond with no intact triangle left is
     /// detached (removed, listed in `detached`). Returns the matrix changes.
     pub fn break_bond(&mut self, lattice: &mut Lattice, b: usize, step: usize) -> Vec<Change> {
+        self.order.push((step, b as u32));
+        self.remove(lattice, b, step)
+    }
+
+    /// Detaches bond `b` (not a criterion break): used when replaying a
+    /// checkpoint's hinge cuts.
+    pub fn detach_only(&mut self, lattice: &mut Lattice, b: usize, step: usize) -> Vec<Change> {
+        self.remove(lattice, b, step)
+    }
+
+    fn remove(&mut self, lattice: &mut Lattice, b: usize, step: usize) -> Vec<Change> {
         assert!(!self.broken[b], "bond {b} broken twice");
         let mut changes = vec![Change {
             bond: b,
@@ -125,7 +136,6 @@ impl Crack {
             new: None,
         }];
         self.broken[b] = true;
-        self.order.push((step, b as u32));
         for &t in &lattice.bonds[b].triangles {
             if t == NONE || !self.triangle_intact[t as usize] {
                 continue;
@@ -169,101 +179,236 @@ impl Crack {
         changes
     }
 
-    /// Particles that must leave the solve: every particle of a cluster
-    /// whose constraints (scene's and frozen ones) leave a rigid-body mode
-    /// free once the broken bonds are gone, and every particle whose own
-    /// stiffness block has lost rank (e.g. held by one central spring).
-    /// Newly found ones are marked frozen at their displacement in `u`;
-    /// returns the clusters found (each a list of particles).
-    pub fn freeze_floating(
+    /// Keeps the system solvable after breaks. The material is the set of
+    /// intact triangles; triangles sharing an intact edge form a body.
+    /// - A body with no constrained dof that touches no other body has lost
+    ///   every path to a support: all its dofs are held (out of the solve).
+    /// - A body with no constrained dof hanging from the rest by one particle
+    ///   (a hinge) could swing freely: its other particles are held and its
+    ///   bonds at the hinge detached, so it neither moves nor anchors the body
+    ///   it hangs from.
+    /// - A lone body with constraints that leave a rigid mode free (say, the
+    ///   top half of a cut plate, held only in y by the grip) gets that mode
+    ///   pinned at one dof.
+    ///
+    /// Particles in no intact triangle are held too. Held values are the
+    /// current displacements `u`. Returns what happened and the matrix changes
+    /// of detached bonds.
+    pub fn stabilise(
         &mut self,
-        lattice: &Lattice,
+        lattice: &mut Lattice,
         constraints: &[Constraint],
         u: &[[f64; 2]],
-    ) -> Vec<Vec<u32>> {
-        let n = lattice.points.len();
-        let mut parent: Vec<u32> = (0..n as u32).collect();
-        fn find(p: &mut [u32], mut x: u32) -> u32 {
-            while p[x as usize] != x {
-                p[x as usize] = p[p[x as usize] as usize];
-                x = p[x as usize];
-            }
-            x
-        }
-        // Connectivity and each particle's 2x2 block (unit springs).
-        let mut block = vec![[0.0f64; 3]; n];
-        for (b, bond) in lattice.bonds.iter().enumerate() {
-            if self.broken[b] {
-                continue;
-            }
-            let k = bond_kernel(lattice, b, self.model);
-            for a in 0..k.len {
-                let p = k.nodes[a] as usize;
-                for r in 0..2 {
-                    let (dx, dy) = (k.op.d[r][2 * a], k.op.d[r][2 * a + 1]);
-                    block[p][0] += dx * dx;
-                    block[p][1] += dx * dy;
-                    block[p][2] += dy * dy;
-                }
-            }
-            let (ri, rj) = (find(&mut parent, bond.i), find(&mut parent, bond.j));
-            if ri != rj {
-                parent[ri.max(rj) as usize] = ri.min(rj);
-            }
-        }
-        let mut comp: Vec<Vec<u32>> = vec![Vec::new(); n];
-        for p in 0..n as u32 {
-            let r = find(&mut parent, p);
-            comp[r as usize].push(p);
-        }
-        let mut dofs_of: Vec<Vec<([f64; 2], usize)>> = vec![Vec::new(); n];
+        step: usize,
+    ) -> (Vec<Event>, Vec<Change>) {
+        let mut events = Vec::new();
+        let mut changes = Vec::new();
+        let mut fixed: Vec<Vec<usize>> = vec![Vec::new(); lattice.points.len()];
         for c in constraints {
-            let r = find(&mut parent, c.particle);
-            dofs_of[r as usize].push((lattice.points[c.particle as usize], c.component));
+            fixed[c.particle as usize].push(c.component);
         }
-        for p in 0..n as u32 {
-            if self.frozen[p as usize] {
-                let r = find(&mut parent, p) as usize;
-                dofs_of[r].push((lattice.points[p as usize], 0));
-                dofs_of[r].push((lattice.points[p as usize], 1));
-            }
-        }
-        let mut found = Vec::new();
-        for r in 0..n {
-            if comp[r].is_empty() {
-                continue;
-            }
-            let weak_single = |p: u32| {
-                let [a, b, c] = block[p as usize];
-                let tr = a + c;
-                let det = a * c - b * b;
-                // Smallest eigenvalue relative to the trace (~1 for a healthy particle).
-                let lmin = 0.5 * (tr - ((a - c).powi(2) + 4.0 * b * b).sqrt());
-                tr <= 0.0 || lmin <= 1e-10 * tr || det <= 0.0
-            };
-            let cluster: Vec<u32> = if free_rigid_mode(&dofs_of[r]).is_some() {
-                comp[r]
-                    .iter()
-                    .copied()
-                    .filter(|&p| !self.frozen[p as usize])
-                    .collect()
-            } else {
-                comp[r]
-                    .iter()
-                    .copied()
-                    .filter(|&p| !self.frozen[p as usize] && weak_single(p))
-                    .collect()
-            };
-            if !cluster.is_empty() {
-                for &p in &cluster {
-                    self.frozen[p as usize] = true;
-                    self.frozen_at[p as usize] = u[p as usize];
+        for _round in 0..8 {
+            let nt = lattice.triangles.len();
+            let mut parent: Vec<u32> = (0..nt as u32).collect();
+            for (b, bond) in lattice.bonds.iter().enumerate() {
+                let [t0, t1] = bond.triangles;
+                if self.broken[b]
+                    || t1 == NONE
+                    || !self.triangle_intact[t0 as usize]
+                    || !self.triangle_intact[t1 as usize]
+                {
+                    continue;
                 }
-                found.push(cluster);
+                let (r0, r1) = (find(&mut parent, t0), find(&mut parent, t1));
+                if r0 != r1 {
+                    parent[r0.max(r1) as usize] = r0.min(r1);
+                }
+            }
+            // Bodies: their triangles and particles; each particle's bodies.
+            let mut body_tris: BTreeMap<u32, Vec<u32>> = BTreeMap::new();
+            let mut bodies_of: Vec<Vec<u32>> = vec![Vec::new(); lattice.points.len()];
+            for t in 0..nt as u32 {
+                if !self.triangle_intact[t as usize] {
+                    continue;
+                }
+                let r = find(&mut parent, t);
+                body_tris.entry(r).or_default().push(t);
+                for &v in &lattice.triangles[t as usize] {
+                    if !bodies_of[v as usize].contains(&r) {
+                        bodies_of[v as usize].push(r);
+                    }
+                }
+            }
+            let mut detached_any = false;
+            // Particles outside every body.
+            let lone: Vec<u32> = (0..lattice.points.len() as u32)
+                .filter(|&p| bodies_of[p as usize].is_empty() && !self.is_held(p))
+                .collect();
+            if !lone.is_empty() {
+                for &p in &lone {
+                    self.hold_particle(p, u);
+                }
+                events.push(Event {
+                    what: EventKind::Floating,
+                    particles: lone,
+                });
+            }
+            for (&r, tris) in &body_tris {
+                let mut parts: Vec<u32> = tris.iter().flat_map(|&t| lattice.triangles[t as usize]).collect();
+                parts.sort_unstable();
+                parts.dedup();
+                let shared: Vec<u32> = parts
+                    .iter()
+                    .copied()
+                    .filter(|&p| bodies_of[p as usize].len() > 1)
+                    .collect();
+                let mut dofs: Vec<([f64; 2], usize)> = Vec::new();
+                for &p in &parts {
+                    for &c in &fixed[p as usize] {
+                        dofs.push((lattice.points[p as usize], c));
+                    }
+                    for c in 0..2 {
+                        if self.held.contains_key(&(p, c)) {
+                            dofs.push((lattice.points[p as usize], c));
+                        }
+                    }
+                }
+                let _ = r;
+                if dofs.is_empty() {
+                    if shared.is_empty() {
+                        for &p in &parts {
+                            self.hold_particle(p, u);
+                        }
+                        events.push(Event {
+                            what: EventKind::Floating,
+                            particles: parts,
+                        });
+                    } else if shared.len() == 1 {
+                        let h = shared[0];
+                        let rest: Vec<u32> = parts.iter().copied().filter(|&p| p != h).collect();
+                        for &p in &rest {
+                            self.hold_particle(p, u);
+                        }
+                        for &t in tris {
+                            for &e in &self.tri_bonds[t as usize].clone() {
+                                let e = e as usize;
+                                let bond = lattice.bonds[e];
+                                if !self.broken[e] && (bond.i == h || bond.j == h) {
+                                    self.detached.push((step, e as u32));
+                                    changes.extend(self.remove(lattice, e, step));
+                                    detached_any = true;
+                                }
+                            }
+                        }
+                        events.push(Event {
+                            what: EventKind::Dangling,
+                            particles: rest,
+                        });
+                    }
+                } else if shared.is_empty() {
+                    let mut pinned = Vec::new();
+                    while let Some(mode) = free_rigid_mode(&dofs) {
+                        let (p, c) = match mode {
+                            "translation in x" => (parts[0], 0),
+                            "translation in y" => (parts[0], 1),
+                            _ => {
+                                // Farthest particle from the constrained dofs' centroid,
+                                // pinned across the line to it.
+                                let n = dofs.len() as f64;
+                                let cen = dofs
+                                    .iter()
+                                    .fold([0.0; 2], |a, (q, _)| [a[0] + q[0] / n, a[1] + q[1] / n]);
+                                let far = *parts
+                                    .iter()
+                                    .max_by(|&&a, &&b| {
+                                        let d = |k: u32| {
+                                            let q = lattice.points[k as usize];
+                                            (q[0] - cen[0]).hypot(q[1] - cen[1])
+                                        };
+                                        d(a).total_cmp(&d(b))
+                                    })
+                                    .expect("a body has particles");
+                                let q = lattice.points[far as usize];
+                                let c = if (q[0] - cen[0]).abs() >= (q[1] - cen[1]).abs() {
+                                    1
+                                } else {
+                                    0
+                                };
+                                (far, c)
+                            }
+                        };
+                        if self.held.contains_key(&(p, c)) {
+                            break;
+                        }
+                        self.held.insert((p, c), u[p as usize][c]);
+                        dofs.push((lattice.points[p as usize], c));
+                        pinned.push(p);
+                    }
+                    if !pinned.is_empty() {
+                        events.push(Event {
+                            what: EventKind::Pinned,
+                            particles: pinned,
+                        });
+                    }
+                }
+            }
+            if !detached_any {
+                break;
             }
         }
-        found
+        (events, changes)
     }
+
+    fn is_held(&self, p: u32) -> bool {
+        self.held.contains_key(&(p, 0)) && self.held.contains_key(&(p, 1))
+    }
+
+    fn hold_particle(&mut self, p: u32, u: &[[f64; 2]]) {
+        for c in 0..2 {
+            self.held.entry((p, c)).or_insert(u[p as usize][c]);
+        }
+    }
+
+    /// Held dofs as `(particle, component, value)`.
+    pub fn held_dofs(&self) -> Vec<(u32, usize, f64)> {
+        self.held.iter().map(|(&(p, c), &v)| (p, c, v)).collect()
+    }
+
+    /// Particles with both dofs held.
+    pub fn frozen_particles(&self) -> usize {
+        self.held
+            .keys()
+            .filter(|(p, c)| *c == 0 && self.held.contains_key(&(*p, 1)))
+            .count()
+    }
+}
+
+fn find(p: &mut [u32], mut x: u32) -> u32 {
+    while p[x as usize] != x {
+        p[x as usize] = p[p[x as usize] as usize];
+        x = p[x as usize];
+    }
+    x
+}
+
+/// What [`Crack::stabilise`] did.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum EventKind {
+    /// A fragment lost every support: held.
+    Floating,
+    /// A fragment hanging by one particle: held and cut off at the hinge.
+    Dangling,
+    /// A rigid mode pinned at one dof of these particles.
+    Pinned,
+}
+
+/// One thing [`Crack::stabilise`] did, and to which particles.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Event {
+    /// What.
+    pub what: EventKind,
+    /// The particles.
+    pub particles: Vec<u32>,
 }
 
 /// What a checkpoint holds: enough to rebuild the state after `step`.
@@ -281,8 +426,10 @@ pub struct Checkpoint {
     pub order: Vec<(usize, u32)>,
     /// Per-bond strengths.
     pub strength: Vec<f64>,
-    /// Frozen particles and their held displacement.
-    pub frozen: Vec<(u32, [f64; 2])>,
+    /// Held dofs `(particle, component, value)`.
+    pub held: Vec<(u32, usize, f64)>,
+    /// Bonds detached (no material left, or cut at a hinge), with their step.
+    pub detached: Vec<(usize, u32)>,
     /// load.csv rows so far: step, top displacement, reaction, broken bonds.
     pub load: Vec<(usize, f64, f64, usize)>,
     /// Broken-bond sets at the recorded stages: (stage percent, bonds).
@@ -410,13 +557,18 @@ mod tests {
             })
             .collect();
         let u = vec![[0.0; 2]; l.points.len()];
-        let found = c.freeze_floating(&l, &cs, &u);
-        assert!(found.iter().any(|cl| cl.contains(&p)), "{found:?}");
-        assert!(c.frozen[p as usize]);
-        assert_eq!(
-            c.frozen.iter().filter(|f| **f).count(),
-            found.iter().map(|c| c.len()).sum::<usize>()
+        let (found, _) = c.stabilise(&mut l, &cs, &u, 1);
+        assert!(
+            found
+                .iter()
+                .any(|e| e.what == EventKind::Floating && e.particles.contains(&p)),
+            "{found:?}"
         );
-        assert!(c.frozen.iter().filter(|f| **f).count() < 5);
+        assert!(c.held.contains_key(&(p, 0)) && c.held.contains_key(&(p, 1)));
+        assert!(
+            c.frozen_particles() < 5,
+            "only the isolated particle and its debris: {}",
+            c.frozen_particles()
+        );
     }
 }

@@ -4,4 +4,4 @@
 pub mod crack;
 pub mod run;
 
-pub use crack::{Change, Checkpoint, Crack};
+pub use crack::{Change, Checkpoint, Crack, Event, EventKind};

@@ -4,7 +4,7 @@
 //! breaks. Then record the step (load.csv), and now and then a frame, a
 //! stage picture and a checkpoint.
 
-use super::crack::{Change, Checkpoint, Crack};
+use super::crack::{Change, Checkpoint, Crack, EventKind};
 use crate::assembly::{self, add_kernel, bond_kernel};
 use crate::driver::{mean_diagonal, solve_line, summary_json, PetscSink, Setup};
 use crate::error::{Error, Result};
@@ -145,9 +145,15 @@ pub(crate) fn run(
         for &(step, b) in &cp.order {
             crack.break_bond(&mut setup.lattice, b as usize, step);
         }
-        for &(p, u) in &cp.frozen {
-            crack.frozen[p as usize] = true;
-            crack.frozen_at[p as usize] = u;
+        // Then the bonds stabilise() cut at hinges, and the held dofs.
+        for &(step, b) in &cp.detached {
+            if !crack.broken[b as usize] {
+                crack.detached.push((step, b));
+                crack.detach_only(&mut setup.lattice, b as usize, step);
+            }
+        }
+        for &(p, c, v) in &cp.held {
+            crack.held.insert((p, c), v);
         }
         load_rows = cp.load.clone();
         stages = cp.stages.clone();
@@ -195,10 +201,7 @@ pub(crate) fn run(
     for step in first..=spec.steps {
         let lambda = step as f64 / spec.steps as f64;
         loop {
-            let held: Vec<(u32, [f64; 2])> = (0..u.len() as u32)
-                .filter(|&p| crack.frozen[p as usize])
-                .map(|p| (p, crack.frozen_at[p as usize]))
-                .collect();
+            let held = crack.held_dofs();
             let t = Instant::now();
             setup.system(&k, &a, &b, lambda, &held, diag)?;
             costs.t_system += t.elapsed().as_secs_f64();
@@ -241,7 +244,10 @@ pub(crate) fn run(
             let t = Instant::now();
             let mut changes: Vec<Change> = Vec::new();
             for bnd in chosen {
-                changes.extend(crack.break_bond(&mut setup.lattice, bnd, step));
+                // An earlier break in this round may have detached it.
+                if !crack.broken[bnd] {
+                    changes.extend(crack.break_bond(&mut setup.lattice, bnd, step));
+                }
             }
             if spec.full_reassembly {
                 // The comparison baseline: build K, the system matrix and the
@@ -255,11 +261,31 @@ pub(crate) fn run(
             }
             costs.t_update += t.elapsed().as_secs_f64();
             costs.updates += 1;
-            for cluster in crack.freeze_floating(&setup.lattice, &setup.loading.constraints, &u) {
+            let t = Instant::now();
+            let (events, more) = crack.stabilise(&mut setup.lattice, &setup.loading.constraints, &u, step);
+            if !more.is_empty() {
+                if spec.full_reassembly {
+                    k = setup.stiffness(Some(&crack.broken))?;
+                    a = k.duplicate()?;
+                    solver = LinearSolver::new(&a, &coords, strategy, setup.scene.rtol)?;
+                    since_build = usize::MAX;
+                } else {
+                    update_in_place(&setup, &k, &more)?;
+                }
+            }
+            costs.t_update += t.elapsed().as_secs_f64();
+            for e in events {
+                let what = match e.what {
+                    EventKind::Floating => {
+                        "lost every path to a support: taken out of the solve, held at their last displacement"
+                    }
+                    EventKind::Dangling => "hang from the rest by one particle: held, and cut off at that particle",
+                    EventKind::Pinned => "pinned in one dof: the crack left their body a free rigid-body mode",
+                };
                 setup.say(&format!(
-                    "dlsm-petsc: step {step}: {} particle(s) lost every path to a support (e.g. particle {}); taken out of the solve, held at their last displacement",
-                    cluster.len(),
-                    cluster[0]
+                    "dlsm-petsc: step {step}: {} particle(s) (e.g. {}) {what}",
+                    e.particles.len(),
+                    e.particles[0]
                 ));
             }
         }
@@ -290,10 +316,8 @@ pub(crate) fn run(
                 step,
                 order: crack.order.clone(),
                 strength: crack.strength.clone(),
-                frozen: (0..u.len() as u32)
-                    .filter(|&p| crack.frozen[p as usize])
-                    .map(|p| (p, crack.frozen_at[p as usize]))
-                    .collect(),
+                held: crack.held_dofs(),
+                detached: crack.detached.clone(),
                 load: load_rows.clone(),
                 stages: stages.clone(),
             };
@@ -334,7 +358,8 @@ pub(crate) fn run(
         "broken_bonds": crack.n_broken(),
         "detached_bonds": crack.detached.len(),
         "broken_order": crack.order.iter().map(|&(s, b)| [s as u64, b as u64]).collect::<Vec<_>>(),
-        "frozen_particles": crack.frozen.iter().filter(|f| **f).count(),
+        "frozen_particles": crack.frozen_particles(),
+        "held_dofs": crack.held.len(),
         "peak_reaction": peak,
         "displacement_at_peak": load_rows.get(peak_i).map(|r| r.1),
         "final_reaction": load_rows.last().map(|r| r.2),

@@ -76,7 +76,17 @@ pub struct Particles {
 /// Places particles of `structure` and spacing `h` in `domain`.
 pub fn generate(domain: &Domain, h: f64, structure: Structure, seed: u64) -> Particles {
     let loops = domain.loops();
-    let mut p = boundary_particles(&loops, h);
+    // The regular lattice fits its rows and columns to the plate; its
+    // boundary particles on horizontal and vertical edges follow the same
+    // spacings, so that the plate's sides are lattice rows and columns.
+    let (hx, hy) = match structure {
+        Structure::B | Structure::D => {
+            let (_, _, dx, dy) = row_layout(domain, h);
+            (dx, dy)
+        }
+        Structure::A | Structure::C => (h, h),
+    };
+    let mut p = boundary_particles(&loops, h, hx, hy);
     let interior = match structure {
         Structure::A | Structure::C => {
             let mut q = poisson_disc(domain, &loops, &p.points, h, seed);
@@ -93,7 +103,7 @@ pub fn generate(domain: &Domain, h: f64, structure: Structure, seed: u64) -> Par
     p
 }
 
-fn boundary_particles(loops: &[Vec<Edge>], h: f64) -> Particles {
+fn boundary_particles(loops: &[Vec<Edge>], h: f64, hx: f64, hy: f64) -> Particles {
     let mut points: Vec<[f64; 2]> = Vec::new();
     let mut segments = Vec::new();
     let mut part_names: Vec<String> = Vec::new();
@@ -108,7 +118,14 @@ fn boundary_particles(loops: &[Vec<Edge>], h: f64) -> Particles {
                 }
             };
             let len = (e.b[0] - e.a[0]).hypot(e.b[1] - e.a[1]);
-            let n = ((len / h).round() as usize).max(1);
+            let spacing = if e.a[1] == e.b[1] {
+                hx
+            } else if e.a[0] == e.b[0] {
+                hy
+            } else {
+                h
+            };
+            let n = ((len / spacing).round() as usize).max(1);
             for k in 0..n {
                 let t = k as f64 / n as f64;
                 // Exact coordinates on axis-aligned edges: a + (b - a) t keeps
@@ -135,11 +152,18 @@ fn boundary_particles(loops: &[Vec<Edge>], h: f64) -> Particles {
 
 /// Regular triangular lattice: rows fitted to the plate's height, columns
 /// to its width, odd rows shifted by half a spacing.
-fn triangular(domain: &Domain, loops: &[Vec<Edge>], h: f64) -> Vec<[f64; 2]> {
+/// Rows and columns of the regular lattice fitted to the plate:
+/// `(nx, ny, dx, dy)`.
+fn row_layout(domain: &Domain, h: f64) -> (usize, usize, f64, f64) {
     let o = domain.outer;
     let ny = ((o.height() / (h * 3f64.sqrt() / 2.0)).round() as usize).max(1);
     let nx = ((o.width() / h).round() as usize).max(1);
-    let (dx, dy) = (o.width() / nx as f64, o.height() / ny as f64);
+    (nx, ny, o.width() / nx as f64, o.height() / ny as f64)
+}
+
+fn triangular(domain: &Domain, loops: &[Vec<Edge>], h: f64) -> Vec<[f64; 2]> {
+    let o = domain.outer;
+    let (nx, ny, dx, dy) = row_layout(domain, h);
     let clearance = 0.45 * h;
     let mut out = Vec::new();
     for r in 0..=ny {
