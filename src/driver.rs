@@ -214,6 +214,13 @@ pub fn effect_names(plan: Plan) -> Vec<&'static str> {
 
 fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> Result<()> {
     let t_total = Instant::now();
+    if let Some(spec) = Options::string("-plot_load")? {
+        return if rank == 0 {
+            plot_load_curves(&spec)
+        } else {
+            Ok(())
+        };
+    }
     let settings: Settings = options::read()?;
     let path = scene::resolve_case(&settings.case)?;
     let scene = scene::load(&path, &settings.overrides)?;
@@ -361,6 +368,56 @@ fn run_elastic(mut setup: Setup, staged: Option<Staged>) -> Result<()> {
             setup.out_dir.display()
         );
     }
+    Ok(())
+}
+
+/// `-plot_load A/load.csv:label,B/load.csv:label -plot_out F.png`: draws
+/// the load-displacement curves of finished fracture runs in one picture.
+fn plot_load_curves(spec: &str) -> Result<()> {
+    let out = Options::string("-plot_out")?
+        .ok_or_else(|| Error::Input("-plot_load needs -plot_out FILE.png".into()))?;
+    let mut curves: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+    for item in spec.split(',') {
+        let (file, label) = item.split_once(':').unwrap_or((item, item));
+        let text =
+            std::fs::read_to_string(file).map_err(|e| Error::Input(format!("-plot_load {file}: {e}")))?;
+        let mut xy = vec![(0.0, 0.0)];
+        for (k, line) in text.lines().enumerate().skip(1) {
+            let f: Vec<&str> = line.split(',').collect();
+            let num = |i: usize| -> Result<f64> {
+                f.get(i)
+                    .and_then(|v| v.parse::<f64>().ok())
+                    .ok_or_else(|| Error::Input(format!("{file}: line {}: not a load.csv row", k + 1)))
+            };
+            xy.push((num(1)?, num(2)?));
+        }
+        curves.push((label.to_string(), xy));
+    }
+    let series: Vec<crate::io::plot::Series> = curves
+        .iter()
+        .map(|(l, xy)| crate::io::plot::Series { label: l, xy })
+        .collect();
+    let path = PathBuf::from(&out);
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(std::path::Path::new("."));
+    let mut staged = Staged::new(dir)?;
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "plot.png".into());
+    staged.write(&name, |w| {
+        crate::io::plot::line_plot(
+            w,
+            "LOAD - DISPLACEMENT",
+            "TOP DISPLACEMENT (M)",
+            "REACTION (MN)",
+            &series,
+        )
+    })?;
+    staged.commit()?;
+    println!("dlsm-petsc: wrote {}", path.display());
     Ok(())
 }
 
