@@ -192,7 +192,9 @@ impl Crack {
     ///   pinned at one dof.
     ///
     /// Particles in no intact triangle are held too. Held values are the
-    /// current displacements `u`. Returns what happened and the matrix changes
+    /// current displacements `u`. With delete-only stencils (or CLSM) the
+    /// triangles do not describe the coupling, so only particles with no
+    /// bond left are held. Returns what happened and the matrix changes
     /// of detached bonds.
     pub fn stabilise(
         &mut self,
@@ -203,6 +205,30 @@ impl Crack {
     ) -> (Vec<Event>, Vec<Change>) {
         let mut events = Vec::new();
         let mut changes = Vec::new();
+        if self.mode == StencilUpdate::Delete || self.model == Model::Clsm {
+            // Stencils (or CLSM's two-particle springs) do not follow the
+            // triangles here: only particles left with no bond at all leave.
+            let mut has_bond = vec![false; lattice.points.len()];
+            for (b, bond) in lattice.bonds.iter().enumerate() {
+                if !self.broken[b] {
+                    has_bond[bond.i as usize] = true;
+                    has_bond[bond.j as usize] = true;
+                }
+            }
+            let lone: Vec<u32> = (0..lattice.points.len() as u32)
+                .filter(|&p| !has_bond[p as usize] && !self.is_held(p))
+                .collect();
+            if !lone.is_empty() {
+                for &p in &lone {
+                    self.hold_particle(p, u);
+                }
+                events.push(Event {
+                    what: EventKind::Floating,
+                    particles: lone,
+                });
+            }
+            return (events, changes);
+        }
         let mut fixed: Vec<Vec<usize>> = vec![Vec::new(); lattice.points.len()];
         for c in constraints {
             fixed[c.particle as usize].push(c.component);
