@@ -274,3 +274,36 @@ fn elastic_scene_never_enters_fracture() {
         stderr(&o)
     );
 }
+
+/// Weibull strengths: the same seed gives the same cracks; another seed
+/// another crack (strengths are drawn per bond in bond order, so the draw
+/// does not depend on the rank count).
+#[test]
+fn weibull_strength_is_seeded() {
+    let args = |d: &Path, seed: &str| {
+        vec![
+            "-case".to_string(),
+            "notched_tension".into(),
+            "-out".into(),
+            d.to_str().unwrap().into(),
+            "-fracture_steps".into(),
+            "60".into(),
+            "-weibull_modulus".into(),
+            "6".into(),
+            "-weibull_seed".into(),
+            seed.into(),
+        ]
+    };
+    let (a, b, c) = (out_dir("weibull_a"), out_dir("weibull_b"), out_dir("weibull_c"));
+    let r = |d: &Path, s: &str, np: usize| {
+        let v = args(d, s);
+        let refs: Vec<&str> = v.iter().map(|x| x.as_str()).collect();
+        run_ok(np, &refs);
+    };
+    r(&a, "3", 1);
+    r(&b, "3", 2);
+    r(&c, "4", 1);
+    assert_eq!(broken_order(&a), broken_order(&b));
+    assert_ne!(broken_order(&a), broken_order(&c));
+    assert_eq!(summary(&a)["fracture"]["weibull_modulus"], 6.0);
+}
