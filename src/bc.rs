@@ -151,19 +151,54 @@ pub fn segment_forces(a: [f64; 2], b: [f64; 2], t: &Profile) -> (f64, f64) {
 }
 
 /// The constraints must remove every rigid-body mode (two translations and
-/// the rotation); otherwise the stiffness matrix is singular.
+/// the rotation) of every connected piece of the lattice; otherwise the
+/// stiffness matrix is singular. Checked before any assembly.
 pub fn check_rigid_modes(lattice: &Lattice, cs: &[Constraint]) -> Result<()> {
-    let dofs: Vec<([f64; 2], usize)> = cs
-        .iter()
-        .map(|c| (lattice.points[c.particle as usize], c.component))
-        .collect();
-    match free_rigid_mode(&dofs) {
-        Some(m) => Err(Error::Input(format!(
-            "insufficient supports: the prescribed displacements ({} constrained dofs) leave the rigid-body {m} free, so the stiffness matrix would be singular",
-            cs.len()
-        ))),
-        None => Ok(()),
+    let n = lattice.points.len();
+    let mut parent: Vec<u32> = (0..n as u32).collect();
+    fn find(p: &mut [u32], mut x: u32) -> u32 {
+        while p[x as usize] != x {
+            p[x as usize] = p[p[x as usize] as usize];
+            x = p[x as usize];
+        }
+        x
     }
+    for b in &lattice.bonds {
+        let (ri, rj) = (find(&mut parent, b.i), find(&mut parent, b.j));
+        if ri != rj {
+            parent[ri.max(rj) as usize] = ri.min(rj);
+        }
+    }
+    let mut pieces: std::collections::BTreeMap<u32, (usize, Vec<([f64; 2], usize)>)> = Default::default();
+    for p in 0..n as u32 {
+        pieces.entry(find(&mut parent, p)).or_default().0 += 1;
+    }
+    for c in cs {
+        let r = find(&mut parent, c.particle);
+        if let Some(piece) = pieces.get_mut(&r) {
+            piece.1.push((lattice.points[c.particle as usize], c.component));
+        }
+    }
+    let count = pieces.len();
+    for (root, (size, dofs)) in &pieces {
+        if let Some(m) = free_rigid_mode(dofs) {
+            let where_ = if count == 1 {
+                format!(
+                    "the prescribed displacements ({} constrained dofs) leave",
+                    dofs.len()
+                )
+            } else {
+                format!(
+                    "the lattice falls into {count} pieces; the piece of {size} particles containing particle {root} ({} constrained dofs) has",
+                    dofs.len()
+                )
+            };
+            return Err(Error::Input(format!(
+                "insufficient supports: {where_} the rigid-body {m} free, so the stiffness matrix would be singular"
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// Which rigid-body mode (if any) constrained dofs `(position, component)`

@@ -334,6 +334,12 @@ fn run_elastic(mut setup: Setup, staged: Option<Staged>) -> Result<()> {
     let x = b.duplicate()?;
     let strategy = Strategy::for_springs(setup.sp);
     let info = solver::solve(&a, &b, &x, &coords, strategy, setup.scene.rtol)?;
+    if let Some(why) = &info.fallback {
+        setup.say(&format!(
+            "dlsm-petsc: warning: {why}; solved again with MUMPS LDL^T"
+        ));
+    }
+    solver::check_definite(&info, &material_text(&setup))?;
     setup.times.push(("solve", t.elapsed().as_secs_f64()));
     setup.say(&solve_line(&info));
 
@@ -421,6 +427,21 @@ fn plot_load_curves(spec: &str) -> Result<()> {
     Ok(())
 }
 
+/// "nu = 0.45 (plane strain, k_s = -12.3) on lattice structure c, h = 2".
+pub(crate) fn material_text(setup: &Setup) -> String {
+    let s = &setup.scene;
+    format!(
+        "a material with nu = {} (plane {}, k_n = {:.6e}, k_s = {:.6e}) on lattice structure {}, h = {} ({} particles)",
+        s.nu,
+        s.plane.name(),
+        setup.sp.k_n,
+        setup.sp.k_s,
+        s.structure.name(),
+        s.h,
+        setup.lattice.points.len()
+    )
+}
+
 /// One line about a solve, for rank 0 to print.
 pub(crate) fn solve_line(info: &SolveInfo) -> String {
     format!(
@@ -446,8 +467,10 @@ fn in_file(scene: &Scene, e: Error) -> Error {
 
 fn build_lattice(scene: &Scene) -> Result<Lattice> {
     match &scene.geometry {
-        Geometry::Generated(d) => Lattice::generate(d, scene.h, scene.structure, scene.seed)
-            .map_err(|e| Error::Input(format!("{}: lattice: {e}", scene.source.display()))),
+        Geometry::Generated(d) => {
+            Lattice::generate_with(d, scene.h, scene.structure, scene.seed, scene.perturbation)
+                .map_err(|e| Error::Input(format!("{}: lattice: {e}", scene.source.display())))
+        }
         Geometry::Mesh(p) => gmsh::read(p),
     }
 }
@@ -571,6 +594,9 @@ pub(crate) fn summary_json(
         "n_type1": n1,
         "n_type2": n2,
         "n_mls_fallback": lattice.mls_fallbacks(),
+        "perturbation": scene.perturbation,
+        "min_angle_deg": lattice.quality().0,
+        "n_sliver_triangles": lattice.quality().1,
         "n_triangles": lattice.triangles.len(),
         "area": lattice.area,
         "alpha": alpha,
@@ -587,6 +613,10 @@ pub(crate) fn summary_json(
         "residual_norm": info.residual_norm,
         "true_relative_residual": info.true_relative_residual,
         "converged_reason": info.converged_reason,
+        "condition_estimate": info.condition_estimate,
+        "negative_eigenvalues": info.inertia.map(|i| i.0),
+        "zero_eigenvalues": info.inertia.map(|i| i.1),
+        "fallback": info.fallback,
         "strain_energy": energy,
         "max_displacement": umax,
         "assembly_mallocs": mallocs,

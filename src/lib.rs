@@ -1,6 +1,7 @@
 //! dlsm-petsc: the 2D Distinct Lattice Spring Model of Zhao, Fang and Zhao
 //! on PETSc, MPI and METIS. See ARCHITECTURE.md for the code map.
 #![deny(unsafe_code)]
+#![recursion_limit = "256"]
 #![warn(missing_docs)]
 // Numerical kernels index small fixed arrays by dof; iterator rewrites hide
 // the formulas. Negated comparisons are deliberate: `!(x > 0.0)` is true for

@@ -125,6 +125,7 @@ pub fn read() -> Result<Settings> {
         h: number::<f64>("-h")?,
         structure: opt("-structure", Options::string("-structure"))?,
         seed: number::<i64>("-seed")?,
+        perturbation: number::<f64>("-perturbation")?,
         supports: opt("-supports", Options::string("-supports"))?,
         fracture: FractureOverrides {
             gamma_t: number::<f64>("-gamma_t")?,

@@ -236,6 +236,8 @@ pub struct Scene {
     pub structure: Structure,
     /// Seed of the random structures.
     pub seed: u64,
+    /// Radius of the random offset of structures c and d, in units of h.
+    pub perturbation: f64,
     /// The geometry.
     pub geometry: Geometry,
     /// The support variant in use, if the scene has several.
@@ -269,6 +271,8 @@ pub struct Overrides {
     pub structure: Option<String>,
     /// `-seed`.
     pub seed: Option<i64>,
+    /// `-perturbation`.
+    pub perturbation: Option<f64>,
     /// `-supports`.
     pub supports: Option<String>,
     /// Options of the fracture effect.
@@ -342,6 +346,8 @@ struct RawLattice {
     structure: Option<String>,
     #[serde(default)]
     seed: Option<i64>,
+    #[serde(default)]
+    perturbation: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -512,6 +518,16 @@ pub fn parse(text: &str, path: &Path, ov: &Overrides) -> Result<Scene> {
     let seed_i = ov.seed.or(raw.lattice.seed).unwrap_or(1);
     let seed =
         u64::try_from(seed_i).map_err(|_| bad("lattice.seed", format!("must be >= 0, got {seed_i}")))?;
+    let perturbation = ov
+        .perturbation
+        .or(raw.lattice.perturbation)
+        .unwrap_or(crate::lattice::generate::PERTURBATION);
+    if !(perturbation > 0.0 && perturbation <= 0.45) {
+        return Err(bad(
+            "lattice.perturbation",
+            format!("the offset radius of structures c and d must be in (0, 0.45] h, got {perturbation}"),
+        ));
+    }
 
     let geometry = match (&raw.geometry.domain, &raw.geometry.mesh) {
         (Some(_), Some(_)) => return Err(bad("geometry", "give either 'domain' or 'mesh', not both".into())),
@@ -735,6 +751,7 @@ pub fn parse(text: &str, path: &Path, ov: &Overrides) -> Result<Scene> {
         h,
         structure,
         seed,
+        perturbation,
         geometry,
         supports,
         bcs,

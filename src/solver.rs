@@ -4,7 +4,7 @@
 //! the PETSc options database. A diverged solve or a NaN is an error.
 
 use crate::error::{Error, Result};
-use crate::petsc::{Ksp, Mat, NullSpace, PVec};
+use crate::petsc::{Ksp, Mat, NullSpace, Options, PVec};
 use crate::physics::Springs;
 use serde::Serialize;
 
@@ -48,6 +48,15 @@ pub struct SolveInfo {
     pub true_relative_residual: f64,
     /// PETSc's converged reason.
     pub converged_reason: String,
+    /// Estimated condition number of the preconditioned operator
+    /// (largest / smallest singular value from the Krylov iteration);
+    /// `None` for a direct solve.
+    pub condition_estimate: Option<f64>,
+    /// Inertia (negative, zero, positive eigenvalue counts) of the matrix
+    /// from its LDL^T factorization; `None` unless a MUMPS Cholesky ran.
+    pub inertia: Option<(i32, i32, i32)>,
+    /// Why the default solver was replaced by the direct one, if it was.
+    pub fallback: Option<String>,
 }
 
 /// A configured KSP for one matrix, reusable across solves (load steps).
@@ -63,7 +72,23 @@ impl LinearSolver {
     /// options database. `coords` (block size 2) gives GAMG its rigid-body
     /// modes.
     pub fn new(a: &Mat, coords: &PVec, strategy: Strategy, rtol: f64) -> Result<LinearSolver> {
+        Self::with_prefix(a, coords, strategy, rtol, "")
+    }
+
+    /// As [`LinearSolver::new`], reading options under `prefix` (the
+    /// fallback solver uses `fallback_` so the user's `-ksp_type` does not
+    /// turn it back into the solver that failed).
+    pub fn with_prefix(
+        a: &Mat,
+        coords: &PVec,
+        strategy: Strategy,
+        rtol: f64,
+        prefix: &str,
+    ) -> Result<LinearSolver> {
         let ksp = Ksp::new(a)?;
+        if !prefix.is_empty() {
+            ksp.set_options_prefix(prefix)?;
+        }
         let mut null_space = None;
         match strategy {
             Strategy::CgGamg => {
@@ -84,6 +109,16 @@ impl LinearSolver {
         ksp.set_unpreconditioned_norm()?;
         ksp.set_tolerances(rtol, 10_000)?;
         ksp.set_from_options()?;
+        let iterative = ksp.ksp_type()? != "preonly";
+        if iterative {
+            ksp.set_compute_singular_values(true)?;
+        }
+        // A MUMPS LDL^T gives the inertia if asked before it factors:
+        // ICNTL(24) (null pivots) and, in parallel, ICNTL(13) = 1.
+        if ksp.pc_type()? == "cholesky" && ksp.factor_solver()?.as_deref() == Some("mumps") {
+            Options::set_default(&format!("-{prefix}mat_mumps_icntl_24"), "1")?;
+            Options::set_default(&format!("-{prefix}mat_mumps_icntl_13"), "1")?;
+        }
         Ok(LinearSolver {
             ksp,
             strategy,
@@ -128,6 +163,17 @@ impl LinearSolver {
         let bn = b.norm2()?;
         let rn = r.norm2()?;
         let true_relative_residual = if bn > 0.0 { rn / bn } else { rn };
+        let condition_estimate = if ksp_type != "preonly" && rep.iterations > 0 {
+            let (emax, emin) = self.ksp.extreme_singular_values()?;
+            (emin > 0.0).then(|| emax / emin)
+        } else {
+            None
+        };
+        let inertia = if pc_type == "cholesky" && factor_solver.as_deref() == Some("mumps") {
+            Some(self.ksp.factor_inertia()?)
+        } else {
+            None
+        };
         Ok(SolveInfo {
             strategy: self.strategy,
             ksp_type,
@@ -137,11 +183,45 @@ impl LinearSolver {
             residual_norm: rep.residual_norm,
             true_relative_residual,
             converged_reason: rep.reason_name,
+            condition_estimate,
+            inertia,
+            fallback: None,
         })
     }
 }
 
-/// Solves `A x = b` once (see [`LinearSolver`]).
+/// Solves `A x = b` once (see [`LinearSolver`]). If the iterative solver
+/// fails (indefinite matrix or preconditioner, breakdown, iteration cap),
+/// the solve is retried with MUMPS LDL^T and the returned info says why.
 pub fn solve(a: &Mat, b: &PVec, x: &PVec, coords: &PVec, strategy: Strategy, rtol: f64) -> Result<SolveInfo> {
-    LinearSolver::new(a, coords, strategy, rtol)?.solve(a, b, x)
+    let first = LinearSolver::new(a, coords, strategy, rtol)?;
+    match first.solve(a, b, x) {
+        Ok(info) => Ok(info),
+        Err(Error::Numerical(why)) if first.is_iterative()? => {
+            drop(first);
+            x.set(0.0)?;
+            let direct = LinearSolver::with_prefix(a, coords, Strategy::MumpsCholesky, rtol, "fallback_")?;
+            let mut info = direct.solve(a, b, x).map_err(|e| match e {
+                Error::Numerical(m) => {
+                    Error::Numerical(format!("{why}; the direct fallback failed too: {m}"))
+                }
+                other => other,
+            })?;
+            info.fallback = Some(why.trim_end_matches("; no result was written").to_string());
+            Ok(info)
+        }
+        Err(e) => Err(e),
+    }
+}
+
+/// Refuses an indefinite or singular matrix: its LDL^T inertia must have
+/// no negative and no zero eigenvalue. `what` names the material and
+/// lattice in the message.
+pub fn check_definite(info: &SolveInfo, what: &str) -> Result<()> {
+    match info.inertia {
+        Some((neg, zero, _)) if neg > 0 || zero > 0 => Err(Error::Numerical(format!(
+            "the stiffness matrix is not positive definite ({neg} negative and {zero} zero eigenvalues after the boundary conditions): this lattice cannot represent {what} stably; no result was written"
+        ))),
+        _ => Ok(()),
+    }
 }

@@ -6,7 +6,7 @@
 
 use super::crack::{Change, Checkpoint, Crack, EventKind};
 use crate::assembly::{self, add_kernel, bond_kernel};
-use crate::driver::{mean_diagonal, solve_line, summary_json, PetscSink, Setup};
+use crate::driver::{material_text, mean_diagonal, solve_line, summary_json, PetscSink, Setup};
 use crate::error::{Error, Result};
 use crate::io::plot::{crack_picture, line_plot, Series};
 use crate::io::vtk::{write_pvd, write_vtu, VtuData};
@@ -225,6 +225,7 @@ pub(crate) fn run(
                 Err(e) => return Err(e),
             };
             costs.t_solve += t.elapsed().as_secs_f64();
+            crate::solver::check_definite(&info, &material_text(&setup))?;
             if reuse {
                 since_build += 1;
             } else {

@@ -75,6 +75,18 @@ pub struct Particles {
 
 /// Places particles of `structure` and spacing `h` in `domain`.
 pub fn generate(domain: &Domain, h: f64, structure: Structure, seed: u64) -> Particles {
+    generate_with(domain, h, structure, seed, PERTURBATION)
+}
+
+/// As [`generate`] with the random offset of structures c and d of radius
+/// `perturbation * h` (0 < perturbation <= 0.45).
+pub fn generate_with(
+    domain: &Domain,
+    h: f64,
+    structure: Structure,
+    seed: u64,
+    perturbation: f64,
+) -> Particles {
     let loops = domain.loops();
     // The regular lattice fits its rows and columns to the plate; its
     // boundary particles on horizontal and vertical edges follow the same
@@ -97,7 +109,7 @@ pub fn generate(domain: &Domain, h: f64, structure: Structure, seed: u64) -> Par
     };
     let mut interior = interior;
     if matches!(structure, Structure::C | Structure::D) {
-        perturb(domain, &loops, &mut interior, h, seed);
+        perturb(domain, &loops, &p.points, &mut interior, h, perturbation, seed);
     }
     p.points.extend(interior);
     p
@@ -305,17 +317,74 @@ fn smooth(
     }
 }
 
+/// Closest approach of two particles after perturbation, in units of h.
+pub const MIN_SEPARATION: f64 = 0.2;
+
 /// Moves every interior particle by a uniform offset in a disc of radius
-/// `PERTURBATION * h`; an offset that would leave the material or come
-/// within 0.1 h of the boundary is redrawn (16 tries, then the particle stays).
-fn perturb(domain: &Domain, loops: &[Vec<Edge>], pts: &mut [[f64; 2]], h: f64, seed: u64) {
+/// `amplitude * h`. An offset is redrawn (16 tries, then the particle stays)
+/// if it would leave the material, come within 0.1 h of the boundary, or
+/// within `MIN_SEPARATION * h` of another particle (boundary particles,
+/// moved ones at their new place, the rest at their old one): large
+/// amplitudes (up to 0.45 h) then make irregular lattices, not coincident
+/// particles or needle triangles.
+fn perturb(
+    domain: &Domain,
+    loops: &[Vec<Edge>],
+    boundary: &[[f64; 2]],
+    pts: &mut [[f64; 2]],
+    h: f64,
+    amplitude: f64,
+    seed: u64,
+) {
+    let o = domain.outer;
+    let cell = h;
+    let gw = (o.width() / cell).ceil() as usize + 1;
+    let gh = (o.height() / cell).ceil() as usize + 1;
+    let cell_of = |p: [f64; 2]| {
+        let cx = (((p[0] - o.x0) / cell).max(0.0) as usize).min(gw - 1);
+        let cy = (((p[1] - o.y0) / cell).max(0.0) as usize).min(gh - 1);
+        cy * gw + cx
+    };
+    // Cell lists of all particles: ids < nb are boundary, the rest interior.
+    let nb = boundary.len();
+    let pos = |k: usize, pts: &[[f64; 2]]| if k < nb { boundary[k] } else { pts[k - nb] };
+    let mut cells: Vec<Vec<u32>> = vec![Vec::new(); gw * gh];
+    for k in 0..nb + pts.len() {
+        cells[cell_of(pos(k, pts))].push(k as u32);
+    }
+    let min2 = (MIN_SEPARATION * h).powi(2);
     let mut rng = Rng::new(seed ^ 0x5EED_0002);
-    for p in pts.iter_mut() {
+    for i in 0..pts.len() {
+        let me = (nb + i) as u32;
+        let old = pts[i];
         for _ in 0..16 {
-            let d = rng.in_disc(PERTURBATION * h);
-            let q = [p[0] + d[0], p[1] + d[1]];
-            if domain.contains(q) && domain.distance_to_boundary(q, loops) >= 0.1 * h {
-                *p = q;
+            let d = rng.in_disc(amplitude * h);
+            let q = [old[0] + d[0], old[1] + d[1]];
+            if !domain.contains(q) || domain.distance_to_boundary(q, loops) < 0.1 * h {
+                continue;
+            }
+            let (cx, cy) = (cell_of(q) % gw, cell_of(q) / gw);
+            let mut clear = true;
+            'n: for yy in cy.saturating_sub(1)..(cy + 2).min(gh) {
+                for xx in cx.saturating_sub(1)..(cx + 2).min(gw) {
+                    for &k in &cells[yy * gw + xx] {
+                        if k != me {
+                            let p = pos(k as usize, pts);
+                            if (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) < min2 {
+                                clear = false;
+                                break 'n;
+                            }
+                        }
+                    }
+                }
+            }
+            if clear {
+                let (from, to) = (cell_of(old), cell_of(q));
+                if from != to {
+                    cells[from].retain(|&k| k != me);
+                    cells[to].push(me);
+                }
+                pts[i] = q;
                 break;
             }
         }

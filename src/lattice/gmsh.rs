@@ -239,6 +239,21 @@ pub fn parse(text: &str) -> std::result::Result<Lattice, String> {
     let mut used: Vec<i64> = tris.iter().flatten().copied().collect();
     used.sort_unstable();
     used.dedup();
+    if nodes.len() > used.len() {
+        let mut unused: Vec<i64> = nodes
+            .keys()
+            .copied()
+            .filter(|t| used.binary_search(t).is_err())
+            .collect();
+        unused.sort_unstable();
+        let shown: Vec<String> = unused.iter().take(10).map(|t| t.to_string()).collect();
+        return Err(format!(
+            "{} node(s) belong to no triangle and would be particles without a bond: {}{}",
+            unused.len(),
+            shown.join(", "),
+            if unused.len() > 10 { ", ..." } else { "" }
+        ));
+    }
     let mut index: HashMap<i64, u32> = HashMap::with_capacity(used.len());
     let mut pts = Vec::with_capacity(used.len());
     for (k, tag) in used.iter().enumerate() {

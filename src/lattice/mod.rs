@@ -15,6 +15,10 @@ use std::collections::BTreeMap;
 
 pub use generate::Structure;
 
+/// Triangles whose smallest angle is below this (degrees) are counted as
+/// slivers in summary.json.
+pub const SLIVER_ANGLE_DEG: f64 = 5.0;
+
 /// "No triangle" marker in [`Bond::opposite`].
 pub const NONE: u32 = u32::MAX;
 
@@ -126,7 +130,19 @@ impl Lattice {
         structure: Structure,
         seed: u64,
     ) -> Result<Lattice, LatticeError> {
-        let g = generate::generate(domain, h, structure, seed);
+        Self::generate_with(domain, h, structure, seed, generate::PERTURBATION)
+    }
+
+    /// As [`Lattice::generate`], with the perturbation radius of structures
+    /// c and d as a fraction of h.
+    pub fn generate_with(
+        domain: &Domain,
+        h: f64,
+        structure: Structure,
+        seed: u64,
+        perturbation: f64,
+    ) -> Result<Lattice, LatticeError> {
+        let g = generate::generate_with(domain, h, structure, seed, perturbation);
         let edges: Vec<[usize; 2]> = g
             .segments
             .iter()
@@ -153,6 +169,7 @@ impl Lattice {
         mut triangles: Vec<[u32; 3]>,
         mut parts: BTreeMap<String, BoundaryPart>,
     ) -> Result<Lattice, LatticeError> {
+        check_duplicates(&points)?;
         if points.len() < 3 || triangles.is_empty() {
             return Err(LatticeError::Empty(format!(
                 "{} particles, {} triangles",
@@ -234,6 +251,28 @@ impl Lattice {
     pub fn bond_type_counts(&self) -> (usize, usize) {
         let n2 = self.bonds.iter().filter(|b| b.is_type2()).count();
         (self.bonds.len() - n2, n2)
+    }
+
+    /// The smallest angle of any triangle (degrees) and the number of
+    /// sliver triangles (smallest angle below [`SLIVER_ANGLE_DEG`]).
+    pub fn quality(&self) -> (f64, usize) {
+        let mut worst = 180.0f64;
+        let mut slivers = 0;
+        for t in &self.triangles {
+            let p = t.map(|k| self.points[k as usize]);
+            let mut tmin = 180.0f64;
+            for i in 0..3 {
+                let (a, b, c) = (p[i], p[(i + 1) % 3], p[(i + 2) % 3]);
+                let (u, v) = ([b[0] - a[0], b[1] - a[1]], [c[0] - a[0], c[1] - a[1]]);
+                let cos = (u[0] * v[0] + u[1] * v[1]) / (u[0].hypot(u[1]) * v[0].hypot(v[1]));
+                tmin = tmin.min(cos.clamp(-1.0, 1.0).acos().to_degrees());
+            }
+            worst = worst.min(tmin);
+            if tmin < SLIVER_ANGLE_DEG {
+                slivers += 1;
+            }
+        }
+        (worst, slivers)
     }
 
     /// The three bonds (edges) of every triangle.

@@ -51,6 +51,46 @@ impl Ksp {
         )
     }
 
+    /// Asks the Krylov method to estimate the extreme singular values (CG
+    /// and GMRES do, from their Lanczos/Arnoldi coefficients).
+    pub fn set_compute_singular_values(&self, on: bool) -> Result<()> {
+        let flag = if on { sys::PETSC_TRUE } else { sys::PETSC_FALSE };
+        // SAFETY: valid KSP.
+        check(
+            unsafe { sys::KSPSetComputeSingularValues(self.raw, flag) },
+            "KSPSetComputeSingularValues",
+        )
+    }
+
+    /// The estimated (largest, smallest) singular values of the
+    /// preconditioned operator after a solve.
+    pub fn extreme_singular_values(&self) -> Result<(f64, f64)> {
+        let (mut emax, mut emin) = (0.0, 0.0);
+        // SAFETY: out-pointers to locals.
+        check(
+            unsafe { sys::KSPComputeExtremeSingularValues(self.raw, &mut emax, &mut emin) },
+            "KSPComputeExtremeSingularValues",
+        )?;
+        Ok((emax, emin))
+    }
+
+    /// Inertia (negative, zero, positive eigenvalue counts) of the factored
+    /// matrix of a Cholesky PC (MUMPS needs -mat_mumps_icntl_24 1, and
+    /// -mat_mumps_icntl_13 1 in parallel, set before the factorization).
+    pub fn factor_inertia(&self) -> Result<(i32, i32, i32)> {
+        let pc = self.pc()?;
+        let mut f: sys::Mat = std::ptr::null_mut();
+        // SAFETY: valid factor PC after set-up; F is a borrowed reference.
+        check(unsafe { sys::PCFactorGetMatrix(pc, &mut f) }, "PCFactorGetMatrix")?;
+        let (mut neg, mut zero, mut pos) = (0, 0, 0);
+        // SAFETY: valid factored Mat; out-pointers to locals.
+        check(
+            unsafe { sys::MatGetInertia(f, &mut neg, &mut zero, &mut pos) },
+            "MatGetInertia",
+        )?;
+        Ok((neg, zero, pos))
+    }
+
     /// Sets the Krylov method (`cg`, `preonly`, ...).
     pub fn set_type(&self, t: &str) -> Result<()> {
         let t = cstring(t, "KSPSetType")?;
@@ -99,6 +139,17 @@ impl Ksp {
         check(
             unsafe { sys::KSPSetNormType(self.raw, sys::KSP_NORM_UNPRECONDITIONED) },
             "KSPSetNormType",
+        )
+    }
+
+    /// Prefixes this solver's options (`-PREFIXksp_type`, ...), so that the
+    /// plain `-ksp_*` options do not reach it.
+    pub fn set_options_prefix(&self, prefix: &str) -> Result<()> {
+        let p = cstring(prefix, "KSPSetOptionsPrefix")?;
+        // SAFETY: valid KSP and string (PETSc copies it).
+        check(
+            unsafe { sys::KSPSetOptionsPrefix(self.raw, p.as_ptr()) },
+            "KSPSetOptionsPrefix",
         )
     }
 

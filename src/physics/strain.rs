@@ -68,8 +68,9 @@ pub fn mls_gradients(p: &[[f64; 2]; 4], xm: [f64; 2]) -> Option<[[f64; 2]; 4]> {
             }
         }
     }
-    // d ~ w^3 L^4: compare against the same scale.
-    if !(d > 1e-20 * r2max * r2max) {
+    // d ~ w^3 L^4 (>= 1e-4 L^4 for a sound stencil, as w >= exp(-3)):
+    // below 1e-10 L^4 the four nodes are nearly collinear.
+    if !(d > 1e-10 * r2max * r2max) {
         return None;
     }
     let mut g = [[0.0; 2]; 4];
