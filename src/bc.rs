@@ -169,7 +169,9 @@ pub fn check_rigid_modes(lattice: &Lattice, cs: &[Constraint]) -> Result<()> {
             parent[ri.max(rj) as usize] = ri.min(rj);
         }
     }
-    let mut pieces: std::collections::BTreeMap<u32, (usize, Vec<([f64; 2], usize)>)> = Default::default();
+    // Per piece (by its root particle): its size and its constrained dofs.
+    type Piece = (usize, Vec<([f64; 2], usize)>);
+    let mut pieces: std::collections::BTreeMap<u32, Piece> = Default::default();
     for p in 0..n as u32 {
         pieces.entry(find(&mut parent, p)).or_default().0 += 1;
     }
