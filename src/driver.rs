@@ -78,6 +78,8 @@ pub(crate) struct Setup {
     pub restart: Option<PathBuf>,
     pub times: Vec<(&'static str, f64)>,
     pub t_total: Instant,
+    /// A FEM field to measure the result against (`-reference FILE`).
+    pub reference: Option<crate::fem::FemField>,
 }
 
 impl Setup {
@@ -235,6 +237,24 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
     } else {
         None
     };
+    if let Some(order) = scene.fem {
+        let h = match Options::string("-fem_h")? {
+            Some(v) => v
+                .trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|h| *h > 0.0)
+                .ok_or_else(|| Error::Input(format!("option -fem_h: '{v}' is not a positive number")))?,
+            None => scene.h,
+        };
+        crate::fem::run::run(world, &scene, order, h, staged, &out_dir)?;
+        report_unused(rank)?;
+        return Ok(());
+    }
+    let reference = match Options::string("-reference")? {
+        Some(p) => Some(load_reference(std::path::Path::new(&p))?),
+        None => None,
+    };
     let mut times = Vec::new();
 
     // Lattice: every rank builds the same lattice (deterministic for a seed).
@@ -284,6 +304,7 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
         restart: settings.restart.clone(),
         times,
         t_total,
+        reference,
     };
     let (n1, n2) = setup.lattice.bond_type_counts();
     setup.say(&format!(
@@ -308,13 +329,7 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
         }
         Plan::Fracture => crate::fracture::run::run(world, setup, staged)?,
     }
-    if Options::unused_count()? > 0 && rank == 0 {
-        println!(
-            "dlsm-petsc: warning: {} option(s) were given but never used (misspelt?):",
-            Options::unused_count()?
-        );
-        Options::report_unused()?;
-    }
+    report_unused(rank)?;
     Ok(())
 }
 
@@ -363,6 +378,32 @@ fn run_elastic(mut setup: Setup, staged: Option<Staged>) -> Result<()> {
         setup.times.push(("total", setup.t_total.elapsed().as_secs_f64()));
         let mut summary = summary_json(&setup, &info, energy, &u, mallocs, nonzeros);
         summary["external_work"] = serde_json::json!(work);
+        if let Some(r) = setup.reference.as_mut() {
+            let lattice = &setup.lattice;
+            let mut outside = 0;
+            let (err, rms) = crate::fem::errors(&lattice.points, &u, |x| {
+                let (v, inside) = r.eval(x);
+                outside += usize::from(!inside);
+                v
+            });
+            let mut lines = serde_json::Map::new();
+            for l in &setup.scene.lines {
+                let nodes = &lattice.parts[&l.on].nodes;
+                let pts: Vec<[f64; 2]> = nodes.iter().map(|&k| lattice.points[k as usize]).collect();
+                let uu: Vec<[f64; 2]> = nodes.iter().map(|&k| u[k as usize]).collect();
+                let (e, q) = crate::fem::errors(&pts, &uu, |x| r.eval(x).0);
+                lines.insert(l.name.clone(), serde_json::json!({"err": e, "err_rms": q}));
+            }
+            summary["err_vs_reference"] = serde_json::json!(err);
+            summary["err_rms_vs_reference"] = serde_json::json!(rms);
+            summary["err_lines_vs_reference"] = serde_json::Value::Object(lines);
+            summary["reference"] = serde_json::json!(r.about);
+            summary["reference_points_outside_mesh"] = serde_json::json!(outside);
+            println!(
+                "dlsm-petsc: Err vs reference {err:.4e} (RMS {rms:.4e}); reference: {}",
+                r.about
+            );
+        }
         staged.write("summary.json", |w| {
             serde_json::to_writer_pretty(&mut *w, &summary)?;
             writeln!(w)
@@ -425,6 +466,28 @@ fn plot_load_curves(spec: &str) -> Result<()> {
     staged.commit()?;
     println!("dlsm-petsc: wrote {}", path.display());
     Ok(())
+}
+
+/// Reports options that nothing used (rank 0), as -options_left does.
+fn report_unused(rank: usize) -> Result<()> {
+    let n = Options::unused_count()?;
+    if n > 0 && rank == 0 {
+        println!("dlsm-petsc: warning: {n} option(s) were given but never used (misspelt?):");
+        Options::report_unused()?;
+    }
+    Ok(())
+}
+
+/// Reads a FEM field written by a `-model fem1|fem2` run.
+fn load_reference(path: &std::path::Path) -> Result<crate::fem::FemField> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| Error::Input(format!("-reference {}: {e}", path.display())))?;
+    serde_json::from_str(&text).map_err(|e| {
+        Error::Input(format!(
+            "-reference {}: not a fem_solution.json written by dlsm-petsc: {e}",
+            path.display()
+        ))
+    })
 }
 
 /// "nu = 0.45 (plane strain, k_s = -12.3) on lattice structure c, h = 2".

@@ -12,6 +12,7 @@ pub mod assembly;
 pub mod bc;
 pub mod driver;
 pub mod error;
+pub mod fem;
 pub mod fracture;
 pub mod io;
 pub mod lattice;

@@ -14,7 +14,21 @@ pub const OPTIONS: &[(&str, &str, &str)] = &[
         "square_hole",
         "scene: a name (meshes/NAME.toml) or a path to a .toml file",
     ),
-    ("-model", "scene's (dlsm)", "lattice model: dlsm | clsm"),
+    (
+        "-model",
+        "scene's (dlsm)",
+        "model: dlsm | clsm (lattices) or fem1 | fem2 (P1 / P2 finite elements)",
+    ),
+    (
+        "-fem_h",
+        "scene's h",
+        "FEM: mesh spacing (independent of the lattice's)",
+    ),
+    (
+        "-reference",
+        "none",
+        "a fem_solution.json to measure the lattice result against (Err in summary.json)",
+    ),
     ("-E", "scene's", "Young's modulus (MPa), > 0"),
     ("-nu", "scene's", "Poisson's ratio, -1 < nu < 0.5"),
     ("-plane", "scene's (stress)", "stress | strain"),

@@ -222,6 +222,9 @@ pub struct Scene {
     pub source: PathBuf,
     /// Lattice model.
     pub model: Model,
+    /// `Some(1)` or `Some(2)`: solve with P1 or P2 finite elements instead
+    /// of a lattice (`-model fem1|fem2`).
+    pub fem: Option<u8>,
     /// Young's modulus (MPa).
     pub e: f64,
     /// Poisson's ratio.
@@ -471,8 +474,15 @@ pub fn parse(text: &str, path: &Path, ov: &Overrides) -> Result<Scene> {
         .clone()
         .or(raw.model.clone())
         .unwrap_or_else(|| "dlsm".into());
-    let model = Model::parse(&model_s)
-        .ok_or_else(|| bad("model", format!("'{model_s}' is not one of dlsm, clsm")))?;
+    let (model, fem) = match model_s.as_str() {
+        "fem1" => (Model::Dlsm, Some(1)),
+        "fem2" => (Model::Dlsm, Some(2)),
+        m => (
+            Model::parse(m)
+                .ok_or_else(|| bad("model", format!("'{m}' is not one of dlsm, clsm, fem1, fem2")))?,
+            None,
+        ),
+    };
 
     let e = ov.e.unwrap_or(raw.material.e);
     if !(e.is_finite() && e > 0.0) {
@@ -744,6 +754,7 @@ pub fn parse(text: &str, path: &Path, ov: &Overrides) -> Result<Scene> {
         name: raw.name,
         source: path.to_path_buf(),
         model,
+        fem,
         e,
         nu,
         plane,

@@ -1,0 +1,304 @@
+//! The FEM runner (`-model fem1|fem2`): the scene's domain meshed with
+//! spacing `-fem_h`, P1 or P2 elements, the scene's boundary conditions,
+//! the same PETSc assembly and solvers as the lattice. Writes nodes.csv,
+//! line files, summary.json and fem_solution.json (the field, usable as a
+//! `-reference` for lattice runs).
+
+use super::element::{d_matrix, edge_forces, stiffness};
+use super::mesh::{FemField, FemMesh};
+use crate::assembly::MatrixSink;
+use crate::bc::free_rigid_mode;
+use crate::driver::{mean_diagonal, solve_line, PetscSink};
+use crate::error::{Error, Result};
+use crate::io::Staged;
+use crate::lattice::{gmsh, Lattice, Structure};
+use crate::partition::{self, DofMap};
+use crate::petsc::{Mat, PVec};
+use crate::scene::{Geometry, Scene, Selector};
+use crate::solver::{self, Strategy};
+use mpi::traits::*;
+use std::time::Instant;
+
+/// Runs a FEM solve of `scene` with elements of `order` and mesh spacing `h`.
+pub(crate) fn run(
+    world: &mpi::topology::SimpleCommunicator,
+    scene: &Scene,
+    order: u8,
+    h: f64,
+    staged: Option<Staged>,
+    out_dir: &std::path::Path,
+) -> Result<()> {
+    let t_total = Instant::now();
+    let rank = world.rank() as usize;
+    let ranks = world.size() as usize;
+    let mut times: Vec<(&str, f64)> = Vec::new();
+    let t = Instant::now();
+    let tri = match &scene.geometry {
+        // Structure a (smoothed Poisson-disc nodes) is a mesh generator's
+        // point set; its constrained Delaunay triangulation is the mesh.
+        Geometry::Generated(d) => Lattice::generate(d, h, Structure::A, scene.seed)
+            .map_err(|e| Error::Input(format!("{}: FEM mesh: {e}", scene.source.display())))?,
+        Geometry::Mesh(p) => gmsh::read(p)?,
+    };
+    let mesh = FemMesh::from_triangulation(&tri, order);
+    let nn = mesh.nodes.len();
+    times.push(("mesh", t.elapsed().as_secs_f64()));
+
+    // Loads and constraints on the mesh nodes.
+    let mut forces = vec![[0.0f64; 2]; nn];
+    let mut cons: std::collections::BTreeMap<(u32, usize), f64> = Default::default();
+    for bc in &scene.bcs {
+        let nodes: Vec<u32> = match &bc.on {
+            Selector::Part(name) => mesh.parts.get(name).map(|p| p.0.clone()).ok_or_else(|| {
+                Error::Input(format!("{}: no boundary part '{name}'", scene.source.display()))
+            })?,
+            Selector::Point(x) => {
+                let k = crate::bc::select(&tri, &bc.on, h).map_err(|e| match e {
+                    Error::Input(m) => Error::Input(format!("{}: {m}", scene.source.display())),
+                    o => o,
+                })?;
+                let _ = x;
+                k
+            }
+        };
+        for (c, prof) in [(0usize, &bc.ux), (1, &bc.uy)] {
+            if let Some(p) = prof {
+                for &k in &nodes {
+                    cons.insert((k, c), p.eval(mesh.nodes[k as usize]));
+                }
+            }
+        }
+        if let Selector::Part(name) = &bc.on {
+            for (c, prof) in [(0usize, &bc.tx), (1, &bc.ty)] {
+                let Some(p) = prof else { continue };
+                for &[a, b, m] in &mesh.parts[name].1 {
+                    let (pa, pb) = (mesh.nodes[a as usize], mesh.nodes[b as usize]);
+                    let len = (pb[0] - pa[0]).hypot(pb[1] - pa[1]);
+                    let f = edge_forces(order, len, |s| {
+                        p.eval([pa[0] + s * (pb[0] - pa[0]), pa[1] + s * (pb[1] - pa[1])])
+                    });
+                    forces[a as usize][c] += f[0];
+                    forces[b as usize][c] += f[1];
+                    if order == 2 {
+                        forces[m as usize][c] += f[2];
+                    }
+                }
+            }
+        }
+    }
+    let dofs: Vec<([f64; 2], usize)> = cons.keys().map(|&(k, c)| (mesh.nodes[k as usize], c)).collect();
+    if let Some(m) = free_rigid_mode(&dofs) {
+        return Err(Error::Input(format!(
+            "{}: insufficient supports: the rigid-body {m} is free",
+            scene.source.display()
+        )));
+    }
+
+    // Partition the vertices with METIS; an edge node goes with its edge's
+    // first vertex.
+    let t = Instant::now();
+    let mut vparts = if rank == 0 {
+        partition::partition(tri.points.len(), &tri.bonds, ranks)?
+    } else {
+        vec![0i32; tri.points.len()]
+    };
+    world.process_at_rank(0).broadcast_into(&mut vparts[..]);
+    let mut parts = vparts.clone();
+    if order == 2 {
+        parts.extend(tri.bonds.iter().map(|b| vparts[b.i as usize]));
+    }
+    let map = DofMap::from_parts(&parts, ranks);
+    times.push(("partition", t.elapsed().as_secs_f64()));
+
+    // Assembly with exact preallocation.
+    let t = Instant::now();
+    let own = map.owned(rank);
+    let n_own = (own.end - own.start) as usize;
+    let mut cols: Vec<Vec<u32>> = vec![Vec::new(); n_own];
+    for e in &mesh.elements {
+        let ids: Vec<u32> = e.iter().map(|&k| map.new_of_old[k as usize]).collect();
+        for &p in &ids {
+            if own.contains(&p) {
+                cols[(p - own.start) as usize].extend_from_slice(&ids);
+            }
+        }
+    }
+    let (mut dn, mut on) = (vec![0i32; n_own], vec![0i32; n_own]);
+    for (k, c) in cols.iter_mut().enumerate() {
+        c.sort_unstable();
+        c.dedup();
+        let inside = c.iter().filter(|q| own.contains(q)).count();
+        dn[k] = inside as i32;
+        on[k] = (c.len() - inside) as i32;
+    }
+    drop(cols);
+    let k = Mat::aij_preallocated(2 * n_own, 2, &dn, &on)?;
+    let d = d_matrix(scene.e, scene.nu, scene.plane);
+    {
+        let mut sink = PetscSink(&k);
+        let mut dofs = Vec::with_capacity(12);
+        for (ei, e) in mesh.elements.iter().enumerate() {
+            if map.owner(map.new_of_old[e[0] as usize]) != rank {
+                continue;
+            }
+            let p = [
+                mesh.nodes[e[0] as usize],
+                mesh.nodes[e[1] as usize],
+                mesh.nodes[e[2] as usize],
+            ];
+            let ke = stiffness(order, &p, &d, scene.thickness)
+                .ok_or_else(|| Error::Input(format!("FEM element {ei} is degenerate")))?;
+            dofs.clear();
+            for &v in e {
+                let nv = map.new_of_old[v as usize] as i32;
+                dofs.push(2 * nv);
+                dofs.push(2 * nv + 1);
+            }
+            sink.add_block(&dofs, &ke)?;
+        }
+    }
+    k.assemble()?;
+    let (mallocs, nonzeros) = k.assembly_info()?;
+    let owned_old: Vec<u32> = own.clone().map(|p| map.old_of_new[p as usize]).collect();
+    let b = PVec::mpi(2 * n_own, 2)?;
+    let coords = b.duplicate()?;
+    coords.write(|s| {
+        for (i, &p) in owned_old.iter().enumerate() {
+            s[2 * i] = mesh.nodes[p as usize][0];
+            s[2 * i + 1] = mesh.nodes[p as usize][1];
+        }
+    })?;
+    b.write(|s| {
+        for (i, &p) in owned_old.iter().enumerate() {
+            s[2 * i] = forces[p as usize][0];
+            s[2 * i + 1] = forces[p as usize][1];
+        }
+    })?;
+    let x0 = b.duplicate()?;
+    let mut rows = Vec::new();
+    x0.write(|s| {
+        for (&(p, c), &v) in &cons {
+            let new = map.new_of_old[p as usize];
+            if own.contains(&new) {
+                let dof = 2 * new as usize + c;
+                s[dof - 2 * own.start as usize] = v;
+                rows.push(dof as i32);
+            }
+        }
+    })?;
+    let a = k.duplicate()?;
+    let diag = mean_diagonal(&k, &b)?;
+    a.zero_rows_columns(&rows, diag, &x0, &b)?;
+    times.push(("assembly", t.elapsed().as_secs_f64()));
+
+    let t = Instant::now();
+    let x = b.duplicate()?;
+    let info = solver::solve(&a, &b, &x, &coords, Strategy::CgGamg, scene.rtol)?;
+    times.push(("solve", t.elapsed().as_secs_f64()));
+    if rank == 0 {
+        println!("{}", solve_line(&info));
+    }
+    // Strain energy u.K u / 2 with the unconstrained K.
+    let kx = b.duplicate()?;
+    k.mult(&x, &kx)?;
+    let energy = 0.5 * x.dot(&kx)?;
+    let t = Instant::now();
+    let xs = x.gather_to_zero()?;
+    let Some(mut staged) = staged else { return Ok(()) };
+    let u: Vec<[f64; 2]> = (0..nn)
+        .map(|old| {
+            let new = map.new_of_old[old] as usize;
+            [xs[2 * new], xs[2 * new + 1]]
+        })
+        .collect();
+    staged.write("nodes.csv", |w| {
+        writeln!(w, "id,x,y,ux,uy")?;
+        for (i, (p, d)) in mesh.nodes.iter().zip(&u).enumerate() {
+            writeln!(w, "{i},{},{},{},{}", p[0], p[1], d[0], d[1])?;
+        }
+        Ok(())
+    })?;
+    for line in &scene.lines {
+        let Some(part) = mesh.parts.get(&line.on) else {
+            continue;
+        };
+        let mut ns = part.0.clone();
+        let span = |axis: usize| {
+            let v: Vec<f64> = ns.iter().map(|&k| mesh.nodes[k as usize][axis]).collect();
+            v.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
+                - v.iter().cloned().fold(f64::INFINITY, f64::min)
+        };
+        let axis = if span(0) >= span(1) { 0 } else { 1 };
+        ns.sort_by(|&p, &q| mesh.nodes[p as usize][axis].total_cmp(&mesh.nodes[q as usize][axis]));
+        staged.write(&format!("line_{}.csv", line.name), |w| {
+            writeln!(w, "x,y,ux,uy")?;
+            for &k in &ns {
+                let (p, d) = (mesh.nodes[k as usize], u[k as usize]);
+                writeln!(w, "{},{},{},{}", p[0], p[1], d[0], d[1])?;
+            }
+            Ok(())
+        })?;
+    }
+    let about = format!(
+        "{} fem{} h={} nodes={} E={} nu={} plane={} supports={:?}",
+        scene.name,
+        order,
+        h,
+        nn,
+        scene.e,
+        scene.nu,
+        scene.plane.name(),
+        scene.supports
+    );
+    let field = FemField::new(mesh.clone(), u.clone(), about.clone());
+    staged.write("fem_solution.json", |w| {
+        serde_json::to_writer(&mut *w, &field).map_err(std::io::Error::other)
+    })?;
+    times.push(("output", t.elapsed().as_secs_f64()));
+    times.push(("total", t_total.elapsed().as_secs_f64()));
+    let umax = u.iter().map(|d| d[0].hypot(d[1])).fold(0.0, f64::max);
+    let wall: serde_json::Map<String, serde_json::Value> = times
+        .iter()
+        .map(|(k, v)| (k.to_string(), serde_json::json!(v)))
+        .collect();
+    let summary = serde_json::json!({
+        "case": scene.name,
+        "scene_file": scene.source.display().to_string(),
+        "model": format!("fem{order}"),
+        "plane": scene.plane.name(),
+        "E": scene.e,
+        "nu": scene.nu,
+        "fem_h": h,
+        "supports": scene.supports,
+        "n_nodes": nn,
+        "n_vertices": tri.points.len(),
+        "n_elements": mesh.elements.len(),
+        "ranks": ranks,
+        "effects": ["elasticity"],
+        "ksp_type": info.ksp_type,
+        "pc_type": info.pc_type,
+        "iterations": info.iterations,
+        "residual_norm": info.residual_norm,
+        "true_relative_residual": info.true_relative_residual,
+        "converged_reason": info.converged_reason,
+        "condition_estimate": info.condition_estimate,
+        "fallback": info.fallback,
+        "strain_energy": energy,
+        "max_displacement": umax,
+        "assembly_mallocs": mallocs,
+        "matrix_nonzeros": nonzeros,
+        "about": about,
+        "wall_seconds": wall,
+    });
+    staged.write("summary.json", |w| {
+        serde_json::to_writer_pretty(&mut *w, &summary)?;
+        writeln!(w)
+    })?;
+    let files = staged.commit()?;
+    println!(
+        "dlsm-petsc: FEM P{order}, {nn} nodes, strain energy {energy:.6e}, wrote {} files to {}",
+        files.len(),
+        out_dir.display()
+    );
+    Ok(())
+}
