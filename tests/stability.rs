@@ -294,3 +294,20 @@ fn fracture_limit_must_be_positive() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("fracture.gamma_t"), "{}", stderr(&o));
 }
+
+#[test]
+fn near_coincident_particles_are_named() {
+    let d = scratch("stab_near_dup");
+    let mut nodes = SQ.to_vec();
+    nodes.push((5, 1.0 + 1e-9, 1.0 - 1e-9));
+    let o = run_mesh(
+        &d,
+        &msh(&nodes, &[[1, 2, 5], [2, 3, 5], [1, 5, 4], [5, 3, 4]], &[[4, 1]]),
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("near-coincident") && stderr(&o).contains("particles 2 and 4"),
+        "{}",
+        stderr(&o)
+    );
+}

@@ -89,6 +89,9 @@ pub enum LatticeError {
     /// Two particles at the same position.
     #[error("particles {0} and {1} coincide at ({2}, {3})")]
     Duplicate(u32, u32, f64, f64),
+    /// Two particles joined by a bond far shorter than the others.
+    #[error("particles {0} and {1} near ({3}, {4}) are only {2:e} apart (near-coincident)")]
+    NearCoincident(u32, u32, f64, f64, f64),
     /// A triangle of (numerically) zero area.
     #[error("triangle {0} (particles {1}, {2}, {3}) has zero area")]
     Degenerate(u32, u32, u32, u32),
@@ -231,6 +234,17 @@ impl Lattice {
         let isolated: Vec<u32> = (0..points.len() as u32).filter(|&p| !used[p as usize]).collect();
         if !isolated.is_empty() {
             return Err(LatticeError::Isolated(isolated));
+        }
+        // Near-coincident particles (closer than 1e-6 of the mean bond
+        // length) make needle triangles whose strain operators blow up.
+        let len = |b: &Bond| {
+            let (p, q) = (points[b.i as usize], points[b.j as usize]);
+            (p[0] - q[0]).hypot(p[1] - q[1])
+        };
+        let mean = bonds.iter().map(len).sum::<f64>() / bonds.len().max(1) as f64;
+        if let Some(b) = bonds.iter().find(|b| len(b) < 1e-6 * mean) {
+            let p = points[b.i as usize];
+            return Err(LatticeError::NearCoincident(b.i, b.j, len(b), p[0], p[1]));
         }
         let stencils = bonds.iter().map(|b| stencil_of(&points, b)).collect();
         for p in parts.values_mut() {
