@@ -10,6 +10,31 @@ use crate::physics::{
 };
 use crate::scene::Model;
 
+/// The springs of each bond: one pair for all (the paper's Eq. 27), or one
+/// per bond (local springs, calibration).
+pub trait BondSprings {
+    /// The springs of bond `b`.
+    fn of(&self, b: usize) -> Springs;
+}
+
+impl BondSprings for Springs {
+    fn of(&self, _b: usize) -> Springs {
+        *self
+    }
+}
+
+impl BondSprings for [Springs] {
+    fn of(&self, b: usize) -> Springs {
+        self[b]
+    }
+}
+
+impl BondSprings for Vec<Springs> {
+    fn of(&self, b: usize) -> Springs {
+        self[b]
+    }
+}
+
 /// Where assembled bond blocks go.
 pub trait MatrixSink {
     /// The error of a failed insertion.
@@ -115,12 +140,12 @@ pub fn preallocation(lattice: &Lattice, map: &DofMap, rank: usize, model: Model)
 /// Adds the stiffness of every bond `rank` owns to `sink` (global dofs in
 /// the new numbering), skipping bonds marked in `broken`. Returns the
 /// number of bonds assembled.
-pub fn assemble<S: MatrixSink>(
+pub fn assemble<S: MatrixSink, B: BondSprings + ?Sized>(
     lattice: &Lattice,
     map: &DofMap,
     rank: usize,
     model: Model,
-    springs: Springs,
+    springs: &B,
     broken: Option<&[bool]>,
     sink: &mut S,
 ) -> Result<usize, S::Error> {
@@ -129,7 +154,7 @@ pub fn assemble<S: MatrixSink>(
         if !is_owned(lattice, map, rank, b) || broken.is_some_and(|br| br[b]) {
             continue;
         }
-        add_kernel(&bond_kernel(lattice, b, model), map, springs, 1.0, sink)?;
+        add_kernel(&bond_kernel(lattice, b, model), map, springs.of(b), 1.0, sink)?;
         count += 1;
     }
     Ok(count)
@@ -161,12 +186,17 @@ pub fn add_kernel<S: MatrixSink>(
 }
 
 /// Strain energy of the whole lattice for displacements `u` (original ids).
-pub fn strain_energy(lattice: &Lattice, model: Model, springs: Springs, u: &[[f64; 2]]) -> f64 {
+pub fn strain_energy<B: BondSprings + ?Sized>(
+    lattice: &Lattice,
+    model: Model,
+    springs: &B,
+    u: &[[f64; 2]],
+) -> f64 {
     (0..lattice.bonds.len())
         .map(|b| {
             let k = bond_kernel(lattice, b, model);
             let us: Vec<[f64; 2]> = k.nodes[..k.len].iter().map(|&p| u[p as usize]).collect();
-            k.op.energy(&us, springs)
+            k.op.energy(&us, springs.of(b))
         })
         .sum()
 }
@@ -238,7 +268,7 @@ mod tests {
     fn global(l: &Lattice, model: Model, map: &DofMap, ranks: usize) -> TripletMatrix {
         let mut m = TripletMatrix::default();
         for r in 0..ranks {
-            assemble(l, map, r, model, S, None, &mut m).unwrap();
+            assemble(l, map, r, model, &S, None, &mut m).unwrap();
         }
         m.compress();
         m
@@ -325,8 +355,8 @@ mod tests {
                     "{s:?}: DLSM rotation theta={theta}"
                 );
                 let uu: Vec<[f64; 2]> = u.chunks(2).map(|c| [c[0], c[1]]).collect();
-                let e_dlsm = strain_energy(&l, Model::Dlsm, S, &uu);
-                let e_clsm = strain_energy(&l, Model::Clsm, S, &uu);
+                let e_dlsm = strain_energy(&l, Model::Dlsm, &S, &uu);
+                let e_clsm = strain_energy(&l, Model::Clsm, &S, &uu);
                 // Zero to round-off for DLSM; CLSM's shear springs see theta * l,
                 // so its energy is of order k_s (theta l)^2 per bond.
                 let e_ref = 0.5 * S.k_s * theta * theta * l.sum_l2();

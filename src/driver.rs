@@ -67,7 +67,12 @@ pub(crate) struct Setup {
     pub lattice: Lattice,
     pub loading: bc::Loading,
     pub map: DofMap,
+    /// Nominal springs (Eq. 27/28 with the lattice's alpha, or calibrated).
     pub sp: Springs,
+    /// The springs of every bond.
+    pub springs: Vec<Springs>,
+    /// How the springs were chosen, and what calibration measured.
+    pub springs_info: serde_json::Value,
     pub alpha: f64,
     pub rank: usize,
     pub ranks: usize,
@@ -100,7 +105,7 @@ impl Setup {
             &self.map,
             self.rank,
             self.scene.model,
-            self.sp,
+            &self.springs,
             broken,
             &mut PetscSink(&k),
         )?;
@@ -112,6 +117,14 @@ impl Setup {
             )));
         }
         Ok(k)
+    }
+
+    /// The springs with the smallest k_s (the solver strategy follows it).
+    pub(crate) fn weakest_springs(&self) -> Springs {
+        self.springs
+            .iter()
+            .copied()
+            .fold(self.sp, |m, s| if s.k_s < m.k_s { s } else { m })
     }
 
     /// A distributed vector with 2 entries per owned particle.
@@ -284,9 +297,26 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
     let map = DofMap::from_parts(&parts, ranks);
     times.push(("partition", t.elapsed().as_secs_f64()));
 
-    // Springs from the lattice (Eq. 29 alpha, Eq. 27/28).
+    // Springs from the lattice (Eq. 29 alpha, Eq. 27/28), per bond under
+    // the scene's rule, calibrated if asked.
     let alpha = springs::alpha(lattice.sum_l2(), lattice.area, scene.thickness);
-    let sp = springs::spring_constants(scene.e, scene.nu, scene.plane, alpha);
+    let mut sp = springs::spring_constants(scene.e, scene.nu, scene.plane, alpha);
+    let alphas = crate::calibrate::bond_alphas(&lattice, scene.springs, scene.thickness);
+    let base = springs::spring_constants(scene.e, scene.nu, scene.plane, 1.0);
+    let (bond_springs, springs_info) = if scene.calibrate {
+        let t = Instant::now();
+        let c = crate::calibrate::calibrate(world, &scene, scene.springs, rank, ranks)?;
+        times.push(("calibration", t.elapsed().as_secs_f64()));
+        sp = Springs {
+            k_n: c.kn / alpha,
+            k_s: c.ks / alpha,
+        };
+        let info = serde_json::json!({"rule": scene.springs.name(), "calibrated": true, "calibration": c});
+        (crate::calibrate::table(&alphas, c.kn, c.ks), info)
+    } else {
+        let info = serde_json::json!({"rule": scene.springs.name(), "calibrated": false});
+        (crate::calibrate::table(&alphas, base.k_n, base.k_s), info)
+    };
     let own = map.owned(rank);
     let owned_old: Vec<u32> = own.clone().map(|p| map.old_of_new[p as usize]).collect();
     let setup = Setup {
@@ -295,6 +325,8 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
         loading,
         map,
         sp,
+        springs: bond_springs,
+        springs_info,
         alpha,
         rank,
         ranks,
@@ -347,7 +379,7 @@ fn run_elastic(mut setup: Setup, staged: Option<Staged>) -> Result<()> {
 
     let t = Instant::now();
     let x = b.duplicate()?;
-    let strategy = Strategy::for_springs(setup.sp);
+    let strategy = Strategy::for_springs(setup.weakest_springs());
     let info = solver::solve(&a, &b, &x, &coords, strategy, setup.scene.rtol)?;
     if let Some(why) = &info.fallback {
         setup.say(&format!(
@@ -365,7 +397,7 @@ fn run_elastic(mut setup: Setup, staged: Option<Staged>) -> Result<()> {
         let u = setup.to_particles(&xs);
         let scene = &setup.scene;
         let lattice = &setup.lattice;
-        let energy = assembly::strain_energy(lattice, scene.model, setup.sp, &u);
+        let energy = assembly::strain_energy(lattice, scene.model, &setup.springs, &u);
         let work: f64 = setup
             .loading
             .forces
@@ -373,7 +405,7 @@ fn run_elastic(mut setup: Setup, staged: Option<Staged>) -> Result<()> {
             .zip(&u)
             .map(|(f, u)| f[0] * u[0] + f[1] * u[1])
             .sum();
-        write_outputs(&mut staged, scene, lattice, setup.sp, &u)?;
+        write_outputs(&mut staged, scene, lattice, &setup.springs, &u)?;
         setup.times.push(("output", t.elapsed().as_secs_f64()));
         setup.times.push(("total", setup.t_total.elapsed().as_secs_f64()));
         let mut summary = summary_json(&setup, &info, energy, &u, mallocs, nonzeros);
@@ -560,7 +592,7 @@ fn write_outputs(
     staged: &mut Staged,
     scene: &Scene,
     lattice: &Lattice,
-    sp: Springs,
+    springs: &[Springs],
     u: &[[f64; 2]],
 ) -> Result<()> {
     staged.write("particles.csv", |w| {
@@ -597,8 +629,8 @@ fn write_outputs(
         let k = bond_kernel(lattice, b, scene.model);
         let us: Vec<[f64; 2]> = k.nodes[..k.len].iter().map(|&p| u[p as usize]).collect();
         let [un, us] = k.op.deformation(&us);
-        normal.push(sp.k_n * un);
-        shear.push(sp.k_s * us);
+        normal.push(springs[b].k_n * un);
+        shear.push(springs[b].k_s * us);
     }
     let pairs: Vec<[u32; 2]> = lattice.bonds.iter().map(|b| [b.i, b.j]).collect();
     let types: Vec<u8> = lattice
@@ -665,6 +697,7 @@ pub(crate) fn summary_json(
         "alpha": alpha,
         "k_n": sp.k_n,
         "k_s": sp.k_s,
+        "springs": setup.springs_info,
         "ranks": setup.ranks,
         "effects": effect_names(plan(scene)),
         "strategy": info.strategy,

@@ -10,6 +10,7 @@
 
 pub mod assembly;
 pub mod bc;
+pub mod calibrate;
 pub mod driver;
 pub mod error;
 pub mod fem;

@@ -140,6 +140,8 @@ pub fn read() -> Result<Settings> {
         structure: opt("-structure", Options::string("-structure"))?,
         seed: number::<i64>("-seed")?,
         perturbation: number::<f64>("-perturbation")?,
+        springs: opt("-springs", Options::string("-springs"))?,
+        calibrate: opt("-calibrate", Options::bool("-calibrate"))?,
         supports: opt("-supports", Options::string("-supports"))?,
         fracture: FractureOverrides {
             gamma_t: number::<f64>("-gamma_t")?,

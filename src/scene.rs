@@ -241,6 +241,10 @@ pub struct Scene {
     pub seed: u64,
     /// Radius of the random offset of structures c and d, in units of h.
     pub perturbation: f64,
+    /// How bond springs follow the lattice.
+    pub springs: crate::calibrate::SpringRule,
+    /// Calibrate the springs on a patch of the lattice.
+    pub calibrate: bool,
     /// The geometry.
     pub geometry: Geometry,
     /// The support variant in use, if the scene has several.
@@ -276,6 +280,10 @@ pub struct Overrides {
     pub seed: Option<i64>,
     /// `-perturbation`.
     pub perturbation: Option<f64>,
+    /// `-springs`.
+    pub springs: Option<String>,
+    /// `-calibrate`.
+    pub calibrate: Option<bool>,
     /// `-supports`.
     pub supports: Option<String>,
     /// Options of the fracture effect.
@@ -351,6 +359,10 @@ struct RawLattice {
     seed: Option<i64>,
     #[serde(default)]
     perturbation: Option<f64>,
+    #[serde(default)]
+    springs: Option<String>,
+    #[serde(default)]
+    calibrate: Option<bool>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -528,6 +540,18 @@ pub fn parse(text: &str, path: &Path, ov: &Overrides) -> Result<Scene> {
     let seed_i = ov.seed.or(raw.lattice.seed).unwrap_or(1);
     let seed =
         u64::try_from(seed_i).map_err(|_| bad("lattice.seed", format!("must be >= 0, got {seed_i}")))?;
+    let springs_s = ov
+        .springs
+        .clone()
+        .or(raw.lattice.springs.clone())
+        .unwrap_or_else(|| "paper".into());
+    let springs = crate::calibrate::SpringRule::parse(&springs_s).ok_or_else(|| {
+        bad(
+            "lattice.springs",
+            format!("'{springs_s}' is not one of paper, local"),
+        )
+    })?;
+    let calibrate = ov.calibrate.or(raw.lattice.calibrate).unwrap_or(false);
     let perturbation = ov
         .perturbation
         .or(raw.lattice.perturbation)
@@ -763,6 +787,8 @@ pub fn parse(text: &str, path: &Path, ov: &Overrides) -> Result<Scene> {
         structure,
         seed,
         perturbation,
+        springs,
+        calibrate,
         geometry,
         supports,
         bcs,

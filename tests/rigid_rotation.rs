@@ -31,8 +31,8 @@ fn dlsm_is_rotation_invariant_clsm_is_not() {
                 .map(|p| [-theta * (p[1] - x0[1]), theta * (p[0] - x0[0])])
                 .collect();
             let scale = 0.5 * sp.k_s * theta * theta * l.sum_l2();
-            let ed = strain_energy(&l, Model::Dlsm, sp, &u);
-            let ec = strain_energy(&l, Model::Clsm, sp, &u);
+            let ed = strain_energy(&l, Model::Dlsm, &sp, &u);
+            let ec = strain_energy(&l, Model::Clsm, &sp, &u);
             assert!(
                 ed.abs() <= 1e-24 * scale.max(1.0) + 1e-22,
                 "{s:?} theta={theta}: DLSM energy {ed}"

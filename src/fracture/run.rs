@@ -179,7 +179,7 @@ pub(crate) fn run(
     let t_assembly = t.elapsed().as_secs_f64();
     setup.times.push(("assembly", t_assembly));
 
-    let strategy = Strategy::for_springs(setup.sp);
+    let strategy = Strategy::for_springs(setup.weakest_springs());
     let mut solver = LinearSolver::new(&a, &coords, strategy, setup.scene.rtol)?;
     let iterative = solver.is_iterative()?;
     let part = setup.lattice.parts[&spec.load_part].nodes.clone();
@@ -407,9 +407,9 @@ fn update_in_place(setup: &Setup, k: &Mat, changes: &[Change]) -> Result<()> {
         if !assembly::is_owned(&setup.lattice, &setup.map, setup.rank, c.bond) {
             continue;
         }
-        add_kernel(&c.old, &setup.map, setup.sp, -1.0, &mut sink)?;
+        add_kernel(&c.old, &setup.map, setup.springs[c.bond], -1.0, &mut sink)?;
         if let Some(n) = &c.new {
-            add_kernel(n, &setup.map, setup.sp, 1.0, &mut sink)?;
+            add_kernel(n, &setup.map, setup.springs[c.bond], 1.0, &mut sink)?;
         }
     }
     k.assemble()?;
@@ -429,7 +429,7 @@ fn crack_energy(setup: &Setup, crack: &Crack, u: &[[f64; 2]]) -> f64 {
         .map(|b| {
             let k = bond_kernel(&setup.lattice, b, setup.scene.model);
             let us: Vec<[f64; 2]> = k.nodes[..k.len].iter().map(|&p| u[p as usize]).collect();
-            k.op.energy(&us, setup.sp)
+            k.op.energy(&us, setup.springs[b])
         })
         .sum()
 }
@@ -452,8 +452,8 @@ fn write_frame(w: &mut dyn Write, setup: &Setup, crack: &Crack, u: &[[f64; 2]]) 
         let k = bond_kernel(l, bnd, setup.scene.model);
         let us: Vec<[f64; 2]> = k.nodes[..k.len].iter().map(|&p| u[p as usize]).collect();
         let [un, us] = k.op.deformation(&us);
-        normal.push(setup.sp.k_n * un);
-        shear.push(setup.sp.k_s * us);
+        normal.push(setup.springs[bnd].k_n * un);
+        shear.push(setup.springs[bnd].k_s * us);
         damage.push(0.0);
     }
     let pairs: Vec<[u32; 2]> = l.bonds.iter().map(|b| [b.i, b.j]).collect();
