@@ -27,7 +27,7 @@ for scene in square_hole beam_bending; do
         d="$OUT/${scene}_${plane}_${nu}_$s"
         rm -rf "$d"
         set +e
-        run -case $scene -nu $nu -plane $plane -structure $s -reference "$ref/fem_solution.json" -out "$d" > "$d.log" 2>&1
+        run -case $scene -nu $nu -plane $plane -structure $s -springs paper -calibrate 0 -reference "$ref/fem_solution.json" -out "$d" > "$d.log" 2>&1
         echo $? > "$d.exit"
         set -e
       done

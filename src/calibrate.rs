@@ -140,7 +140,7 @@ fn effective(setup: &mut Setup, springs: Vec<Springs>, sigma: f64) -> Result<(f6
     let x = b.duplicate()?;
     let strategy = Strategy::for_springs(setup.weakest_springs());
     let info = solver::solve(&a, &b, &x, &coords, strategy, 1e-12)?;
-    solver::check_definite(&info, "the calibration patch")?;
+    solver::check_definite(&info, &format!("(calibration patch) {}", material(&setup.scene)))?;
     let u = setup.to_particles(&x.gather_to_all()?);
     let h = setup.scene.h;
     let (mut xs, mut ux, mut ys, mut uy) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
@@ -170,6 +170,16 @@ fn effective(setup: &mut Setup, springs: Vec<Springs>, sigma: f64) -> Result<(f6
             (e1 * (1.0 - nu * nu), nu)
         }
     })
+}
+
+fn material(s: &Scene) -> String {
+    format!(
+        "a material with nu = {} (plane {}) on lattice structure {}, h = {}",
+        s.nu,
+        s.plane.name(),
+        s.structure.name(),
+        s.h
+    )
 }
 
 /// Calibrates (K_n, K_s) for `scene` with bond rule `rule` (every rank

@@ -410,6 +410,24 @@ fn run_elastic(mut setup: Setup, staged: Option<Staged>) -> Result<()> {
         setup.times.push(("total", setup.t_total.elapsed().as_secs_f64()));
         let mut summary = summary_json(&setup, &info, energy, &u, mallocs, nonzeros);
         summary["external_work"] = serde_json::json!(work);
+        if let (None, Some(x)) = (setup.reference.as_ref(), setup.scene.exact) {
+            let (e, nu) = (setup.scene.e, setup.scene.nu);
+            let lattice = &setup.lattice;
+            let (err, rms) = crate::fem::errors(&lattice.points, &u, |p| x.eval(p, e, nu));
+            let mut lines = serde_json::Map::new();
+            for l in &setup.scene.lines {
+                let nodes = &lattice.parts[&l.on].nodes;
+                let pts: Vec<[f64; 2]> = nodes.iter().map(|&k| lattice.points[k as usize]).collect();
+                let uu: Vec<[f64; 2]> = nodes.iter().map(|&k| u[k as usize]).collect();
+                let (le, lq) = crate::fem::errors(&pts, &uu, |p| x.eval(p, e, nu));
+                lines.insert(l.name.clone(), serde_json::json!({"err": le, "err_rms": lq}));
+            }
+            summary["err_vs_reference"] = serde_json::json!(err);
+            summary["err_rms_vs_reference"] = serde_json::json!(rms);
+            summary["err_lines_vs_reference"] = serde_json::Value::Object(lines);
+            summary["reference"] = serde_json::json!(x.name());
+            println!("dlsm-petsc: Err vs exact solution {err:.4e} (RMS {rms:.4e})");
+        }
         if let Some(r) = setup.reference.as_mut() {
             let lattice = &setup.lattice;
             let mut outside = 0;

@@ -60,6 +60,48 @@ impl Effect {
     }
 }
 
+/// A closed-form displacement field a scene is measured against.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Exact {
+    /// Timoshenko and Goodier's cantilever: length `l`, depth `d`, end load
+    /// `p` (SCENES.md cantilever_exact), with the scene's E and nu (plane stress).
+    TimoshenkoCantilever {
+        /// End load (resultant of the parabolic shear traction).
+        p: f64,
+        /// Length.
+        l: f64,
+        /// Depth.
+        d: f64,
+    },
+}
+
+impl Exact {
+    /// The displacement at `x` for Young's modulus `e` and Poisson's ratio `nu`.
+    pub fn eval(&self, x: [f64; 2], e: f64, nu: f64) -> [f64; 2] {
+        match *self {
+            Exact::TimoshenkoCantilever { p, l, d } => {
+                let i = d * d * d / 12.0;
+                let (x, y) = (x[0], x[1]);
+                [
+                    -p * y / (6.0 * e * i) * ((6.0 * l - 3.0 * x) * x + (2.0 + nu) * (y * y - d * d / 4.0)),
+                    p / (6.0 * e * i)
+                        * (3.0 * nu * y * y * (l - x)
+                            + (4.0 + 5.0 * nu) * d * d * x / 4.0
+                            + (3.0 * l - x) * x * x),
+                ]
+            }
+        }
+    }
+    /// A name for summaries.
+    pub fn name(&self) -> String {
+        match self {
+            Exact::TimoshenkoCantilever { p, l, d } => {
+                format!("exact: Timoshenko-Goodier cantilever (P = {p}, L = {l}, D = {d})")
+            }
+        }
+    }
+}
+
 /// Which overloaded bonds break before the step is solved again.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum BreakPolicy {
@@ -257,6 +299,8 @@ pub struct Scene {
     pub rtol: f64,
     /// Effects beyond elasticity, in the order listed.
     pub effects: Vec<Effect>,
+    /// The exact solution, if the scene has one.
+    pub exact: Option<Exact>,
     /// Fracture settings, present iff `effects` lists fracture.
     pub fracture: Option<FractureSpec>,
 }
@@ -312,7 +356,21 @@ struct RawScene {
     #[serde(default)]
     effects: Vec<String>,
     #[serde(default)]
+    exact: Option<RawExact>,
+    #[serde(default)]
     fracture: Option<RawFracture>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawExact {
+    solution: String,
+    #[serde(rename = "P")]
+    p: f64,
+    #[serde(rename = "L")]
+    l: f64,
+    #[serde(rename = "D")]
+    d: f64,
 }
 
 #[derive(Debug, Deserialize)]
@@ -540,18 +598,37 @@ pub fn parse(text: &str, path: &Path, ov: &Overrides) -> Result<Scene> {
     let seed_i = ov.seed.or(raw.lattice.seed).unwrap_or(1);
     let seed =
         u64::try_from(seed_i).map_err(|_| bad("lattice.seed", format!("must be >= 0, got {seed_i}")))?;
+    // Defaults from the measurements in docs/ACCURACY.md: DLSM with local,
+    // calibrated springs; CLSM (the paper's comparison model) with Eq. 27.
+    let (springs_default, calibrate_default) = match model {
+        Model::Dlsm => ("local", true),
+        Model::Clsm => ("paper", false),
+    };
     let springs_s = ov
         .springs
         .clone()
         .or(raw.lattice.springs.clone())
-        .unwrap_or_else(|| "paper".into());
+        .unwrap_or_else(|| springs_default.into());
     let springs = crate::calibrate::SpringRule::parse(&springs_s).ok_or_else(|| {
         bad(
             "lattice.springs",
             format!("'{springs_s}' is not one of paper, local"),
         )
     })?;
-    let calibrate = ov.calibrate.or(raw.lattice.calibrate).unwrap_or(false);
+    // Calibration measures a patch of a generated lattice; a mesh file's
+    // lattice has no generator to make one.
+    let from_mesh = raw.geometry.mesh.is_some();
+    let calibrate_default = calibrate_default && !from_mesh;
+    let calibrate = ov
+        .calibrate
+        .or(raw.lattice.calibrate)
+        .unwrap_or(calibrate_default);
+    if calibrate && from_mesh {
+        return Err(bad(
+            "lattice.calibrate",
+            "calibration needs a generated lattice (structure a-d); a lattice read from a mesh file cannot be calibrated".into(),
+        ));
+    }
     let perturbation = ov
         .perturbation
         .or(raw.lattice.perturbation)
@@ -768,6 +845,28 @@ pub fn parse(text: &str, path: &Path, ov: &Overrides) -> Result<Scene> {
         }
         None
     };
+    let exact = match &raw.exact {
+        None => None,
+        Some(x) if x.solution == "timoshenko_cantilever" => {
+            if plane != Plane::Stress {
+                return Err(bad(
+                    "exact.solution",
+                    "the Timoshenko-Goodier solution is for plane stress".into(),
+                ));
+            }
+            Some(Exact::TimoshenkoCantilever {
+                p: x.p,
+                l: x.l,
+                d: x.d,
+            })
+        }
+        Some(x) => {
+            return Err(bad(
+                "exact.solution",
+                format!("'{}' is not one of timoshenko_cantilever", x.solution),
+            ))
+        }
+    };
     let rtol_default = if fracture.is_some() { 1e-10 } else { 1e-8 };
     let rtol = raw.solver.as_ref().and_then(|s| s.rtol).unwrap_or(rtol_default);
     if !(rtol > 0.0 && rtol < 1.0) {
@@ -796,6 +895,7 @@ pub fn parse(text: &str, path: &Path, ov: &Overrides) -> Result<Scene> {
         rtol,
         effects,
         fracture,
+        exact,
     })
 }
 

@@ -120,6 +120,10 @@ fn lattice_error_against_fem_reference() {
         &[
             "-case",
             "square_hole",
+            "-springs",
+            "paper",
+            "-calibrate",
+            "0",
             "-reference",
             refp.to_str().unwrap(),
             "-out",

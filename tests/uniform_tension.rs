@@ -12,6 +12,9 @@
 mod common;
 use common::*;
 
+/// The paper's springs: Eq. 27 with one alpha, no calibration.
+const PAPER: &[&str] = &["-springs", "paper", "-calibrate", "0"];
+
 /// Least-squares slope of v against t.
 fn slope(t: &[f64], v: &[f64]) -> f64 {
     let n = t.len() as f64;
@@ -21,21 +24,20 @@ fn slope(t: &[f64], v: &[f64]) -> f64 {
     num / den
 }
 
-fn effective(structure: &str) -> (f64, f64) {
-    let dir = out_dir(&format!("tension_{structure}"));
-    run_ok(
-        1,
-        &[
-            "-case",
-            "tests/scenes/tension.toml",
-            "-structure",
-            structure,
-            "-out",
-            dir.to_str().unwrap(),
-            "-ksp_rtol",
-            "1e-12",
-        ],
-    );
+fn effective(structure: &str, springs: &[&str]) -> (f64, f64) {
+    let dir = out_dir(&format!("tension_{structure}_{}", springs.join("_")));
+    let mut args = vec![
+        "-case",
+        "tests/scenes/tension.toml",
+        "-structure",
+        structure,
+        "-out",
+        dir.to_str().unwrap(),
+        "-ksp_rtol",
+        "1e-12",
+    ];
+    args.extend_from_slice(springs);
+    run_ok(1, &args);
     let x = coordinates(&dir);
     let u = displacements(&dir);
     // Particles at least 4 h from the edges, away from boundary layers.
@@ -53,7 +55,7 @@ fn effective(structure: &str) -> (f64, f64) {
 
 #[test]
 fn regular_lattice_recovers_e_and_nu() {
-    let (e, nu) = effective("b");
+    let (e, nu) = effective("b", PAPER);
     println!("structure b: E_eff / E = {e:.4}, nu_eff = {nu:.4}");
     assert!((e - 1.0).abs() < 0.01, "E_eff / E = {e}");
     assert!((nu - 0.2).abs() < 0.01, "nu_eff = {nu}");
@@ -62,7 +64,7 @@ fn regular_lattice_recovers_e_and_nu() {
 #[test]
 fn perturbed_and_irregular_lattices_report_their_bias() {
     for s in ["a", "c", "d"] {
-        let (e, nu) = effective(s);
+        let (e, nu) = effective(s, PAPER);
         println!("structure {s}: E_eff / E = {e:.4}, nu_eff = {nu:.4}");
         // Measured here: a 0.979 E / 0.201, c 0.919 E / 0.169, d 0.936 E /
         // 0.167 (independent implementation: c, d at 0.93-0.94 E, nu 0.16).
@@ -75,5 +77,19 @@ fn perturbed_and_irregular_lattices_report_their_bias() {
         };
         assert!((lo..=hi).contains(&e), "structure {s}: E_eff / E = {e}");
         assert!((nlo..=nhi).contains(&nu), "structure {s}: nu_eff = {nu}");
+    }
+}
+
+/// Local, calibrated springs (the default): the calibration patch is
+/// 32h x 16h; this 40 x 20 rectangle at h = 1 is another piece of lattice, so
+/// the check is independent of the calibration's own measurement. Tolerance:
+/// E within 1.5 %, nu within 0.01.
+#[test]
+fn calibrated_lattices_recover_e_and_nu() {
+    for s in ["a", "c", "d"] {
+        let (e, nu) = effective(s, &[]);
+        println!("structure {s}, local calibrated springs: E_eff / E = {e:.4}, nu_eff = {nu:.4}");
+        assert!((e - 1.0).abs() < 0.015, "structure {s}: E_eff / E = {e}");
+        assert!((nu - 0.2).abs() < 0.01, "structure {s}: nu_eff = {nu}");
     }
 }

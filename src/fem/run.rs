@@ -257,6 +257,10 @@ pub(crate) fn run(
     times.push(("output", t.elapsed().as_secs_f64()));
     times.push(("total", t_total.elapsed().as_secs_f64()));
     let umax = u.iter().map(|d| d[0].hypot(d[1])).fold(0.0, f64::max);
+    let exact_err = scene.exact.map(|x| {
+        let (e, rms) = super::errors(&mesh.nodes, &u, |p| x.eval(p, scene.e, scene.nu));
+        (e, rms, x.name())
+    });
     let wall: serde_json::Map<String, serde_json::Value> = times
         .iter()
         .map(|(k, v)| (k.to_string(), serde_json::json!(v)))
@@ -288,6 +292,9 @@ pub(crate) fn run(
         "assembly_mallocs": mallocs,
         "matrix_nonzeros": nonzeros,
         "about": about,
+        "err_vs_reference": exact_err.as_ref().map(|x| x.0),
+        "err_rms_vs_reference": exact_err.as_ref().map(|x| x.1),
+        "reference": exact_err.as_ref().map(|x| x.2.clone()),
         "wall_seconds": wall,
     });
     staged.write("summary.json", |w| {
