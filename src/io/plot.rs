@@ -20,6 +20,15 @@ pub struct Series<'a> {
     pub xy: &'a [(f64, f64)],
 }
 
+/// Axis scaling of [`plot`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Scale {
+    /// Linear, from zero.
+    Linear,
+    /// Base-10 logarithmic (non-positive values are left out).
+    Log,
+}
+
 /// A number as axis text: 3 significant digits.
 fn tick(v: f64) -> String {
     if v == 0.0 {
@@ -34,7 +43,8 @@ fn tick(v: f64) -> String {
     }
 }
 
-/// Writes a PNG line plot of `series` with axis titles and a legend.
+/// Writes a PNG line plot of `series` with axis titles and a legend
+/// (linear axes from zero).
 pub fn line_plot(
     w: &mut dyn Write,
     title: &str,
@@ -42,6 +52,51 @@ pub fn line_plot(
     ylabel: &str,
     series: &[Series],
 ) -> std::io::Result<()> {
+    plot(
+        w,
+        title,
+        xlabel,
+        ylabel,
+        series,
+        (Scale::Linear, Scale::Linear),
+        &[],
+    )
+}
+
+/// As [`line_plot`] with a scale per axis and optional text at points:
+/// `(series index, point index, text)`.
+pub fn plot(
+    w: &mut dyn Write,
+    title: &str,
+    xlabel: &str,
+    ylabel: &str,
+    series: &[Series],
+    scales: (Scale, Scale),
+    notes: &[(usize, usize, String)],
+) -> std::io::Result<()> {
+    let tx = |v: f64| if scales.0 == Scale::Log { v.log10() } else { v };
+    let ty = |v: f64| if scales.1 == Scale::Log { v.log10() } else { v };
+    let ok = |x: f64, y: f64| {
+        (scales.0 == Scale::Linear || x > 0.0)
+            && (scales.1 == Scale::Linear || y > 0.0)
+            && x.is_finite()
+            && y.is_finite()
+    };
+    let owned: Vec<Vec<(f64, f64)>> = series
+        .iter()
+        .map(|s| {
+            s.xy.iter()
+                .filter(|p| ok(p.0, p.1))
+                .map(|&(x, y)| (tx(x), ty(y)))
+                .collect()
+        })
+        .collect();
+    let series: Vec<Series> = series
+        .iter()
+        .zip(&owned)
+        .map(|(s, xy)| Series { label: s.label, xy })
+        .collect();
+    let series = &series[..];
     let (wd, ht) = (900usize, 600usize);
     let (l, r, t, b) = (110.0, 60.0, 50.0, 80.0);
     let mut c = Canvas::new(wd, ht, WHITE);
@@ -59,11 +114,22 @@ pub fn line_plot(
     if !x0.is_finite() {
         (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
     }
-    // Axes from zero; values within 1e-9 of the range of zero count as zero.
-    x0 = x0.min(0.0);
-    y0 = y0.min(0.0);
-    if y0.abs() < 1e-9 * (y1 - y0).abs() {
-        y0 = 0.0;
+    // Linear axes from zero; values within 1e-9 of the range of zero count
+    // as zero. Log axes span whole decades.
+    if scales.0 == Scale::Linear {
+        x0 = x0.min(0.0);
+    } else {
+        x0 = x0.floor();
+        x1 = x1.ceil();
+    }
+    if scales.1 == Scale::Linear {
+        y0 = y0.min(0.0);
+        if y0.abs() < 1e-9 * (y1 - y0).abs() {
+            y0 = 0.0;
+        }
+    } else {
+        y0 = y0.floor();
+        y1 = y1.ceil();
     }
     if x1 <= x0 {
         x1 = x0 + 1.0;
@@ -71,7 +137,18 @@ pub fn line_plot(
     if y1 <= y0 {
         y1 = y0 + 1.0;
     }
-    let y1p = y1 + 0.05 * (y1 - y0);
+    let y1p = if scales.1 == Scale::Log {
+        y1
+    } else {
+        y1 + 0.05 * (y1 - y0)
+    };
+    let lab = |v: f64, sc: Scale| {
+        if sc == Scale::Log {
+            tick(10f64.powf(v))
+        } else {
+            tick(v)
+        }
+    };
     let pw = wd as f64 - l - r;
     let ph = ht as f64 - t - b;
     let px = |x: f64| l + (x - x0) / (x1 - x0) * pw;
@@ -85,7 +162,7 @@ pub fn line_plot(
         let (sx, sy) = (px(fx), py(fy));
         c.line(sx, t + ph, sx, t + ph + 6.0, 1.0, BLACK);
         c.line(l - 6.0, sy, l, sy, 1.0, BLACK);
-        let tx = tick(fx);
+        let tx = lab(fx, scales.0);
         c.text(
             sx as i64 - Canvas::text_width(&tx, 2) / 2,
             (t + ph + 12.0) as i64,
@@ -93,7 +170,7 @@ pub fn line_plot(
             &tx,
             BLACK,
         );
-        let ty = tick(fy);
+        let ty = lab(fy, scales.1);
         c.text(
             l as i64 - 10 - Canvas::text_width(&ty, 2),
             sy as i64 - 7,
@@ -122,8 +199,8 @@ pub fn line_plot(
         for w2 in s.xy.windows(2) {
             c.line(px(w2[0].0), py(w2[0].1), px(w2[1].0), py(w2[1].1), 2.0, col);
         }
-        if s.xy.len() == 1 {
-            c.dot(px(s.xy[0].0), py(s.xy[0].1), 3.0, col);
+        for p in s.xy {
+            c.dot(px(p.0), py(p.1), 3.0, col);
         }
         let ly = t as i64 + 10 + 22 * k as i64;
         let widest = series
@@ -141,6 +218,17 @@ pub fn line_plot(
             col,
         );
         c.text(lx + 40, ly, 2, s.label, BLACK);
+    }
+    for (si, pi, text) in notes {
+        if let Some(p) = series.get(*si).and_then(|s| s.xy.get(*pi)) {
+            c.text(
+                px(p.0) as i64 + 5,
+                py(p.1) as i64 - 16,
+                1,
+                text,
+                COLOURS[si % COLOURS.len()],
+            );
+        }
     }
     c.write_png(w)
 }
