@@ -2,6 +2,7 @@
 #   make run    set up everything, then solve the default scene on 2 ranks
 #   make test   set up everything, then run every test
 #   make check  rustfmt, clippy (warnings denied), cargo doc (warnings denied)
+#   make study  accuracy studies (minutes): docs/ACCURACY.md; make study-full for the large sizes
 SHELL := /bin/bash
 .DEFAULT_GOAL := run
 
@@ -11,14 +12,14 @@ ARGS  ?=
 BIN   := target/release/dlsm-petsc
 # Debian packages the build and the runs need (TOOLCHAIN.md). OpenBLAS takes
 # over libblas/liblapack through Debian's alternatives (MUMPS 3-5x faster).
-APT_PACKAGES := petsc-dev libmetis-dev libclang-dev pkg-config openmpi-bin libopenblas0-serial gcc
+APT_PACKAGES := petsc-dev libmetis-dev libclang-dev pkg-config openmpi-bin libopenblas0-serial gcc python3
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
 # mpirun refuses to run as root without these (CI runs as root).
 export OMPI_ALLOW_RUN_AS_ROOT := 1
 export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM := 1
 
-.PHONY: deps build run test check clean
+.PHONY: deps build run test check study study-full clean
 
 deps:
 	@missing=""; for p in $(APT_PACKAGES); do \
@@ -44,6 +45,12 @@ check: deps
 	cargo fmt --check
 	cargo clippy --release --locked --all-targets -- -D warnings
 	RUSTDOCFLAGS="-D warnings" cargo doc --release --locked --no-deps
+
+study: deps build
+	python3 scripts/study.py quick --np $(NP)
+
+study-full: deps build
+	python3 scripts/study.py full --np $(NP)
 
 clean:
 	cargo clean

@@ -250,6 +250,10 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
     } else {
         None
     };
+    let reference = match Options::string("-reference")? {
+        Some(p) => Some(load_reference(std::path::Path::new(&p))?),
+        None => None,
+    };
     if let Some(order) = scene.fem {
         let h = match Options::string("-fem_h")? {
             Some(v) => v
@@ -260,14 +264,11 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
                 .ok_or_else(|| Error::Input(format!("option -fem_h: '{v}' is not a positive number")))?,
             None => scene.h,
         };
-        crate::fem::run::run(world, &scene, order, h, staged, &out_dir)?;
+        crate::fem::run::run(world, &scene, order, h, staged, &out_dir, reference)?;
         report_unused(rank)?;
         return Ok(());
     }
-    let reference = match Options::string("-reference")? {
-        Some(p) => Some(load_reference(std::path::Path::new(&p))?),
-        None => None,
-    };
+
     let mut times = Vec::new();
 
     // Lattice: every rank builds the same lattice (deterministic for a seed).

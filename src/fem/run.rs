@@ -27,6 +27,7 @@ pub(crate) fn run(
     h: f64,
     staged: Option<Staged>,
     out_dir: &std::path::Path,
+    reference: Option<FemField>,
 ) -> Result<()> {
     let t_total = Instant::now();
     let rank = world.rank() as usize;
@@ -257,10 +258,17 @@ pub(crate) fn run(
     times.push(("output", t.elapsed().as_secs_f64()));
     times.push(("total", t_total.elapsed().as_secs_f64()));
     let umax = u.iter().map(|d| d[0].hypot(d[1])).fold(0.0, f64::max);
-    let exact_err = scene.exact.map(|x| {
-        let (e, rms) = super::errors(&mesh.nodes, &u, |p| x.eval(p, scene.e, scene.nu));
-        (e, rms, x.name())
-    });
+    let exact_err = match (reference, scene.exact) {
+        (Some(mut r), _) => {
+            let (e, rms) = super::errors(&mesh.nodes, &u, |p| r.eval(p).0);
+            Some((e, rms, r.about.clone()))
+        }
+        (None, Some(x)) => {
+            let (e, rms) = super::errors(&mesh.nodes, &u, |p| x.eval(p, scene.e, scene.nu));
+            Some((e, rms, x.name()))
+        }
+        (None, None) => None,
+    };
     let wall: serde_json::Map<String, serde_json::Value> = times
         .iter()
         .map(|(k, v)| (k.to_string(), serde_json::json!(v)))
