@@ -252,7 +252,7 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
     };
     let reference = match Options::string("-reference")? {
         Some(p) => Some(load_reference(std::path::Path::new(&p))?),
-        None => None,
+        None => cached_reference(&scene),
     };
     if let Some(order) = scene.fem {
         let h = match Options::string("-fem_h")? {
@@ -527,6 +527,38 @@ fn report_unused(rank: usize) -> Result<()> {
         Options::report_unused()?;
     }
     Ok(())
+}
+
+/// The P2 reference that `make study` cached for this scene and these
+/// material values (out/refs/CASE_nuNU/), if there is one and it was made
+/// with the same E, nu, plane and supports.
+fn cached_reference(scene: &Scene) -> Option<crate::fem::FemField> {
+    if scene.exact.is_some() || scene.fem.is_some() {
+        return None;
+    }
+    let dir = PathBuf::from("out/refs").join(format!("{}_nu{}", scene.name, fmt_g(scene.nu)));
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("reference.json")).ok()?).ok()?;
+    let field = load_reference(std::path::Path::new(meta["file"].as_str()?)).ok()?;
+    let want = format!(
+        "E={} nu={} plane={} supports={:?}",
+        scene.e,
+        scene.nu,
+        scene.plane.name(),
+        scene.supports
+    );
+    field.about.ends_with(&want).then_some(field)
+}
+
+/// Python's "%.6g" for the cache key.
+fn fmt_g(v: f64) -> String {
+    let s = format!("{:.6}", v);
+    let s = s.trim_end_matches('0').trim_end_matches('.').to_string();
+    if s.is_empty() {
+        "0".into()
+    } else {
+        s
+    }
 }
 
 /// Reads a FEM field written by a `-model fem1|fem2` run.

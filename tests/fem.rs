@@ -138,3 +138,38 @@ fn lattice_error_against_fem_reference() {
     assert_eq!(s["reference_points_outside_mesh"], 0);
     assert!(s["reference"].as_str().unwrap().contains("fem2"));
 }
+
+/// The P2 tip deflection of the cantilever against the closed form
+/// u_y(L, 0) = P L (D^2 (4 + 5 nu) + 8 L^2) / (2 D^3 E) = -0.0089 (SCENES.md);
+/// tolerance 1e-4 relative (P2 at h = 1.5 is at 5e-6 in the max norm).
+#[test]
+fn p2_tip_deflection_matches_closed_form() {
+    let d = out_dir("fem_tip");
+    run_ok(
+        1,
+        &[
+            "-case",
+            "cantilever_exact",
+            "-model",
+            "fem2",
+            "-fem_h",
+            "1.5",
+            "-out",
+            d.to_str().unwrap(),
+            "-ksp_rtol",
+            "1e-12",
+        ],
+    );
+    let tip = nodes(&d)
+        .into_iter()
+        .find(|n| n[0] == 48.0 && n[1].abs() < 1e-12)
+        .expect("a node at (48, 0)");
+    let (p, e, nu, l, dd) = (-1000.0f64, 3e7f64, 0.3f64, 48.0f64, 12.0f64);
+    let exact = p * l * (dd * dd * (4.0 + 5.0 * nu) + 8.0 * l * l) / (2.0 * dd.powi(3) * e);
+    assert!((exact + 0.0089).abs() < 1e-6, "closed form {exact}");
+    assert!(
+        (tip[3] / exact - 1.0).abs() < 1e-4,
+        "tip u_y {} vs {exact}",
+        tip[3]
+    );
+}

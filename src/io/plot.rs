@@ -10,7 +10,14 @@ const BLACK: Rgb = [0, 0, 0];
 const GREY: Rgb = [150, 150, 150];
 const RED: Rgb = [210, 20, 20];
 /// Series colours in order.
-pub const COLOURS: [Rgb; 4] = [[20, 60, 200], [210, 20, 20], [20, 150, 40], [160, 80, 0]];
+pub const COLOURS: [Rgb; 6] = [
+    [20, 60, 200],
+    [210, 20, 20],
+    [20, 150, 40],
+    [160, 80, 0],
+    [130, 40, 160],
+    [0, 140, 150],
+];
 
 /// One curve.
 pub struct Series<'a> {
