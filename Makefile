@@ -3,6 +3,7 @@
 #   make test   set up everything, then run every test
 #   make check  rustfmt, clippy (warnings denied), cargo doc (warnings denied)
 #   make study  accuracy studies (minutes): docs/ACCURACY.md; make study-full for the large sizes
+#   make bench  stage times, memory, bandwidth for 1e4..1e6 particles: docs/PERFORMANCE.md
 SHELL := /bin/bash
 .DEFAULT_GOAL := run
 
@@ -19,7 +20,7 @@ SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 export OMPI_ALLOW_RUN_AS_ROOT := 1
 export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM := 1
 
-.PHONY: deps build run test check study study-full clean
+.PHONY: deps build run test check study study-full bench bench-full clean
 
 deps:
 	@missing=""; for p in $(APT_PACKAGES); do \
@@ -51,6 +52,12 @@ study: deps build
 
 study-full: deps build
 	python3 scripts/study.py full --np $(NP)
+
+bench: deps build
+	python3 scripts/bench.py quick
+
+bench-full: deps build
+	python3 scripts/bench.py full
 
 clean:
 	cargo clean

@@ -358,7 +358,7 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
                     "-restart needs a scene with the effect 'fracture'".into(),
                 ));
             }
-            run_elastic(setup, staged)?
+            run_elastic(world, setup, staged)?
         }
         Plan::Fracture => crate::fracture::run::run(world, setup, staged)?,
     }
@@ -366,7 +366,11 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
     Ok(())
 }
 
-fn run_elastic(mut setup: Setup, staged: Option<Staged>) -> Result<()> {
+fn run_elastic(
+    world: &mpi::topology::SimpleCommunicator,
+    mut setup: Setup,
+    staged: Option<Staged>,
+) -> Result<()> {
     let t = Instant::now();
     let k = setup.stiffness(None)?;
     let (mallocs, nonzeros) = k.assembly_info()?;
@@ -393,6 +397,14 @@ fn run_elastic(mut setup: Setup, staged: Option<Staged>) -> Result<()> {
 
     // Output (rank 0 gathers and writes).
     let t = Instant::now();
+    // SpMV rate on the assembled matrix (for the benchmarks): 20 products.
+    let y = x.duplicate()?;
+    let t_mv = Instant::now();
+    for _ in 0..20 {
+        a.mult(&x, &y)?;
+    }
+    let spmv_seconds = t_mv.elapsed().as_secs_f64() / 20.0;
+    let (rss_total, rss_max) = peak_rss(world);
     let xs = x.gather_to_zero()?;
     if let Some(mut staged) = staged {
         let u = setup.to_particles(&xs);
@@ -411,6 +423,14 @@ fn run_elastic(mut setup: Setup, staged: Option<Staged>) -> Result<()> {
         setup.times.push(("total", setup.t_total.elapsed().as_secs_f64()));
         let mut summary = summary_json(&setup, &info, energy, &u, mallocs, nonzeros);
         summary["external_work"] = serde_json::json!(work);
+        summary["peak_rss_bytes_total"] = serde_json::json!(rss_total);
+        summary["peak_rss_bytes_max_rank"] = serde_json::json!(rss_max);
+        summary["spmv_seconds"] = serde_json::json!(spmv_seconds);
+        // Bytes one AIJ SpMV must move at least: values and column indices,
+        // row pointers, x read once, y written once.
+        let n = 2.0 * setup.lattice.points.len() as f64;
+        let bytes = nonzeros * (8.0 + 4.0) + n * (4.0 + 8.0 + 8.0);
+        summary["spmv_gbytes_per_second"] = serde_json::json!(bytes / spmv_seconds / 1e9);
         if let (None, Some(x)) = (setup.reference.as_ref(), setup.scene.exact) {
             let (e, nu) = (setup.scene.e, setup.scene.nu);
             let lattice = &setup.lattice;
@@ -517,6 +537,24 @@ fn plot_load_curves(spec: &str) -> Result<()> {
     staged.commit()?;
     println!("dlsm-petsc: wrote {}", path.display());
     Ok(())
+}
+
+/// Peak resident memory (VmHWM of /proc/self/status), summed over ranks
+/// and the largest rank's, in bytes (0 where /proc is not available).
+pub(crate) fn peak_rss(world: &mpi::topology::SimpleCommunicator) -> (u64, u64) {
+    let mine: u64 = std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1).and_then(|v| v.parse::<u64>().ok()))
+        })
+        .unwrap_or(0)
+        * 1024;
+    let (mut total, mut max) = (0u64, 0u64);
+    world.all_reduce_into(&mine, &mut total, mpi::collective::SystemOperation::sum());
+    world.all_reduce_into(&mine, &mut max, mpi::collective::SystemOperation::max());
+    (total, max)
 }
 
 /// Reports options that nothing used (rank 0), as -options_left does.
