@@ -3,7 +3,7 @@
 //! moved per element: two loads, one store). Run one copy per core (e.g.
 //! under mpirun) to measure what several ranks share.
 //!
-//! Usage: dlsm-stream [MEGA_ELEMENTS] (default 20, i.e. 2e7 doubles per array)
+//! Usage: `dlsm-stream [MEGA_ELEMENTS]` (default 20, i.e. 2e7 doubles per array)
 
 fn main() {
     let n: usize = std::env::args().nth(1).and_then(|v| v.parse().ok()).unwrap_or(20) * 1_000_000;
