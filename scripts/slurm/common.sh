@@ -1,0 +1,18 @@
+# Shared by the batch scripts: how to launch N ranks here or under Slurm.
+# Under Slurm (SLURM_JOB_ID set and srun present) it uses srun; otherwise
+# mpirun (with --oversubscribe, so more ranks than cores still run, slowly).
+set -euo pipefail
+ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
+BIN=${BIN:-$ROOT/target/release/dlsm-petsc}
+OPTS=${OPTS:-$ROOT/scripts/slurm/solver.opts}
+export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
+launch() { # ranks args...
+  local n=$1; shift
+  if [ -n "${SLURM_JOB_ID:-}" ] && command -v srun >/dev/null; then
+    srun --ntasks="$n" "$BIN" "$@"
+  else
+    mpirun --oversubscribe -n "$n" "$BIN" "$@"
+  fi
+}
+# h that gives about N particles on AREA (structure c: 1.15 particles per h^2).
+h_for() { python3 -c "print('%.6g' % ((1.15 * $2 / $1) ** 0.5))"; }

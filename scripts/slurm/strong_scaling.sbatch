@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+#SBATCH --job-name=dlsm-strong
+#SBATCH --ntasks=64
+#SBATCH --time=01:00:00
+#SBATCH --output=dlsm-strong-%j.out
+# Strong scaling: the same lattice (N particles of square_hole) on 1, 2, 4, ...
+# up to MAX_RANKS ranks. Output: $OUT/strong.csv (ranks, particles, stage
+# times, iterations, memory) and one directory per run.
+# Here without Slurm: MAX_RANKS=2 N=1e5 scripts/slurm/strong_scaling.sbatch
+source "$(dirname "$0")/common.sh"
+N=${N:-4e6}
+MAX_RANKS=${MAX_RANKS:-${SLURM_NTASKS:-2}}
+OUT=${OUT:-$ROOT/out/strong}
+mkdir -p "$OUT"
+H=$(h_for "$N" 8400)
+echo "ranks,particles,lattice,partition,assembly,solve,output,total,iterations,peak_rss_bytes_total" > "$OUT/strong.csv"
+r=1
+while [ "$r" -le "$MAX_RANKS" ]; do
+  launch "$r" -case square_hole -h "$H" -options_file "$OPTS" -out "$OUT/np$r" > "$OUT/np$r.log" 2>&1
+  python3 - "$OUT/np$r/summary.json" "$r" >> "$OUT/strong.csv" <<'PY'
+import json, sys
+s = json.load(open(sys.argv[1])); w = s["wall_seconds"]
+print(",".join(str(v) for v in [sys.argv[2], s["n_particles"], w["lattice"], w["partition"], w["assembly"], w["solve"], w["output"], w["total"], s["iterations"], s["peak_rss_bytes_total"]]))
+PY
+  r=$((r * 2))
+done
+cat "$OUT/strong.csv"
