@@ -11,6 +11,10 @@ a million particles) and more structures.
 import json, math, os, subprocess, sys, time
 
 MODE = "full" if "full" in sys.argv[1:] else "quick"
+# References are refined until u_max and the energy change by less than TOL
+# (0.1 % in quick mode; 0.01 % in full mode, so that the large lattices are
+# not measured against a reference as coarse as their own error).
+TOL = 1e-3 if MODE == "quick" else 1e-4
 NP = int(sys.argv[sys.argv.index("--np") + 1]) if "--np" in sys.argv else 2
 BIN = sys.argv[sys.argv.index("--bin") + 1] if "--bin" in sys.argv else "target/release/dlsm-petsc"
 PLOT = os.path.join(os.path.dirname(BIN), "dlsm-plot")
@@ -49,7 +53,7 @@ def reference(case, nu, h0, levels):
     meta = os.path.join(d, "reference.json")
     if os.path.exists(meta):
         m = json.load(open(meta))
-        if m.get("levels", 0) >= levels and m.get("h0") == h0:
+        if m.get("levels", 0) >= levels and m.get("h0") == h0 and m.get("tol", 1e-3) <= TOL:
             return m
     os.makedirs(d, exist_ok=True)
     rows = []
@@ -60,7 +64,7 @@ def reference(case, nu, h0, levels):
         if k >= 1:
             ch = max(abs(rows[-1]["umax"] / rows[-2]["umax"] - 1), abs(rows[-1]["energy"] / rows[-2]["energy"] - 1))
             rows[-1]["change"] = ch
-            if ch < 1e-3 and k >= 2:
+            if ch < TOL and k >= 2:
                 break
     est = None
     if len(rows) >= 3:
@@ -68,7 +72,7 @@ def reference(case, nu, h0, levels):
         if abs(q2 - q3) > 0 and abs(q1 - q2) > abs(q2 - q3):
             p = math.log(abs(q1 - q2) / abs(q2 - q3), 2)
             est = {"order": p, "umax_error": abs(q3 - q2) / (2 ** p - 1) / abs(q3)}
-    m = {"case": case, "nu": nu, "h0": h0, "levels": levels, "table": rows, "richardson": est,
+    m = {"case": case, "nu": nu, "h0": h0, "levels": levels, "tol": TOL, "table": rows, "richardson": est,
          "file": os.path.join(rows[-1]["dir"], "fem_solution.json")}
     json.dump(m, open(meta, "w"), indent=1)
     return m
@@ -191,7 +195,10 @@ md += ["## Convergence and cost: beam_bending, nu = 0.2, structure c", "",
 for name in ["DLSM paper", "DLSM fitted", "CLSM", "FEM P1", "FEM P2"]:
     rs = [r for r in conv if r[0] == name]
     for k, (m, h, n, e, t) in enumerate(rs):
-        order = math.log(rs[k - 1][3] / e, 2) if k > 0 and e and rs[k - 1][3] else None
+        # Orders are not shown where either error is below 5x the reference's
+        # estimated error: there they measure the reference.
+        floor = 5 * max((m["richardson"] or {}).get("umax_error", 0) for m in refs.values() if m["case"] == "beam_bending")
+        order = math.log(rs[k - 1][3] / e, 2) if k > 0 and e and rs[k - 1][3] and min(e, rs[k - 1][3]) > floor else None
         md.append(f"| {m} | {h:g} | {n} | {fmt(e)} | {fmt(order, '%.2f')} | {t:.3f} |")
 fit = [r for r in conv if r[0] == "DLSM fitted"]
 pap = [r for r in conv if r[0] == "DLSM paper"]
@@ -199,14 +206,19 @@ md += ["", f"With the paper's springs DLSM stops converging on the perturbed lat
        f"{100*pap[-1][3]:.1f} % at h = {pap[-1][1]:g}): the bias of Eq. 27 on a perturbed lattice does not shrink with h.",
        f"The fitted springs converge (Err {100*fit[-1][3]:.2f} % at h = {fit[-1][1]:g}). CLSM never converges (rotation",
        "dependence)."]
-p1 = [r for r in conv if r[0] == "FEM P1" and r[3] is not None and r[3] <= fit[-1][3]]
-if p1:
-    best = min(p1, key=lambda r: r[4])
-    md += [f"FEM P1 reaches that error ({100*best[3]:.2f} %) at h = {best[1]:g} with {best[2]} nodes in {best[4]:.3f} s, against "
-           f"{fit[-1][2]} particles in {fit[-1][4]:.3f} s for DLSM: on this elastic problem the lattice costs about "
-           f"{fit[-1][4] / best[4]:.1f}x the time of P1 for the same accuracy (its bonds can break; P1's elements cannot)."]
-md += ["FEM P2's observed order flattens below about 3e-4: that is the accuracy of the reference itself near the",
-       "clamped corners (pointwise), not of P2.", ""]
+ratios = []
+for r in fit:
+    p1 = [q for q in conv if q[0] == "FEM P1" and q[3] is not None and q[3] <= r[3]]
+    if p1:
+        best = min(p1, key=lambda q: q[4])
+        ratios.append((r[4] / best[4], r, best))
+if ratios:
+    x, r, best = min(ratios, key=lambda t: t[0])
+    md += [f"At equal error the lattice is at best {x:.1f}x slower than FEM P1: fitted DLSM reaches {100*r[3]:.2f} % at h = {r[1]:g} "
+           f"({r[2]} particles, {r[4]:.3f} s), P1 reaches {100*best[3]:.2f} % at h = {best[1]:g} ({best[2]} nodes, {best[4]:.3f} s). "
+           "That is the price of a lattice on an elastic problem (its bonds can break; P1's elements cannot); the fitted",
+           "DLSM error levels off near 0.1-0.2 %, the accuracy to which the calibration patch pins E and nu."]
+md += ["Orders are left out where an error is within 5x of the reference's own estimated error.", ""]
 
 # ------------------------------------------------------- cantilever (exact)
 print("cantilever")

@@ -9,14 +9,23 @@ fn script(name: &str, env: &[(&str, &str)]) -> Vec<Vec<f64>> {
     let out = format!("{}/{name}", env!("CARGO_TARGET_TMPDIR"));
     let _ = std::fs::remove_dir_all(&out);
     let mut c = Command::new("bash");
-    c.arg(format!("{root}/scripts/slurm/{name}.sbatch")).env("OUT", &out).env("BIN", env!("CARGO_BIN_EXE_dlsm-petsc"));
+    c.arg(format!("{root}/scripts/slurm/{name}.sbatch"))
+        .env("OUT", &out)
+        .env("BIN", env!("CARGO_BIN_EXE_dlsm-petsc"));
     for (k, v) in env {
         c.env(k, v);
     }
     let o = c.output().expect("bash");
-    assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.success(),
+        "{name}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     let csv = std::fs::read_to_string(format!("{out}/{}.csv", name.split('_').next().unwrap())).unwrap();
-    csv.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect()
+    csv.lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect()
 }
 
 #[test]
