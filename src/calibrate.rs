@@ -21,11 +21,9 @@ use crate::driver::{mean_diagonal, Setup};
 use crate::error::{Error, Result};
 use crate::lattice::geometry::{Domain, Rect};
 use crate::lattice::Lattice;
-use crate::partition::{self, DofMap};
 use crate::physics::{spring_constants, Springs};
 use crate::scene::{BoundaryCondition, Geometry, Profile, Scene, Selector};
 use crate::solver::{self, Strategy};
-use mpi::traits::*;
 use serde::Serialize;
 use std::time::Instant;
 
@@ -225,13 +223,7 @@ pub(crate) fn calibrate(
         },
     ];
     let loading = bc::loading(&lattice, &bcs, h)?;
-    let mut parts = if rank == 0 {
-        partition::partition(lattice.points.len(), &lattice.bonds, ranks)?
-    } else {
-        vec![0i32; lattice.points.len()]
-    };
-    world.process_at_rank(0).broadcast_into(&mut parts[..]);
-    let map = DofMap::from_parts(&parts, ranks);
+    let map = crate::driver::distribute(world, &lattice, rank, ranks)?;
     let alphas = bond_alphas(&lattice, rule, scene.thickness);
     let base = spring_constants(scene.e, scene.nu, scene.plane, 1.0);
     let mut patch_scene = scene.clone();

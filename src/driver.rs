@@ -289,13 +289,7 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
 
     // Partition on rank 0, broadcast.
     let t = Instant::now();
-    let mut parts = if rank == 0 {
-        partition::partition(lattice.points.len(), &lattice.bonds, ranks)?
-    } else {
-        vec![0i32; lattice.points.len()]
-    };
-    world.process_at_rank(0).broadcast_into(&mut parts[..]);
-    let map = DofMap::from_parts(&parts, ranks);
+    let map = distribute(world, &lattice, rank, ranks)?;
     times.push(("partition", t.elapsed().as_secs_f64()));
 
     // Springs from the lattice (Eq. 29 alpha, Eq. 27/28), per bond under
@@ -557,6 +551,22 @@ pub(crate) fn peak_rss(world: &mpi::topology::SimpleCommunicator) -> (u64, u64) 
     (total, max)
 }
 
+/// METIS on rank 0, the parts broadcast, the dof map built on every rank.
+pub(crate) fn distribute(
+    world: &mpi::topology::SimpleCommunicator,
+    lattice: &Lattice,
+    rank: usize,
+    ranks: usize,
+) -> Result<DofMap> {
+    let mut parts = if rank == 0 {
+        partition::partition(lattice.points.len(), &lattice.bonds, ranks)?
+    } else {
+        vec![0i32; lattice.points.len()]
+    };
+    world.process_at_rank(0).broadcast_into(&mut parts[..]);
+    Ok(DofMap::from_parts(&parts, ranks))
+}
+
 /// Reports options that nothing used (rank 0), as -options_left does.
 fn report_unused(rank: usize) -> Result<()> {
     let n = Options::unused_count()?;
@@ -692,24 +702,13 @@ fn write_outputs(
         Ok(())
     })?;
     for line in &scene.lines {
-        let part = &lattice.parts[&line.on];
-        let mut nodes = part.nodes.clone();
-        let xs: Vec<f64> = nodes.iter().map(|&k| lattice.points[k as usize][0]).collect();
-        let ys: Vec<f64> = nodes.iter().map(|&k| lattice.points[k as usize][1]).collect();
-        let span = |v: &[f64]| {
-            v.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
-                - v.iter().cloned().fold(f64::INFINITY, f64::min)
-        };
-        let axis = if span(&xs) >= span(&ys) { 0 } else { 1 };
-        nodes.sort_by(|&a, &b| lattice.points[a as usize][axis].total_cmp(&lattice.points[b as usize][axis]));
-        staged.write(&format!("line_{}.csv", line.name), |w| {
-            writeln!(w, "x,y,ux,uy")?;
-            for &k in &nodes {
-                let (p, d) = (lattice.points[k as usize], u[k as usize]);
-                writeln!(w, "{},{},{},{}", p[0], p[1], d[0], d[1])?;
-            }
-            Ok(())
-        })?;
+        crate::io::write_line(
+            staged,
+            &line.name,
+            &lattice.parts[&line.on].nodes,
+            &lattice.points,
+            u,
+        )?;
     }
     let nb = lattice.bonds.len();
     let mut normal = Vec::with_capacity(nb);

@@ -220,25 +220,9 @@ pub(crate) fn run(
         Ok(())
     })?;
     for line in &scene.lines {
-        let Some(part) = mesh.parts.get(&line.on) else {
-            continue;
-        };
-        let mut ns = part.0.clone();
-        let span = |axis: usize| {
-            let v: Vec<f64> = ns.iter().map(|&k| mesh.nodes[k as usize][axis]).collect();
-            v.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
-                - v.iter().cloned().fold(f64::INFINITY, f64::min)
-        };
-        let axis = if span(0) >= span(1) { 0 } else { 1 };
-        ns.sort_by(|&p, &q| mesh.nodes[p as usize][axis].total_cmp(&mesh.nodes[q as usize][axis]));
-        staged.write(&format!("line_{}.csv", line.name), |w| {
-            writeln!(w, "x,y,ux,uy")?;
-            for &k in &ns {
-                let (p, d) = (mesh.nodes[k as usize], u[k as usize]);
-                writeln!(w, "{},{},{},{}", p[0], p[1], d[0], d[1])?;
-            }
-            Ok(())
-        })?;
+        if let Some(part) = mesh.parts.get(&line.on) {
+            crate::io::write_line(&mut staged, &line.name, &part.0, &mesh.nodes, &u)?;
+        }
     }
     let about = format!(
         "{} fem{} h={} nodes={} E={} nu={} plane={} supports={:?}",

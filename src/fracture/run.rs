@@ -250,6 +250,10 @@ pub(crate) fn run(
                     changes.extend(crack.break_bond(&mut setup.lattice, bnd, step));
                 }
             }
+            // Keep the system solvable (floating or dangling bodies, free
+            // modes); its detachments join the breaks in one matrix update.
+            let (events, more) = crack.stabilise(&mut setup.lattice, &setup.loading.constraints, &u, step);
+            changes.extend(more);
             if spec.full_reassembly {
                 // The comparison baseline: build K, the system matrix and the
                 // solver from scratch.
@@ -262,19 +266,6 @@ pub(crate) fn run(
             }
             costs.t_update += t.elapsed().as_secs_f64();
             costs.updates += 1;
-            let t = Instant::now();
-            let (events, more) = crack.stabilise(&mut setup.lattice, &setup.loading.constraints, &u, step);
-            if !more.is_empty() {
-                if spec.full_reassembly {
-                    k = setup.stiffness(Some(&crack.broken))?;
-                    a = k.duplicate()?;
-                    solver = LinearSolver::new(&a, &coords, strategy, setup.scene.rtol)?;
-                    since_build = usize::MAX;
-                } else {
-                    update_in_place(&setup, &k, &more)?;
-                }
-            }
-            costs.t_update += t.elapsed().as_secs_f64();
             for e in events {
                 let what = match e.what {
                     EventKind::Floating => {

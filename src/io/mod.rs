@@ -11,6 +11,32 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
+/// Writes `line_NAME.csv` (`x,y,ux,uy`) for the points `nodes` of a
+/// boundary part, ordered along its longer extent.
+pub fn write_line(
+    staged: &mut Staged,
+    name: &str,
+    nodes: &[u32],
+    points: &[[f64; 2]],
+    u: &[[f64; 2]],
+) -> Result<()> {
+    let mut nodes = nodes.to_vec();
+    let span = |axis: usize| {
+        let v = nodes.iter().map(|&k| points[k as usize][axis]);
+        v.clone().fold(f64::NEG_INFINITY, f64::max) - v.fold(f64::INFINITY, f64::min)
+    };
+    let axis = if span(0) >= span(1) { 0 } else { 1 };
+    nodes.sort_by(|&a, &b| points[a as usize][axis].total_cmp(&points[b as usize][axis]));
+    staged.write(&format!("line_{name}.csv"), |w| {
+        writeln!(w, "x,y,ux,uy")?;
+        for &k in &nodes {
+            let (p, d) = (points[k as usize], u[k as usize]);
+            writeln!(w, "{},{},{},{}", p[0], p[1], d[0], d[1])?;
+        }
+        Ok(())
+    })
+}
+
 /// A set of output files staged in a directory.
 #[derive(Debug)]
 pub struct Staged {
