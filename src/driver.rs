@@ -425,54 +425,44 @@ fn run_elastic(
         let n = 2.0 * setup.lattice.points.len() as f64;
         let bytes = nonzeros * (8.0 + 4.0) + n * (4.0 + 8.0 + 8.0);
         summary["spmv_gbytes_per_second"] = serde_json::json!(bytes / spmv_seconds / 1e9);
-        if let (None, Some(x)) = (setup.reference.as_ref(), setup.scene.exact) {
-            let (e, nu) = (setup.scene.e, setup.scene.nu);
-            let lattice = &setup.lattice;
-            let (err, rms) = crate::fem::errors(&lattice.points, &u, |p| x.eval(p, e, nu));
-            let mut lines = serde_json::Map::new();
-            for l in &setup.scene.lines {
-                let nodes = &lattice.parts[&l.on].nodes;
-                let pts: Vec<[f64; 2]> = nodes.iter().map(|&k| lattice.points[k as usize]).collect();
-                let uu: Vec<[f64; 2]> = nodes.iter().map(|&k| u[k as usize]).collect();
-                let (le, lq) = crate::fem::errors(&pts, &uu, |p| x.eval(p, e, nu));
-                lines.insert(l.name.clone(), serde_json::json!({"err": le, "err_rms": lq}));
+        // Errors against the reference (a FEM field, else the exact solution).
+        let exact = setup.scene.exact;
+        let (e, nu) = (setup.scene.e, setup.scene.nu);
+        let mut outside = 0;
+        let measured = match setup.reference.as_mut() {
+            Some(r) => {
+                let about = r.about.clone();
+                let eval = |x: [f64; 2]| {
+                    let (v, inside) = r.eval(x);
+                    outside += usize::from(!inside);
+                    v
+                };
+                Some((
+                    reference_errors(&setup.lattice, &setup.scene, &u, eval, &mut summary),
+                    about,
+                ))
             }
-            summary["err_vs_reference"] = serde_json::json!(err);
-            summary["err_rms_vs_reference"] = serde_json::json!(rms);
-            summary["err_lines_vs_reference"] = serde_json::Value::Object(lines);
-            summary["reference"] = serde_json::json!(x.name());
-            println!("dlsm-petsc: Err vs exact solution {err:.4e} (RMS {rms:.4e})");
-        }
-        if let Some(r) = setup.reference.as_mut() {
-            let lattice = &setup.lattice;
-            let mut outside = 0;
-            let (err, rms) = crate::fem::errors(&lattice.points, &u, |x| {
-                let (v, inside) = r.eval(x);
-                outside += usize::from(!inside);
-                v
-            });
-            let mut lines = serde_json::Map::new();
-            for l in &setup.scene.lines {
-                let nodes = &lattice.parts[&l.on].nodes;
-                let pts: Vec<[f64; 2]> = nodes.iter().map(|&k| lattice.points[k as usize]).collect();
-                let uu: Vec<[f64; 2]> = nodes.iter().map(|&k| u[k as usize]).collect();
-                let (e, q) = crate::fem::errors(&pts, &uu, |x| r.eval(x).0);
-                lines.insert(l.name.clone(), serde_json::json!({"err": e, "err_rms": q}));
+            None => exact.map(|x| {
+                (
+                    reference_errors(
+                        &setup.lattice,
+                        &setup.scene,
+                        &u,
+                        |p| x.eval(p, e, nu),
+                        &mut summary,
+                    ),
+                    x.name(),
+                )
+            }),
+        };
+        if let Some(((err, rms), name)) = measured {
+            summary["reference"] = serde_json::json!(name);
+            if setup.reference.is_some() {
+                summary["reference_points_outside_mesh"] = serde_json::json!(outside);
             }
-            summary["err_vs_reference"] = serde_json::json!(err);
-            summary["err_rms_vs_reference"] = serde_json::json!(rms);
-            summary["err_lines_vs_reference"] = serde_json::Value::Object(lines);
-            summary["reference"] = serde_json::json!(r.about);
-            summary["reference_points_outside_mesh"] = serde_json::json!(outside);
-            println!(
-                "dlsm-petsc: Err vs reference {err:.4e} (RMS {rms:.4e}); reference: {}",
-                r.about
-            );
+            println!("dlsm-petsc: Err vs reference {err:.4e} (RMS {rms:.4e}); reference: {name}");
         }
-        staged.write("summary.json", |w| {
-            serde_json::to_writer_pretty(&mut *w, &summary)?;
-            writeln!(w)
-        })?;
+        staged.write_json("summary.json", &summary)?;
         let files = staged.commit()?;
         println!(
             "dlsm-petsc: strain energy {energy:.6e}, wrote {} files to {}",
@@ -607,6 +597,30 @@ fn fmt_g(v: f64) -> String {
     } else {
         s
     }
+}
+
+/// Err and RMS over all particles and along every output line against
+/// `reference`, written into `summary`; returns (Err, RMS).
+fn reference_errors(
+    lattice: &Lattice,
+    scene: &Scene,
+    u: &[[f64; 2]],
+    mut reference: impl FnMut([f64; 2]) -> [f64; 2],
+    summary: &mut serde_json::Value,
+) -> (f64, f64) {
+    let (err, rms) = crate::fem::errors(&lattice.points, u, &mut reference);
+    let mut lines = serde_json::Map::new();
+    for l in &scene.lines {
+        let nodes = &lattice.parts[&l.on].nodes;
+        let pts: Vec<[f64; 2]> = nodes.iter().map(|&k| lattice.points[k as usize]).collect();
+        let uu: Vec<[f64; 2]> = nodes.iter().map(|&k| u[k as usize]).collect();
+        let (le, lq) = crate::fem::errors(&pts, &uu, &mut reference);
+        lines.insert(l.name.clone(), serde_json::json!({"err": le, "err_rms": lq}));
+    }
+    summary["err_vs_reference"] = serde_json::json!(err);
+    summary["err_rms_vs_reference"] = serde_json::json!(rms);
+    summary["err_lines_vs_reference"] = serde_json::Value::Object(lines);
+    (err, rms)
 }
 
 /// Reads a FEM field written by a `-model fem1|fem2` run.

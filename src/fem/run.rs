@@ -289,10 +289,7 @@ pub(crate) fn run(
         "reference": exact_err.as_ref().map(|x| x.2.clone()),
         "wall_seconds": wall,
     });
-    staged.write("summary.json", |w| {
-        serde_json::to_writer_pretty(&mut *w, &summary)?;
-        writeln!(w)
-    })?;
+    staged.write_json("summary.json", &summary)?;
     let files = staged.commit()?;
     println!(
         "dlsm-petsc: FEM P{order}, {nn} nodes, strain energy {energy:.6e}, wrote {} files to {}",

@@ -215,18 +215,7 @@ impl Crack {
                     has_bond[bond.j as usize] = true;
                 }
             }
-            let lone: Vec<u32> = (0..lattice.points.len() as u32)
-                .filter(|&p| !has_bond[p as usize] && !self.is_held(p))
-                .collect();
-            if !lone.is_empty() {
-                for &p in &lone {
-                    self.hold_particle(p, u);
-                }
-                events.push(Event {
-                    what: EventKind::Floating,
-                    particles: lone,
-                });
-            }
+            self.hold_lone(|p| !has_bond[p as usize], u, &mut events);
             return (events, changes);
         }
         let mut fixed: Vec<Vec<usize>> = vec![Vec::new(); lattice.points.len()];
@@ -267,18 +256,7 @@ impl Crack {
             }
             let mut detached_any = false;
             // Particles outside every body.
-            let lone: Vec<u32> = (0..lattice.points.len() as u32)
-                .filter(|&p| bodies_of[p as usize].is_empty() && !self.is_held(p))
-                .collect();
-            if !lone.is_empty() {
-                for &p in &lone {
-                    self.hold_particle(p, u);
-                }
-                events.push(Event {
-                    what: EventKind::Floating,
-                    particles: lone,
-                });
-            }
+            self.hold_lone(|p| bodies_of[p as usize].is_empty(), u, &mut events);
             for (&r, tris) in &body_tris {
                 let mut parts: Vec<u32> = tris.iter().flat_map(|&t| lattice.triangles[t as usize]).collect();
                 parts.sort_unstable();
@@ -383,6 +361,22 @@ impl Crack {
             }
         }
         (events, changes)
+    }
+
+    /// Holds every particle with `lone(p)` not held yet; reports them.
+    fn hold_lone(&mut self, lone: impl Fn(u32) -> bool, u: &[[f64; 2]], events: &mut Vec<Event>) {
+        let found: Vec<u32> = (0..u.len() as u32)
+            .filter(|&p| lone(p) && !self.is_held(p))
+            .collect();
+        if !found.is_empty() {
+            for &p in &found {
+                self.hold_particle(p, u);
+            }
+            events.push(Event {
+                what: EventKind::Floating,
+                particles: found,
+            });
+        }
     }
 
     fn is_held(&self, p: u32) -> bool {

@@ -373,10 +373,7 @@ pub(crate) fn run(
             (costs.t_update + costs.t_solve * resolves as f64 / costs.solves.max(1) as f64) / costs.updates as f64
         } else { 0.0 },
     });
-    staged.write("summary.json", |w| {
-        serde_json::to_writer_pretty(&mut *w, &summary)?;
-        writeln!(w)
-    })?;
+    staged.write_json("summary.json", &summary)?;
     let files = staged.commit()?;
     println!(
         "dlsm-petsc: {} broken bonds, peak reaction {peak:.6e} at top displacement {:.6e}; {} solves ({resolves} re-solves); wrote {} files to {}",

@@ -87,6 +87,14 @@ impl Staged {
         Ok(())
     }
 
+    /// Writes `name` as pretty-printed JSON.
+    pub fn write_json(&mut self, name: &str, value: &serde_json::Value) -> Result<()> {
+        self.write(name, |w| {
+            serde_json::to_writer_pretty(&mut *w, value)?;
+            writeln!(w)
+        })
+    }
+
     /// Renames every staged file into place.
     pub fn commit(mut self) -> Result<Vec<PathBuf>> {
         let mut out = Vec::new();
