@@ -20,6 +20,7 @@ os.makedirs(OUT, exist_ok=True)
 ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
 AREA = {"beam_bending": 16000.0, "square_hole": 8400.0}
 SIZES = [1e4, 1e5, 1e6] if MODE == "quick" else [1e4, 1e5, 1e6, 4e6]
+STAGES = ["lattice", "triangulation", "partition", "assembly", "solver_setup", "solve", "output"]
 
 
 def run(tag, np, args):
@@ -52,18 +53,21 @@ bw = {np: max(stream(np) for _ in range(3)) for np in (1, 2)}
 rows = []
 for case in ["beam_bending", "square_hole"]:
     for n in SIZES:
-        h = (1.15 * AREA[case] / n) ** 0.5
+        h = (0.98 * AREA[case] / n) ** 0.5
         for np in (1, 2):
             print(case, int(n), np)
             s = median_run(f"{case}_{int(n)}_np{np}", np, ["-case", case, "-h", "%.6g" % h])
             if s is None:
                 continue
             w = s["wall_seconds"]
+            mem = s["peak_rss_bytes_after_stage"]
             rows.append(dict(case=case, n_target=n, h=h, np=np, n=s["n_particles"], bonds=s["n_bonds"], it=s["iterations"],
-                             lattice=w["lattice"], partition=w["partition"], calibration=w.get("calibration", 0.0),
-                             assembly=w["assembly"], solve=w["solve"], output=w["output"], total=w["total"],
+                             lattice=w["lattice"], triangulation=w["triangulation"], partition=w["partition"],
+                             calibration=w.get("calibration", 0.0), assembly=w["assembly"], setup=w["solver_setup"],
+                             solve=w["solve"], output=w["output"], total=w["total"],
                              rss=s["peak_rss_bytes_total"], rss_max=s["peak_rss_bytes_max_rank"], nnz=s["matrix_nonzeros"],
-                             spmv=s["spmv_gbytes_per_second"]))
+                             spmv=s["spmv_gbytes_per_second"],
+                             **{f"mem_{k}": mem[k]["total"] for k in STAGES}))
 with open("docs/results/bench.csv", "w") as f:
     keys = list(rows[0].keys())
     f.write(",".join(keys) + "\n")
@@ -71,13 +75,13 @@ with open("docs/results/bench.csv", "w") as f:
         f.write(",".join(str(r[k]) for k in keys) + "\n")
 
 # DLSM against FEM P1 (same unknowns), GAMG against MUMPS, on square_hole.
+MUMPS = ["-ksp_type", "preonly", "-pc_type", "cholesky", "-pc_factor_mat_solver_type", "mumps"]
 cmp_rows = []
-for n in SIZES[:3]:
-    h = (1.15 * AREA["square_hole"] / n) ** 0.5
+for n in [1e3, 3e3] + SIZES[:3]:
+    h = (0.98 * AREA["square_hole"] / n) ** 0.5
     d = median_run(f"cmp_dlsm_{int(n)}", 2, ["-case", "square_hole", "-h", "%.6g" % h])
     f = median_run(f"cmp_fem1_{int(n)}", 2, ["-case", "square_hole", "-model", "fem1", "-fem_h", "%.6g" % h])
-    m = median_run(f"cmp_mumps_{int(n)}", 2, ["-case", "square_hole", "-h", "%.6g" % h, "-ksp_type", "preonly", "-pc_type", "cholesky",
-                                               "-pc_factor_mat_solver_type", "mumps"]) if n <= 1e5 or MODE == "full" else None
+    m = median_run(f"cmp_mumps_{int(n)}", 2, ["-case", "square_hole", "-h", "%.6g" % h] + MUMPS) if n <= 1e5 or MODE == "full" else None
     cmp_rows.append((n, d, f, m))
 
 md = ["# Performance", "",
@@ -85,12 +89,17 @@ md = ["# Performance", "",
       "this 2-core machine (shared and noisy: compare ratios within this page). Default settings: DLSM, local",
       "calibrated springs, structure c, CG + GAMG with the rigid-body near-null space, rtol 1e-8.", "",
       f"STREAM-like triad (`dlsm-stream`, same session): {bw[1]:.1f} GB/s with one copy, {bw[2]:.1f} GB/s with two.", "",
-      "| case | N | ranks | lattice | partition | calibration | assembly | solve | output | total (s) | GAMG its | bytes / particle | SpMV GB/s (of STREAM) | assembly Mbonds/s/rank |",
-      "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+      "| case | N | ranks | lattice | triangulation | partition | calibration | assembly | solver set-up | solve | output | total (s) | GAMG its | bytes / particle | SpMV GB/s (of STREAM) | assembly Mbonds/s/rank |",
+      "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
 for r in rows:
-    md.append(f"| {r['case']} | {r['n']} | {r['np']} | {r['lattice']:.2f} | {r['partition']:.2f} | {r['calibration']:.2f} | {r['assembly']:.2f} | "
+    md.append(f"| {r['case']} | {r['n']} | {r['np']} | {r['lattice']:.2f} | {r['triangulation']:.2f} | {r['partition']:.2f} | "
+              f"{r['calibration']:.2f} | {r['assembly']:.2f} | {r['setup']:.2f} | "
               f"{r['solve']:.2f} | {r['output']:.2f} | {r['total']:.2f} | {r['it']} | {r['rss'] / r['n']:.0f} | "
               f"{r['spmv']:.1f} ({100 * r['spmv'] / bw[r['np']]:.0f} %) | {r['bonds'] / r['assembly'] / r['np'] / 1e6:.2f} |")
+md += ["", "Peak resident memory reached by the end of each stage, bytes per particle summed over ranks (VmHWM):", "",
+       "| case | N | ranks | " + " | ".join(STAGES) + " |", "| --- | --- | --- | " + " | ".join("---" for _ in STAGES) + " |"]
+for r in rows:
+    md.append(f"| {r['case']} | {r['n']} | {r['np']} | " + " | ".join(f"{r['mem_' + k] / r['n']:.0f}" for k in STAGES) + " |")
 md.append("")
 sp = []
 for case in ["beam_bending", "square_hole"]:
@@ -100,23 +109,33 @@ for case in ["beam_bending", "square_hole"]:
     if one and two:
         o, t = one[0], two[0]
         sp.append(f"- {case}, N = {big}: 2 ranks against 1: total {o['total'] / t['total']:.2f}x, assembly {o['assembly'] / t['assembly']:.2f}x, "
-                  f"solve {o['solve'] / t['solve']:.2f}x, lattice {o['lattice'] / t['lattice']:.2f}x (STREAM: {bw[2] / bw[1]:.2f}x).")
+                  f"solver set-up + solve {(o['setup'] + o['solve']) / (t['setup'] + t['solve']):.2f}x, "
+                  f"assembly + set-up + solve {(o['assembly'] + o['setup'] + o['solve']) / (t['assembly'] + t['setup'] + t['solve']):.2f}x, "
+                  f"lattice + triangulation {(o['lattice'] + o['triangulation']) / (t['lattice'] + t['triangulation']):.2f}x "
+                  f"(STREAM: {bw[2] / bw[1]:.2f}x).")
     small = [r for r in rows if r["case"] == case and r["np"] == 2]
     if len(small) >= 2:
         sp.append(f"- {case}: GAMG iterations from {small[0]['it']} at N = {small[0]['n']} to {small[-1]['it']} at N = {small[-1]['n']} "
                   f"({small[-1]['it'] / small[0]['it']:.2f}x).")
 md += ["## Ratios", ""] + sp + [""]
 md += ["## DLSM against FEM P1, CG + GAMG against MUMPS (square_hole, 2 ranks)", "",
+       "Solve columns are solver set-up + solve (for MUMPS: analysis, LDL^T factorization and the triangular solves).", "",
        "| N | DLSM nonzeros / row | FEM P1 nonzeros / row | DLSM solve s | FEM P1 solve s | DLSM total s | FEM P1 total s | MUMPS LDL^T solve s | MUMPS peak bytes / particle | GAMG peak bytes / particle |",
        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+both = lambda s: s["wall_seconds"]["solver_setup"] + s["wall_seconds"]["solve"]
+cross = None
 for n, d, f, m in cmp_rows:
     if not d or not f:
         continue
     nd, nf = 2 * d["n_particles"], 2 * f["n_nodes"]
-    md.append(f"| {d['n_particles']} | {d['matrix_nonzeros'] / nd:.1f} | {f['matrix_nonzeros'] / nf:.1f} | {d['wall_seconds']['solve']:.2f} | "
-              f"{f['wall_seconds']['solve']:.2f} | {d['wall_seconds']['total']:.2f} | {f['wall_seconds']['total']:.2f} | "
-              f"{m['wall_seconds']['solve'] if m else float('nan'):.2f} | {m['peak_rss_bytes_total'] / m['n_particles'] if m else float('nan'):.0f} | "
+    md.append(f"| {d['n_particles']} | {d['matrix_nonzeros'] / nd:.1f} | {f['matrix_nonzeros'] / nf:.1f} | {both(d):.2f} | "
+              f"{both(f):.2f} | {d['wall_seconds']['total']:.2f} | {f['wall_seconds']['total']:.2f} | "
+              f"{both(m) if m else float('nan'):.3f} | {m['peak_rss_bytes_total'] / m['n_particles'] if m else float('nan'):.0f} | "
               f"{d['peak_rss_bytes_total'] / d['n_particles']:.0f} |")
+    if m and cross is None and both(d) < both(m):
+        cross = d["n_particles"]
+md += ["", f"CG + GAMG is faster than MUMPS from N = {cross} particles on (the smallest size above where it wins)." if cross
+       else "MUMPS was faster at every size measured.", ""]
 md += ["", "Targets of the issue (1e6 particles end to end under 30 s on 2 ranks, 4e6 under 2 minutes, under 2 KB",
        "per particle, GAMG iterations within 1.5x from 1e4 to 4e6, 2 ranks 1.6x faster than 1): read them off the",
        "tables above; where they are missed, the stage that misses them is in the same row.", ""]

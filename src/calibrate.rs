@@ -250,7 +250,7 @@ pub(crate) fn calibrate(
         owned_old,
         out_dir: std::path::PathBuf::new(),
         restart: None,
-        times: Vec::new(),
+        times: crate::stages::Stages::new(),
         t_total: t0,
         reference: None,
     };

@@ -3,15 +3,16 @@
 use crate::assembly::{self, bond_kernel, MatrixSink};
 use crate::bc;
 use crate::error::{Error, Result};
-use crate::io::vtk::{write_vtu, VtuData};
+use crate::io::vtk::VtuData;
 use crate::io::Staged;
-use crate::lattice::{gmsh, Lattice};
+use crate::lattice::{generate, gmsh, Lattice};
 use crate::options::{self, Settings};
 use crate::partition::{self, DofMap};
 use crate::petsc::{self, Mat, Options, PVec, Petsc};
 use crate::physics::{springs, Springs};
 use crate::scene::{self, Effect, Geometry, Scene};
 use crate::solver::{self, SolveInfo, Strategy};
+use crate::stages::{peak_rss, Stages};
 use mpi::traits::*;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -81,7 +82,7 @@ pub(crate) struct Setup {
     pub owned_old: Vec<u32>,
     pub out_dir: PathBuf,
     pub restart: Option<PathBuf>,
-    pub times: Vec<(&'static str, f64)>,
+    pub times: Stages,
     pub t_total: Instant,
     /// A FEM field to measure the result against (`-reference FILE`).
     pub reference: Option<crate::fem::FemField>,
@@ -158,6 +159,19 @@ impl Setup {
         diag: f64,
     ) -> Result<()> {
         a.copy_from(k)?;
+        self.constrain(a, b, lambda, held, diag)
+    }
+
+    /// As [`Setup::system`] on `a` in place (`a` holds K on entry): the
+    /// elastic run needs no unconstrained copy of K.
+    pub(crate) fn constrain(
+        &self,
+        a: &Mat,
+        b: &PVec,
+        lambda: f64,
+        held: &[(u32, usize, f64)],
+        diag: f64,
+    ) -> Result<()> {
         let x0 = b.duplicate()?;
         let own = self.own.clone();
         b.write(|s| {
@@ -250,10 +264,18 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
     } else {
         None
     };
-    let reference = match Options::string("-reference")? {
-        Some(p) => Some(load_reference(std::path::Path::new(&p))?),
-        None => cached_reference(&scene),
+    // The reference field is only used by rank 0 (it writes summary.json).
+    let reference_file = Options::string("-reference")?;
+    let reference = if rank == 0 {
+        match reference_file {
+            Some(p) => load_reference(std::path::Path::new(&p)).map(Some),
+            None => Ok(cached_reference(&scene)),
+        }
+    } else {
+        Ok(None)
     };
+    agree(world, rank, reference.as_ref().map(|_| ()))?;
+    let reference = reference?;
     if let Some(order) = scene.fem {
         let h = match Options::string("-fem_h")? {
             Some(v) => v
@@ -269,11 +291,11 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
         return Ok(());
     }
 
-    let mut times = Vec::new();
+    let mut times = Stages::new();
 
     // Lattice: every rank builds the same lattice (deterministic for a seed).
+    let lattice = build_lattice(world, &scene, &mut times)?;
     let t = Instant::now();
-    let lattice = build_lattice(&scene)?;
     let loading = bc::loading(&lattice, &scene.bcs, scene.h).map_err(|e| in_file(&scene, e))?;
     for l in &scene.lines {
         if !lattice.parts.contains_key(&l.on) {
@@ -285,7 +307,7 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
             )));
         }
     }
-    times.push(("lattice", t.elapsed().as_secs_f64()));
+    times.push(("loading", t.elapsed().as_secs_f64()));
 
     // Partition on rank 0, broadcast.
     let t = Instant::now();
@@ -368,12 +390,11 @@ fn run_elastic(
     let t = Instant::now();
     let k = setup.stiffness(None)?;
     let (mallocs, nonzeros) = k.assembly_info()?;
-    let a = k.duplicate()?;
     let b = setup.vector()?;
     let coords = setup.coordinates()?;
     let diag = mean_diagonal(&k, &b)?;
-    setup.system(&k, &a, &b, 1.0, &[], diag)?;
-    drop(k);
+    setup.constrain(&k, &b, 1.0, &[], diag)?;
+    let a = k;
     setup.times.push(("assembly", t.elapsed().as_secs_f64()));
 
     let t = Instant::now();
@@ -386,39 +407,66 @@ fn run_elastic(
         ));
     }
     solver::check_definite(&info, &material_text(&setup))?;
-    setup.times.push(("solve", t.elapsed().as_secs_f64()));
+    setup.times.push(("solver_setup", info.setup_seconds));
+    setup
+        .times
+        .push(("solve", t.elapsed().as_secs_f64() - info.setup_seconds));
     setup.say(&solve_line(&info));
 
-    // Output (rank 0 gathers and writes).
-    let t = Instant::now();
-    // SpMV rate on the assembled matrix (for the benchmarks): 20 products.
+    // SpMV rate on the assembled matrix (for the benchmarks): 10 products.
     let y = x.duplicate()?;
     let t_mv = Instant::now();
-    for _ in 0..20 {
+    for _ in 0..10 {
         a.mult(&x, &y)?;
     }
-    let spmv_seconds = t_mv.elapsed().as_secs_f64() / 20.0;
-    let (rss_total, rss_max) = peak_rss(world);
-    let xs = x.gather_to_zero()?;
-    if let Some(mut staged) = staged {
-        let u = setup.to_particles(&xs);
-        let scene = &setup.scene;
-        let lattice = &setup.lattice;
-        let energy = assembly::strain_energy(lattice, scene.model, &setup.springs, &u);
-        let work: f64 = setup
+    let spmv_seconds = t_mv.elapsed().as_secs_f64() / 10.0;
+    setup.times.push(("spmv_benchmark", t_mv.elapsed().as_secs_f64()));
+    drop(y);
+
+    // Output: every rank writes its piece of result.pvtu and sums the
+    // strain energy of its bonds; rank 0 writes the rest.
+    let t = Instant::now();
+    let u = setup.to_particles(&x.gather_to_all()?);
+    let mut pieces = match staged {
+        Some(s) => s,
+        None => Staged::new(&setup.out_dir)?,
+    };
+    let piece = write_piece(&mut pieces, &setup, &u);
+    agree(world, setup.rank, piece.as_ref().map(|_| ()))?;
+    let mut energy = 0.0;
+    world.all_reduce_into(&piece?, &mut energy, mpi::collective::SystemOperation::sum());
+    let mut staged = if setup.rank == 0 {
+        Some(pieces)
+    } else {
+        pieces.release();
+        None
+    };
+    let mut work = 0.0;
+    if let Some(staged) = staged.as_mut() {
+        for r in 1..setup.ranks {
+            staged.adopt(&piece_name(r));
+        }
+        let names: Vec<String> = (0..setup.ranks).map(piece_name).collect();
+        staged.write("result.pvtu", |w| crate::io::vtk::write_pvtu(w, &names, false))?;
+        work = setup
             .loading
             .forces
             .iter()
             .zip(&u)
             .map(|(f, u)| f[0] * u[0] + f[1] * u[1])
             .sum();
-        write_outputs(&mut staged, scene, lattice, &setup.springs, &u)?;
-        setup.times.push(("output", t.elapsed().as_secs_f64()));
-        setup.times.push(("total", setup.t_total.elapsed().as_secs_f64()));
+        write_outputs(staged, &setup.scene, &setup.lattice, &u)?;
+    }
+    setup.times.push(("output", t.elapsed().as_secs_f64()));
+    setup.times.push(("total", setup.t_total.elapsed().as_secs_f64()));
+    let (rss_total, rss_max) = peak_rss(world);
+    let rss_stages = setup.times.peak_rss_json(world);
+    if let Some(mut staged) = staged {
         let mut summary = summary_json(&setup, &info, energy, &u, mallocs, nonzeros);
         summary["external_work"] = serde_json::json!(work);
         summary["peak_rss_bytes_total"] = serde_json::json!(rss_total);
         summary["peak_rss_bytes_max_rank"] = serde_json::json!(rss_max);
+        summary["peak_rss_bytes_after_stage"] = rss_stages;
         summary["spmv_seconds"] = serde_json::json!(spmv_seconds);
         // Bytes one AIJ SpMV must move at least: values and column indices,
         // row pointers, x read once, y written once.
@@ -521,24 +569,6 @@ fn plot_load_curves(spec: &str) -> Result<()> {
     staged.commit()?;
     println!("dlsm-petsc: wrote {}", path.display());
     Ok(())
-}
-
-/// Peak resident memory (VmHWM of /proc/self/status), summed over ranks
-/// and the largest rank's, in bytes (0 where /proc is not available).
-pub(crate) fn peak_rss(world: &mpi::topology::SimpleCommunicator) -> (u64, u64) {
-    let mine: u64 = std::fs::read_to_string("/proc/self/status")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("VmHWM:"))
-                .and_then(|l| l.split_whitespace().nth(1).and_then(|v| v.parse::<u64>().ok()))
-        })
-        .unwrap_or(0)
-        * 1024;
-    let (mut total, mut max) = (0u64, 0u64);
-    world.all_reduce_into(&mine, &mut total, mpi::collective::SystemOperation::sum());
-    world.all_reduce_into(&mine, &mut max, mpi::collective::SystemOperation::max());
-    (total, max)
 }
 
 /// METIS on rank 0, the parts broadcast, the dof map built on every rank.
@@ -673,14 +703,64 @@ fn in_file(scene: &Scene, e: Error) -> Error {
     }
 }
 
-fn build_lattice(scene: &Scene) -> Result<Lattice> {
-    match &scene.geometry {
-        Geometry::Generated(d) => {
-            Lattice::generate_with(d, scene.h, scene.structure, scene.seed, scene.perturbation)
-                .map_err(|e| Error::Input(format!("{}: lattice: {e}", scene.source.display())))
-        }
-        Geometry::Mesh(p) => gmsh::read(p),
+/// The ranks of the run as a lattice-generation team.
+struct MpiTeam<'a>(&'a mpi::topology::SimpleCommunicator);
+
+impl generate::Team for MpiTeam<'_> {
+    fn rank(&self) -> usize {
+        self.0.rank() as usize
     }
+    fn size(&self) -> usize {
+        self.0.size() as usize
+    }
+    fn sum(&self, v: &mut [f64]) {
+        let mine = v.to_vec();
+        self.0
+            .all_reduce_into(&mine[..], v, mpi::collective::SystemOperation::sum());
+    }
+    fn all(&self, ok: bool) -> bool {
+        let (mine, mut all) = (i32::from(ok), 0i32);
+        self.0
+            .all_reduce_into(&mine, &mut all, mpi::collective::SystemOperation::min());
+        all == 1
+    }
+}
+
+/// The scene's lattice; the particle placement and the triangulation
+/// (with bonds and stencils) are timed as the stages `lattice` and
+/// `triangulation` (a mesh file is read in `lattice`).
+fn build_lattice(
+    world: &mpi::topology::SimpleCommunicator,
+    scene: &Scene,
+    times: &mut Stages,
+) -> Result<Lattice> {
+    let t = Instant::now();
+    let lattice = match &scene.geometry {
+        Geometry::Generated(d) => {
+            let team = MpiTeam(world);
+            let g = generate::generate_in_team(
+                d,
+                scene.h,
+                scene.structure,
+                scene.seed,
+                scene.perturbation,
+                &team,
+            );
+            times.push(("lattice", t.elapsed().as_secs_f64()));
+            let t = Instant::now();
+            let l = Lattice::from_particles(d, g)
+                .map_err(|e| Error::Input(format!("{}: lattice: {e}", scene.source.display())))?;
+            times.push(("triangulation", t.elapsed().as_secs_f64()));
+            l
+        }
+        Geometry::Mesh(p) => {
+            let l = gmsh::read(p)?;
+            times.push(("lattice", t.elapsed().as_secs_f64()));
+            times.push(("triangulation", 0.0));
+            l
+        }
+    };
+    Ok(lattice)
 }
 
 /// The mean of the diagonal, used on eliminated rows so that they do not
@@ -701,13 +781,7 @@ pub(crate) fn mean_diagonal(a: &Mat, like: &PVec) -> Result<f64> {
     Ok(m)
 }
 
-fn write_outputs(
-    staged: &mut Staged,
-    scene: &Scene,
-    lattice: &Lattice,
-    springs: &[Springs],
-    u: &[[f64; 2]],
-) -> Result<()> {
+fn write_outputs(staged: &mut Staged, scene: &Scene, lattice: &Lattice, u: &[[f64; 2]]) -> Result<()> {
     staged.write("particles.csv", |w| {
         writeln!(w, "id,x,y,ux,uy")?;
         for (k, (p, d)) in lattice.points.iter().zip(u).enumerate() {
@@ -724,35 +798,108 @@ fn write_outputs(
             u,
         )?;
     }
-    let nb = lattice.bonds.len();
-    let mut normal = Vec::with_capacity(nb);
-    let mut shear = Vec::with_capacity(nb);
-    for b in 0..nb {
-        let k = bond_kernel(lattice, b, scene.model);
-        let us: Vec<[f64; 2]> = k.nodes[..k.len].iter().map(|&p| u[p as usize]).collect();
-        let [un, us] = k.op.deformation(&us);
-        normal.push(springs[b].k_n * un);
-        shear.push(springs[b].k_s * us);
+    Ok(())
+}
+
+/// The file name of rank `r`'s piece of result.pvtu.
+fn piece_name(r: usize) -> String {
+    format!("result_{r}.vtu")
+}
+
+/// Stages this rank's piece of result.pvtu: the bonds it assembles, with
+/// their type and spring forces, its particles and the ghost particles
+/// those bonds reach. Returns the strain energy of its bonds.
+fn write_piece(staged: &mut Staged, setup: &Setup, u: &[[f64; 2]]) -> Result<f64> {
+    let (lattice, model) = (&setup.lattice, setup.scene.model);
+    let mut local = vec![u32::MAX; lattice.points.len()];
+    let mut ids: Vec<u32> = setup.owned_old.clone();
+    for (k, &p) in ids.iter().enumerate() {
+        local[p as usize] = k as u32;
     }
-    let pairs: Vec<[u32; 2]> = lattice.bonds.iter().map(|b| [b.i, b.j]).collect();
-    let types: Vec<u8> = lattice
-        .bonds
-        .iter()
-        .map(|b| if b.is_type2() { 2 } else { 1 })
-        .collect();
-    staged.write("result.vtu", |w| {
-        write_vtu(
-            w,
-            &VtuData {
-                points: &lattice.points,
-                displacement: u,
-                bonds: &pairs,
-                bond_type: &types,
-                normal_force: &normal,
-                shear_force: &shear,
-                damage: None,
-            },
-        )
+    let n_owned = ids.len();
+    let (mut pairs, mut types, mut normal, mut shear) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut energy = 0.0;
+    for b in 0..lattice.bonds.len() {
+        if !assembly::is_owned(lattice, &setup.map, setup.rank, b) {
+            continue;
+        }
+        let k = bond_kernel(lattice, b, model);
+        let us: Vec<[f64; 2]> = k.nodes[..k.len].iter().map(|&p| u[p as usize]).collect();
+        let [un, ut] = k.op.deformation(&us);
+        let sp = setup.springs[b];
+        energy += k.op.energy(&us, sp);
+        normal.push(sp.k_n * un);
+        shear.push(sp.k_s * ut);
+        let bond = &lattice.bonds[b];
+        let mut end = |p: u32| {
+            if local[p as usize] == u32::MAX {
+                local[p as usize] = ids.len() as u32;
+                ids.push(p);
+            }
+            local[p as usize]
+        };
+        pairs.push([end(bond.i), end(bond.j)]);
+        types.push(if bond.is_type2() { 2u8 } else { 1 });
+    }
+    let points: Vec<[f64; 2]> = ids.iter().map(|&p| lattice.points[p as usize]).collect();
+    let disp: Vec<[f64; 2]> = ids.iter().map(|&p| u[p as usize]).collect();
+    let ghost: Vec<u8> = (0..ids.len()).map(|k| u8::from(k >= n_owned)).collect();
+    let piece = crate::io::vtk::Piece {
+        data: VtuData {
+            points: &points,
+            displacement: &disp,
+            bonds: &pairs,
+            bond_type: &types,
+            normal_force: &normal,
+            shear_force: &shear,
+            damage: None,
+        },
+        point_ids: &ids,
+        ghost: &ghost,
+    };
+    staged.write(&piece_name(setup.rank), |w| {
+        crate::io::vtk::write_piece(w, &piece)
+    })?;
+    Ok(energy)
+}
+
+/// Collective: if `r` failed on any rank, every rank returns the error of
+/// the lowest failing rank (its kind and message broadcast from it), so
+/// that rank 0 reports it and all ranks stop together.
+pub(crate) fn agree<T>(
+    world: &mpi::topology::SimpleCommunicator,
+    rank: usize,
+    r: std::result::Result<T, &Error>,
+) -> Result<()> {
+    let ranks = world.size();
+    let me = if r.is_err() { rank as i32 } else { ranks };
+    let mut first = 0i32;
+    world.all_reduce_into(&me, &mut first, mpi::collective::SystemOperation::min());
+    if first == ranks {
+        return Ok(());
+    }
+    let (mut code, mut msg) = match r {
+        Err(e) if rank as i32 == first => {
+            let m = if first == 0 {
+                e.to_string()
+            } else {
+                format!("rank {first}: {e}")
+            };
+            (e.exit_code(), m.into_bytes())
+        }
+        _ => (0, Vec::new()),
+    };
+    let root = world.process_at_rank(first);
+    let mut len = msg.len() as u64;
+    root.broadcast_into(&mut code);
+    root.broadcast_into(&mut len);
+    msg.resize(len as usize, 0);
+    root.broadcast_into(&mut msg[..]);
+    let msg = String::from_utf8_lossy(&msg).into_owned();
+    Err(match code {
+        2 => Error::Input(msg),
+        3 => Error::Numerical(msg),
+        _ => Error::Output(msg),
     })
 }
 
@@ -768,11 +915,7 @@ pub(crate) fn summary_json(
     let (scene, lattice, sp, alpha) = (&setup.scene, &setup.lattice, setup.sp, setup.alpha);
     let (n1, n2) = lattice.bond_type_counts();
     let umax = u.iter().map(|d| d[0].hypot(d[1])).fold(0.0, f64::max);
-    let times: serde_json::Map<String, serde_json::Value> = setup
-        .times
-        .iter()
-        .map(|(k, v)| (k.to_string(), serde_json::json!(v)))
-        .collect();
+    let times = setup.times.seconds_json();
     serde_json::json!({
         "case": scene.name,
         "scene_file": scene.source.display().to_string(),

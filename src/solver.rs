@@ -57,7 +57,21 @@ pub struct SolveInfo {
     pub inertia: Option<(i32, i32, i32)>,
     /// Why the default solver was replaced by the direct one, if it was.
     pub fallback: Option<String>,
+    /// Wall time of the solver set-up (preconditioner or factorization) of
+    /// the solve that produced this result.
+    pub setup_seconds: f64,
 }
+
+/// The GAMG options every CG + GAMG solve starts from (see docs/GAMG.md).
+pub const GAMG_DEFAULTS: [(&str, &str); 7] = [
+    ("pc_gamg_threshold", "-1"),
+    ("pc_gamg_square_graph", "1"),
+    ("pc_gamg_agg_nsmooths", "1"),
+    ("pc_gamg_coarse_eq_limit", "1000"),
+    ("mg_levels_ksp_type", "chebyshev"),
+    ("mg_levels_pc_type", "jacobi"),
+    ("mg_levels_ksp_max_it", "2"),
+];
 
 /// A configured KSP for one matrix, reusable across solves (load steps).
 pub struct LinearSolver {
@@ -85,6 +99,9 @@ impl LinearSolver {
         rtol: f64,
         prefix: &str,
     ) -> Result<LinearSolver> {
+        // Every matrix solved here is symmetric (stiffness with symmetric
+        // elimination of the prescribed dofs).
+        a.set_symmetric()?;
         let ksp = Ksp::new(a)?;
         if !prefix.is_empty() {
             ksp.set_options_prefix(prefix)?;
@@ -109,6 +126,18 @@ impl LinearSolver {
         ksp.set_unpreconditioned_norm()?;
         ksp.set_tolerances(rtol, 10_000)?;
         ksp.set_from_options()?;
+        if ksp.pc_type()? == "gamg" {
+            // GAMG as tuned on this matrix (docs/GAMG.md): PETSc 3.18's
+            // defaults held up against every change tried, except a coarse
+            // grid of up to 1000 equations (2 fewer iterations at 1e6
+            // particles); spelled out so that they do not drift with the
+            // PETSc version. The options database still wins; they are set
+            // only once GAMG is known to be used (no "unused option" notes).
+            for (k, v) in GAMG_DEFAULTS {
+                Options::set_default(&format!("-{prefix}{k}"), v)?;
+            }
+            ksp.set_from_options()?;
+        }
         let iterative = ksp.ksp_type()? != "preonly";
         if iterative {
             ksp.set_compute_singular_values(true)?;
@@ -140,6 +169,10 @@ impl LinearSolver {
     /// Solves `A x = b` for the matrix given at construction (whose values
     /// may have changed). A diverged solve or a NaN is an error.
     pub fn solve(&self, a: &Mat, b: &PVec, x: &PVec) -> Result<SolveInfo> {
+        // Set-up (GAMG hierarchy, or the factorization) timed on its own.
+        let t = std::time::Instant::now();
+        self.ksp.set_up()?;
+        let setup_seconds = t.elapsed().as_secs_f64();
         let rep = self.ksp.solve(b, x)?;
         let ksp_type = self.ksp.ksp_type()?;
         let pc_type = self.ksp.pc_type()?;
@@ -186,6 +219,7 @@ impl LinearSolver {
             condition_estimate,
             inertia,
             fallback: None,
+            setup_seconds,
         })
     }
 }

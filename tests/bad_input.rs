@@ -132,3 +132,24 @@ fn bad_option_value_is_an_input_error() {
         &["-E"],
     );
 }
+
+/// A reference file that only rank 0 reads is missing: every rank stops
+/// with the same error (no rank left waiting in a collective), exit 2.
+#[test]
+fn missing_reference_stops_every_rank() {
+    let d = out_dir("bad_reference");
+    let o = run(
+        2,
+        &[
+            "-case",
+            "square_hole",
+            "-out",
+            d.to_str().unwrap(),
+            "-reference",
+            "no/such/reference.json",
+        ],
+    );
+    assert_eq!(o.status.code(), Some(2), "stderr {}", stderr(&o));
+    assert!(stderr(&o).contains("no/such/reference.json"));
+    assert!(!d.join("summary.json").exists());
+}

@@ -12,6 +12,17 @@
 mod common;
 use common::*;
 
+/// The stages every elastic run times (summary.json `wall_seconds`).
+const STAGES: [&str; 7] = [
+    "lattice",
+    "triangulation",
+    "partition",
+    "assembly",
+    "solver_setup",
+    "solve",
+    "output",
+];
+
 fn solve(case: &str, np: usize, tag: &str, extra: &[&str]) -> std::path::PathBuf {
     let dir = out_dir(&format!("{case}_{tag}_np{np}"));
     let mut args = vec!["-case", case, "-out", dir.to_str().unwrap(), "-ksp_rtol", "1e-10"];
@@ -27,6 +38,11 @@ fn beam_and_square_hole_same_on_one_and_two_ranks() {
         let d2 = solve(case, 2, "ranks", &[]);
         let diff = max_rel_diff(&displacements(&d2), &displacements(&d1));
         assert!(diff < 1e-6, "{case}: np=2 vs np=1 differ by {diff:e}");
+        // The lattice itself (smoothing split over the ranks) is bit-identical.
+        assert!(
+            coordinates(&d1) == coordinates(&d2),
+            "{case}: particles differ between np=1 and np=2"
+        );
         let (s1, s2) = (summary(&d1), summary(&d2));
         assert_eq!(s1["n_particles"], s2["n_particles"]);
         assert_eq!(s2["ranks"], 2);
@@ -111,7 +127,7 @@ fn outputs_are_complete() {
     ] {
         assert!(!s[key].is_null(), "summary.json lacks {key}");
     }
-    for stage in ["lattice", "partition", "assembly", "solve", "output"] {
+    for stage in STAGES {
         assert!(
             s["wall_seconds"][stage].as_f64().unwrap() >= 0.0,
             "no time for {stage}"
@@ -127,9 +143,7 @@ fn outputs_are_complete() {
     assert!(rows.iter().all(|r| r[1] == 70.0 && (30.0..=70.0).contains(&r[0])));
     // Compression: the top of the hole moves down.
     assert!(rows.iter().all(|r| r[3] < 0.0));
-    let vtu = std::fs::read_to_string(d.join("result.vtu")).unwrap();
-    assert!(vtu.contains(&format!("NumberOfPoints=\"{n}\"")));
-    assert!(vtu.contains("normal_force") && vtu.contains("bond_type"));
+    check_pieces(&d, 2, n, s["n_bonds"].as_u64().unwrap() as usize);
     // No temporary files left behind.
     assert!(std::fs::read_dir(&d).unwrap().all(|e| !e
         .unwrap()
@@ -153,4 +167,62 @@ fn paper_supports_and_clsm_run() {
     assert_eq!(summary(&c)["model"], "clsm");
     let diff = max_rel_diff(&displacements(&c), &displacements(&d));
     assert!(diff > 0.3, "CLSM vs DLSM at nu = 0.1 differ by only {diff}");
+}
+
+/// result.pvtu names one piece per rank; the pieces' owned (non-ghost)
+/// points are every particle once, their bonds every bond once, and each
+/// point's displacement is the one in particles.csv.
+fn check_pieces(d: &std::path::Path, ranks: usize, n: usize, n_bonds: usize) {
+    let pvtu = std::fs::read_to_string(d.join("result.pvtu")).unwrap();
+    assert!(pvtu.contains("normal_force") && pvtu.contains("bond_type"));
+    let u = displacements(d);
+    let mut seen = vec![0usize; n];
+    let mut bonds = 0;
+    for r in 0..ranks {
+        let name = format!("result_{r}.vtu");
+        assert!(
+            pvtu.contains(&format!("<Piece Source=\"{name}\"/>")),
+            "{name} not in result.pvtu"
+        );
+        let p = read_binary_vtu(&d.join(&name));
+        let (ids, ghost, disp) = (
+            &p.arrays["particle_id"],
+            &p.arrays["vtkGhostType"],
+            &p.arrays["displacement"],
+        );
+        assert_eq!(ids.len(), p.n_points);
+        assert_eq!(p.arrays["Points"].len(), 3 * p.n_points);
+        assert_eq!(p.arrays["normal_force"].len(), p.n_cells);
+        for k in 0..p.n_points {
+            let id = ids[k] as usize;
+            if ghost[k] == 0.0 {
+                seen[id] += 1;
+            }
+            assert_eq!([disp[3 * k], disp[3 * k + 1]], u[id], "{name}: particle {id}");
+        }
+        bonds += p.n_cells;
+    }
+    assert!(!pvtu.contains(&format!("result_{ranks}.vtu")));
+    assert!(
+        seen.iter().all(|&c| c == 1),
+        "every particle is owned by exactly one piece"
+    );
+    assert_eq!(bonds, n_bonds);
+}
+
+/// One rank writes one piece; memory is reported after every stage.
+#[test]
+fn one_rank_writes_one_piece() {
+    let d = solve("beam_bending", 1, "pieces", &[]);
+    let s = summary(&d);
+    let n = s["n_particles"].as_u64().unwrap() as usize;
+    check_pieces(&d, 1, n, s["n_bonds"].as_u64().unwrap() as usize);
+    for stage in STAGES {
+        let m = &s["peak_rss_bytes_after_stage"][stage];
+        assert!(
+            m["total"].as_u64().unwrap() >= m["max_rank"].as_u64().unwrap(),
+            "{stage}: {m}"
+        );
+        assert!(m["max_rank"].as_u64().unwrap() > 0, "{stage}");
+    }
 }

@@ -14,5 +14,5 @@ launch() { # ranks args...
     mpirun --oversubscribe -n "$n" "$BIN" "$@"
   fi
 }
-# h that gives about N particles on AREA (structure c: 1.15 particles per h^2).
-h_for() { python3 -c "print('%.6g' % ((1.15 * $2 / $1) ** 0.5))"; }
+# h that gives about N particles on AREA (structure c: 0.98 h^2 per particle, measured).
+h_for() { python3 -c "print('%.6g' % ((0.98 * $2 / $1) ** 0.5))"; }

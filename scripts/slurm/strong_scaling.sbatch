@@ -16,7 +16,7 @@ H=$(h_for "$N" 8400)
 echo "ranks,particles,lattice,partition,assembly,solve,output,total,iterations,peak_rss_bytes_total" > "$OUT/strong.csv"
 r=1
 while [ "$r" -le "$MAX_RANKS" ]; do
-  launch "$r" -case square_hole -h "$H" -options_file "$OPTS" -out "$OUT/np$r" > "$OUT/np$r.log" 2>&1
+  launch "$r" -case square_hole -h "$H" -options_file "$OPTS" -log_view ":$OUT/np$r.log_view.txt" -out "$OUT/np$r" > "$OUT/np$r.log" 2>&1
   python3 - "$OUT/np$r/summary.json" "$r" >> "$OUT/strong.csv" <<'PY'
 import json, sys
 s = json.load(open(sys.argv[1])); w = s["wall_seconds"]

@@ -15,7 +15,7 @@ echo "ranks,particles,lattice,partition,assembly,solve,output,total,iterations,p
 r=1
 while [ "$r" -le "$MAX_RANKS" ]; do
   H=$(h_for "$(python3 -c "print($N_PER_RANK * $r)")" 8400)
-  launch "$r" -case square_hole -h "$H" -options_file "$OPTS" -out "$OUT/np$r" > "$OUT/np$r.log" 2>&1
+  launch "$r" -case square_hole -h "$H" -options_file "$OPTS" -log_view ":$OUT/np$r.log_view.txt" -out "$OUT/np$r" > "$OUT/np$r.log" 2>&1
   python3 - "$OUT/np$r/summary.json" "$r" >> "$OUT/weak.csv" <<'PY'
 import json, sys
 s = json.load(open(sys.argv[1])); w = s["wall_seconds"]

@@ -72,8 +72,7 @@ impl Staged {
 
     /// Writes `name` (temporarily as `.name.tmp`) with `f`.
     pub fn write(&mut self, name: &str, f: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> Result<()> {
-        let fin = self.dir.join(name);
-        let tmp = self.dir.join(format!(".{name}.tmp"));
+        let (tmp, fin) = self.paths(name);
         let err = |e: std::io::Error| Error::Output(format!("{}: {e}", fin.display()));
         let file = File::create(&tmp).map_err(err)?;
         let mut w = BufWriter::new(file);
@@ -93,6 +92,25 @@ impl Staged {
             serde_json::to_writer_pretty(&mut *w, value)?;
             writeln!(w)
         })
+    }
+
+    /// The staged (temporary) path and final path of `name`, as
+    /// [`Staged::write`] names them.
+    pub fn paths(&self, name: &str) -> (PathBuf, PathBuf) {
+        (self.dir.join(format!(".{name}.tmp")), self.dir.join(name))
+    }
+
+    /// Hands the staged files over to another `Staged` (rank 0's, which
+    /// renames them with its own): they are no longer removed on drop.
+    pub fn release(mut self) {
+        self.committed = true;
+    }
+
+    /// Takes over a file staged by another process as `name` (see
+    /// [`Staged::release`]): renamed on commit, removed on drop.
+    pub fn adopt(&mut self, name: &str) {
+        let p = self.paths(name);
+        self.files.push(p);
     }
 
     /// Renames every staged file into place.

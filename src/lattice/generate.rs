@@ -78,6 +78,45 @@ pub fn generate(domain: &Domain, h: f64, structure: Structure, seed: u64) -> Par
     generate_with(domain, h, structure, seed, PERTURBATION)
 }
 
+/// The processes that generate one lattice together: the Laplacian
+/// smoothing sweeps of structures a and c are split into vertical slabs,
+/// one per member, and the moved particles summed over the team. The
+/// result is bit-identical for any team size (each particle moved is checked
+/// to have its whole-set Delaunay neighbours). The driver
+/// implements it over MPI; [`Alone`] is a team of one. Keeps this module
+/// free of MPI.
+pub trait Team {
+    /// This member's index, `0..size()`.
+    fn rank(&self) -> usize;
+    /// Number of members.
+    fn size(&self) -> usize;
+    /// Replaces `v` by its element-wise sum over the team.
+    fn sum(&self, v: &mut [f64]);
+    /// Whether `ok` holds on every member (the same answer on all).
+    fn all(&self, ok: bool) -> bool;
+}
+
+/// A team of one process.
+pub struct Alone;
+
+impl Team for Alone {
+    fn rank(&self) -> usize {
+        0
+    }
+    fn size(&self) -> usize {
+        1
+    }
+    fn sum(&self, _: &mut [f64]) {}
+    fn all(&self, ok: bool) -> bool {
+        ok
+    }
+}
+
+/// Width of the band of particles beyond its slab that a team member
+/// triangulates with its own, in units of h (every Delaunay circle of the
+/// smoothed lattices is far smaller; each one used is checked).
+pub const SMOOTHING_HALO: f64 = 4.0;
+
 /// As [`generate`] with the random offset of structures c and d of radius
 /// `perturbation * h` (0 < perturbation <= 0.45).
 pub fn generate_with(
@@ -86,6 +125,19 @@ pub fn generate_with(
     structure: Structure,
     seed: u64,
     perturbation: f64,
+) -> Particles {
+    generate_in_team(domain, h, structure, seed, perturbation, &Alone)
+}
+
+/// As [`generate_with`], sharing the smoothing with `team` (every member
+/// gets the same particles).
+pub fn generate_in_team(
+    domain: &Domain,
+    h: f64,
+    structure: Structure,
+    seed: u64,
+    perturbation: f64,
+    team: &dyn Team,
 ) -> Particles {
     let loops = domain.loops();
     // The regular lattice fits its rows and columns to the plate; its
@@ -102,7 +154,16 @@ pub fn generate_with(
     let interior = match structure {
         Structure::A | Structure::C => {
             let mut q = poisson_disc(domain, &loops, &p.points, h, seed);
-            smooth(domain, &loops, &p.points, &mut q, h, SMOOTHING_SWEEPS);
+            smooth(
+                domain,
+                &loops,
+                &p.points,
+                &mut q,
+                h,
+                SMOOTHING_SWEEPS,
+                team,
+                SMOOTHING_HALO,
+            );
             q
         }
         Structure::B | Structure::D => triangular(domain, &loops, h),
@@ -233,7 +294,9 @@ fn poisson_disc(
             let rad = r * (1.0 + rng.uniform());
             let ang = std::f64::consts::TAU * rng.uniform();
             let q = [base[0] + rad * ang.cos(), base[1] + rad * ang.sin()];
-            if !domain.contains(q) || domain.distance_to_boundary(q, loops) < clearance {
+            // Cheap tests first: the plate, then the neighbours, then the
+            // distance to the boundary edges (a candidate must pass all three).
+            if !o.contains_open(q) {
                 continue;
             }
             let (cx, cy) = cell_of(q);
@@ -251,7 +314,7 @@ fn poisson_disc(
                     }
                 }
             }
-            if ok {
+            if ok && domain.contains(q) && domain.distance_to_boundary(q, loops) >= clearance {
                 let id = pts.len() as u32;
                 pts.push(q);
                 next.push(head[cy * gw + cx]);
@@ -268,9 +331,35 @@ fn poisson_disc(
     pts.split_off(boundary.len())
 }
 
+/// A particle with its index, for triangulations that reorder their input.
+#[derive(Debug, Clone, Copy)]
+struct Indexed {
+    p: spade::Point2<f64>,
+    k: u32,
+}
+
+impl spade::HasPosition for Indexed {
+    type Scalar = f64;
+    fn position(&self) -> spade::Point2<f64> {
+        self.p
+    }
+}
+
 /// Laplacian smoothing: each interior particle moves to the mean of its
-/// Delaunay neighbours (boundary particles stay), if the new position keeps
-/// the clearance of `0.4 h` from the boundary.
+/// Delaunay neighbours (boundary particles stay; the sum runs in neighbour
+/// id order), if the new position keeps the clearance of `0.4 h` from the
+/// boundary.
+///
+/// In a team, member r triangulates only the particles of its slab of the
+/// plate plus a band of [`SMOOTHING_HALO`] h, and moves the interior
+/// particles of its slab. A particle's neighbours are its Delaunay
+/// neighbours in the whole set if its star is closed and every circle of
+/// its triangles lies inside the band (no particle outside the band can be
+/// in them), which is checked for every particle moved; if any check fails
+/// on any member, the sweep is done on the whole set by everyone. Either
+/// way the result is bit-identical to a team of one. Returns the number of
+/// sweeps that were split.
+#[allow(clippy::too_many_arguments)]
 fn smooth(
     domain: &Domain,
     loops: &[Vec<Edge>],
@@ -278,43 +367,123 @@ fn smooth(
     interior: &mut [[f64; 2]],
     h: f64,
     sweeps: usize,
-) {
-    use spade::{DelaunayTriangulation, Point2, Triangulation};
+    team: &dyn Team,
+    halo: f64,
+) -> usize {
+    let mut split_sweeps = 0;
+    use spade::{DelaunayTriangulation, Triangulation};
     let nb = boundary.len();
+    let o = domain.outer;
     for _ in 0..sweeps {
-        let all: Vec<Point2<f64>> = boundary
-            .iter()
-            .chain(interior.iter())
-            .map(|p| Point2::new(p[0], p[1]))
-            .collect();
-        let Ok(dt) = DelaunayTriangulation::<Point2<f64>>::bulk_load_stable(all) else {
-            return;
+        let at = |j: usize, interior: &[[f64; 2]]| if j < nb { boundary[j] } else { interior[j - nb] };
+        // The slab [lo, hi) of this member (the whole plate for a team of one).
+        let (lo, hi) = if team.size() == 1 {
+            (f64::NEG_INFINITY, f64::INFINITY)
+        } else {
+            let w = o.width() / team.size() as f64;
+            let r = team.rank() as f64;
+            let lo = if team.rank() == 0 {
+                f64::NEG_INFINITY
+            } else {
+                o.x0 + r * w
+            };
+            let hi = if team.rank() + 1 == team.size() {
+                f64::INFINITY
+            } else {
+                o.x0 + (r + 1.0) * w
+            };
+            (lo, hi)
         };
-        if dt.num_vertices() != nb + interior.len() {
-            return;
-        }
-        let mut moved = interior.to_vec();
-        for v in dt.vertices() {
-            let k = v.fix().index();
-            if k < nb {
-                continue;
+        let (blo, bhi) = (lo - halo * h, hi + halo * h);
+        let mut moved = vec![0.0; 2 * interior.len()];
+        let local = |global: bool| -> Option<Vec<f64>> {
+            let keep = |p: [f64; 2]| global || (p[0] >= blo && p[0] < bhi);
+            let all: Vec<Indexed> = (0..nb + interior.len())
+                .map(|k| (k, at(k, interior)))
+                .filter(|&(_, p)| keep(p))
+                .map(|(k, p)| Indexed {
+                    p: spade::Point2::new(p[0], p[1]),
+                    k: k as u32,
+                })
+                .collect();
+            let n_local = all.len();
+            let dt = DelaunayTriangulation::<Indexed>::bulk_load(all).ok()?;
+            if dt.num_vertices() != n_local {
+                return None;
             }
-            let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
-            for e in v.out_edges() {
-                let q = e.to().position();
-                sx += q.x;
-                sy += q.y;
-                n += 1.0;
-            }
-            if n > 0.0 {
-                let q = [sx / n, sy / n];
-                if domain.contains(q) && domain.distance_to_boundary(q, loops) >= 0.4 * h {
-                    moved[k - nb] = q;
+            let mut out = vec![0.0; 2 * interior.len()];
+            let mut nbrs: Vec<u32> = Vec::with_capacity(16);
+            for v in dt.vertices() {
+                let k = v.data().k as usize;
+                let p = at(k, interior);
+                if k < nb || !(global || (p[0] >= lo && p[0] < hi)) {
+                    continue;
                 }
+                nbrs.clear();
+                for e in v.out_edges() {
+                    nbrs.push(e.to().data().k);
+                    if !global {
+                        // The star must be closed and each circle inside the band.
+                        let f = e.face().as_inner()?;
+                        let c = f.vertices().map(|u| u.position());
+                        let [a, b, cc] = c.map(|q| [q.x, q.y]);
+                        let (cx, r) = circumcircle_x(a, b, cc)?;
+                        if cx - r <= blo || cx + r >= bhi {
+                            return None;
+                        }
+                    }
+                }
+                nbrs.sort_unstable();
+                let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
+                for &j in &nbrs {
+                    let q = at(j as usize, interior);
+                    sx += q[0];
+                    sy += q[1];
+                    n += 1.0;
+                }
+                let mut q = p;
+                if n > 0.0 {
+                    let c = [sx / n, sy / n];
+                    if domain.contains(c) && domain.distance_to_boundary(c, loops) >= 0.4 * h {
+                        q = c;
+                    }
+                }
+                out[2 * (k - nb)] = q[0];
+                out[2 * (k - nb) + 1] = q[1];
+            }
+            Some(out)
+        };
+        let split = team.size() > 1;
+        let mine = if split { local(false) } else { None };
+        if split && team.all(mine.is_some()) {
+            moved = mine.expect("checked on every member");
+            team.sum(&mut moved);
+            split_sweeps += 1;
+        } else {
+            match local(true) {
+                Some(m) => moved = m,
+                None => return split_sweeps,
             }
         }
-        interior.copy_from_slice(&moved);
+        for (k, p) in interior.iter_mut().enumerate() {
+            *p = [moved[2 * k], moved[2 * k + 1]];
+        }
     }
+    split_sweeps
+}
+
+/// The x coordinate of the circumcentre of triangle `a b c` and the
+/// circumradius; `None` for a degenerate triangle.
+fn circumcircle_x(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> Option<(f64, f64)> {
+    let (bx, by, cx, cy) = (b[0] - a[0], b[1] - a[1], c[0] - a[0], c[1] - a[1]);
+    let d = 2.0 * (bx * cy - by * cx);
+    if d == 0.0 {
+        return None;
+    }
+    let (b2, c2) = (bx * bx + by * by, cx * cx + cy * cy);
+    let ux = (cy * b2 - by * c2) / d;
+    let uy = (bx * c2 - cx * b2) / d;
+    Some((a[0] + ux, ux.hypot(uy)))
 }
 
 /// Closest approach of two particles after perturbation, in units of h.
@@ -386,6 +555,148 @@ fn perturb(
                 }
                 pts[i] = q;
                 break;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lattice::geometry::{Cutout, Rect};
+    use std::sync::{Arc, Barrier, Mutex};
+
+    /// A team of threads in one process: sums through a shared buffer.
+    struct Threads {
+        rank: usize,
+        size: usize,
+        barrier: Arc<Barrier>,
+        acc: Arc<Mutex<(Vec<f64>, usize)>>,
+    }
+
+    impl Team for Threads {
+        fn rank(&self) -> usize {
+            self.rank
+        }
+        fn size(&self) -> usize {
+            self.size
+        }
+        fn sum(&self, v: &mut [f64]) {
+            {
+                let mut a = self.acc.lock().unwrap();
+                if a.0.len() != v.len() {
+                    a.0 = vec![0.0; v.len()];
+                }
+                for (s, x) in a.0.iter_mut().zip(v.iter()) {
+                    *s += *x;
+                }
+            }
+            self.barrier.wait();
+            v.copy_from_slice(&self.acc.lock().unwrap().0);
+            if self.barrier.wait().is_leader() {
+                self.acc.lock().unwrap().0.clear();
+            }
+            self.barrier.wait();
+        }
+        fn all(&self, ok: bool) -> bool {
+            self.acc.lock().unwrap().1 += usize::from(!ok);
+            self.barrier.wait();
+            let all = self.acc.lock().unwrap().1 == 0;
+            if self.barrier.wait().is_leader() {
+                self.acc.lock().unwrap().1 = 0;
+            }
+            self.barrier.wait();
+            all
+        }
+    }
+
+    fn in_team(domain: &Domain, h: f64, s: Structure, size: usize) -> Vec<Vec<[f64; 2]>> {
+        let barrier = Arc::new(Barrier::new(size));
+        let acc = Arc::new(Mutex::new((Vec::new(), 0)));
+        let handles: Vec<_> = (0..size)
+            .map(|rank| {
+                let (d, barrier, acc) = (domain.clone(), barrier.clone(), acc.clone());
+                std::thread::spawn(move || {
+                    let t = Threads {
+                        rank,
+                        size,
+                        barrier,
+                        acc,
+                    };
+                    generate_in_team(&d, h, s, 7, PERTURBATION, &t).points
+                })
+            })
+            .collect();
+        handles.into_iter().map(|t| t.join().unwrap()).collect()
+    }
+
+    /// Splitting the smoothing over 2 or 3 members gives every member the
+    /// particles of a team of one, bit for bit (the sums over the team add
+    /// zeros to each member's own particles).
+    #[test]
+    fn smoothing_in_a_team_is_bit_identical() {
+        let plate = Domain {
+            outer: Rect::from_array([0.0, 0.0, 100.0, 60.0]),
+            holes: vec![Cutout {
+                name: "hole".into(),
+                rect: Rect::from_array([40.0, 20.0, 60.0, 40.0]),
+            }],
+            notches: vec![],
+        };
+        for s in [Structure::A, Structure::C] {
+            let alone = generate_with(&plate, 2.0, s, 7, PERTURBATION).points;
+            for size in [2, 3] {
+                for (r, pts) in in_team(&plate, 2.0, s, size).iter().enumerate() {
+                    assert_eq!(pts.len(), alone.len());
+                    assert!(
+                        pts.iter().zip(&alone).all(
+                            |(a, b)| a[0].to_bits() == b[0].to_bits() && a[1].to_bits() == b[1].to_bits()
+                        ),
+                        "{s:?}, member {r} of {size}"
+                    );
+                }
+            }
+        }
+    }
+
+    /// A band too narrow for the lattice's Delaunay circles fails the check
+    /// and the sweep falls back to the whole set: still identical; with the
+    /// default band every sweep is split.
+    #[test]
+    fn narrow_bands_fall_back_to_the_whole_set() {
+        let strip = Domain {
+            outer: Rect::from_array([0.0, 0.0, 30.0, 20.0]),
+            holes: vec![],
+            notches: vec![],
+        };
+        let loops = strip.loops();
+        let b = boundary_particles(&loops, 1.0, 1.0, 1.0).points;
+        let start = poisson_disc(&strip, &loops, &b, 1.0, 3);
+        let mut alone = start.clone();
+        assert_eq!(smooth(&strip, &loops, &b, &mut alone, 1.0, 4, &Alone, 4.0), 0);
+        for (halo, want) in [(0.2, 0), (SMOOTHING_HALO, 4)] {
+            let barrier = Arc::new(Barrier::new(2));
+            let acc = Arc::new(Mutex::new((Vec::new(), 0)));
+            let handles: Vec<_> = (0..2)
+                .map(|rank| {
+                    let (d, l, b, mut q) = (strip.clone(), loops.clone(), b.clone(), start.clone());
+                    let (barrier, acc) = (barrier.clone(), acc.clone());
+                    std::thread::spawn(move || {
+                        let t = Threads {
+                            rank,
+                            size: 2,
+                            barrier,
+                            acc,
+                        };
+                        let split = smooth(&d, &l, &b, &mut q, 1.0, 4, &t, halo);
+                        (split, q)
+                    })
+                })
+                .collect();
+            for t in handles {
+                let (split, q) = t.join().unwrap();
+                assert_eq!(split, want, "halo {halo}");
+                assert_eq!(q, alone, "halo {halo}");
             }
         }
     }

@@ -41,7 +41,7 @@ impl Rect {
     fn contains_closed(&self, p: [f64; 2]) -> bool {
         p[0] >= self.x0 && p[0] <= self.x1 && p[1] >= self.y0 && p[1] <= self.y1
     }
-    fn contains_open(&self, p: [f64; 2]) -> bool {
+    pub(crate) fn contains_open(&self, p: [f64; 2]) -> bool {
         p[0] > self.x0 && p[0] < self.x1 && p[1] > self.y0 && p[1] < self.y1
     }
     fn overlaps(&self, o: &Rect) -> bool {

@@ -146,6 +146,13 @@ impl Lattice {
         perturbation: f64,
     ) -> Result<Lattice, LatticeError> {
         let g = generate::generate_with(domain, h, structure, seed, perturbation);
+        Self::from_particles(domain, g)
+    }
+
+    /// Triangulates generated particles (constrained Delaunay, boundary
+    /// segments as constraints, triangles in holes and notches removed) and
+    /// builds bonds, stencils and boundary parts.
+    pub fn from_particles(domain: &Domain, g: generate::Particles) -> Result<Lattice, LatticeError> {
         let edges: Vec<[usize; 2]> = g
             .segments
             .iter()

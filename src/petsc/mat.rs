@@ -155,6 +155,20 @@ impl Mat {
         check(rc, "MatZeroRowsColumns")
     }
 
+    /// Declares the matrix symmetric for good (`MAT_SYMMETRIC` and
+    /// `MAT_SYMMETRY_ETERNAL`): GAMG then builds its graph without forming
+    /// A + A^T.
+    pub fn set_symmetric(&self) -> Result<()> {
+        for opt in [sys::MAT_SYMMETRIC, sys::MAT_SYMMETRY_ETERNAL] {
+            // SAFETY: valid Mat; an option constant from PETSc's headers.
+            check(
+                unsafe { sys::MatSetOption(self.raw, opt, sys::PETSC_TRUE) },
+                "MatSetOption",
+            )?;
+        }
+        Ok(())
+    }
+
     /// Attaches a near-null space (used by GAMG).
     pub fn set_near_null_space(&self, ns: &NullSpace) -> Result<()> {
         // SAFETY: both valid; PETSc takes its own reference.

@@ -93,3 +93,69 @@ pub fn max_rel_diff(a: &[[f64; 2]], b: &[[f64; 2]]) -> f64 {
 pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
+
+/// One piece of a binary (appended raw, UInt64 headers) VTU file: the
+/// point count and the named arrays, decoded by their declared type into
+/// f64. Written independently of the program's writer, from the VTK XML
+/// format description.
+pub struct VtuPiece {
+    pub n_points: usize,
+    pub n_cells: usize,
+    pub arrays: std::collections::BTreeMap<String, Vec<f64>>,
+}
+
+pub fn read_binary_vtu(path: &Path) -> VtuPiece {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let start = bytes
+        .windows(32)
+        .position(|w| w.starts_with(b"<AppendedData encoding=\"raw\">"))
+        .expect("appended data");
+    let head = String::from_utf8_lossy(&bytes[..start]).into_owned();
+    assert!(head.contains("header_type=\"UInt64\"") && head.contains("byte_order=\"LittleEndian\""));
+    let data_at = start + bytes[start..].iter().position(|&b| b == b'_').unwrap() + 1;
+    let attr = |tag: &str, name: &str| -> Option<String> {
+        let k = tag.find(&format!(" {name}=\""))? + name.len() + 3;
+        Some(tag[k..k + tag[k..].find('"')?].to_string())
+    };
+    let piece = &head[head.find("<Piece ").unwrap()..];
+    let n_points = attr(piece, "NumberOfPoints").unwrap().parse().unwrap();
+    let n_cells = attr(piece, "NumberOfCells").unwrap().parse().unwrap();
+    let mut arrays = std::collections::BTreeMap::new();
+    let mut rest = head.as_str();
+    let mut unnamed = 0;
+    while let Some(k) = rest.find("<DataArray ") {
+        let tag = &rest[k..k + rest[k..].find('>').unwrap()];
+        rest = &rest[k + tag.len()..];
+        let name = attr(tag, "Name").unwrap_or_else(|| {
+            unnamed += 1;
+            "Points".into()
+        });
+        let off: usize = attr(tag, "offset").unwrap().parse().unwrap();
+        let p = data_at + off;
+        let nbytes = u64::from_le_bytes(bytes[p..p + 8].try_into().unwrap()) as usize;
+        let raw = &bytes[p + 8..p + 8 + nbytes];
+        let values: Vec<f64> = match attr(tag, "type").unwrap().as_str() {
+            "Float64" => raw
+                .chunks(8)
+                .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+                .collect(),
+            "Int64" => raw
+                .chunks(8)
+                .map(|c| i64::from_le_bytes(c.try_into().unwrap()) as f64)
+                .collect(),
+            "UInt32" => raw
+                .chunks(4)
+                .map(|c| u32::from_le_bytes(c.try_into().unwrap()) as f64)
+                .collect(),
+            "UInt8" => raw.iter().map(|&b| b as f64).collect(),
+            t => panic!("unexpected type {t}"),
+        };
+        arrays.insert(name, values);
+    }
+    assert!(unnamed <= 1);
+    VtuPiece {
+        n_points,
+        n_cells,
+        arrays,
+    }
+}

@@ -1,0 +1,81 @@
+//! Wall time and peak resident memory of each stage of a run, for
+//! summary.json (`wall_seconds`, `peak_rss_bytes_after_stage`).
+
+use mpi::collective::SystemOperation;
+use mpi::traits::*;
+
+/// This process's peak resident memory so far (VmHWM of /proc/self/status)
+/// in bytes; 0 where /proc is not available.
+pub fn local_peak_rss() -> u64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1).and_then(|v| v.parse::<u64>().ok()))
+        })
+        .unwrap_or(0)
+        * 1024
+}
+
+/// Stages in the order they ran: name, seconds, and this rank's peak
+/// resident memory when the stage ended.
+#[derive(Debug, Clone, Default)]
+pub struct Stages {
+    entries: Vec<(&'static str, f64, u64)>,
+}
+
+impl Stages {
+    /// No stage yet.
+    pub fn new() -> Stages {
+        Stages::default()
+    }
+
+    /// Records a finished stage `(name, seconds)`.
+    pub fn push(&mut self, (name, seconds): (&'static str, f64)) {
+        self.entries.push((name, seconds, local_peak_rss()));
+    }
+
+    /// `{stage: seconds}`.
+    pub fn seconds_json(&self) -> serde_json::Value {
+        serde_json::Value::Object(
+            self.entries
+                .iter()
+                .map(|(k, v, _)| (k.to_string(), serde_json::json!(v)))
+                .collect(),
+        )
+    }
+
+    /// `{stage: {"total": bytes, "max_rank": bytes}}`: the peak resident
+    /// memory reached by the end of each stage, summed over ranks and the
+    /// largest rank's. Collective: every rank must call it.
+    pub fn peak_rss_json<C: Communicator>(&self, world: &C) -> serde_json::Value {
+        let mine: Vec<u64> = self.entries.iter().map(|e| e.2).collect();
+        let mut total = vec![0u64; mine.len()];
+        let mut max = vec![0u64; mine.len()];
+        world.all_reduce_into(&mine[..], &mut total[..], SystemOperation::sum());
+        world.all_reduce_into(&mine[..], &mut max[..], SystemOperation::max());
+        serde_json::Value::Object(
+            self.entries
+                .iter()
+                .enumerate()
+                .map(|(k, e)| {
+                    (
+                        e.0.to_string(),
+                        serde_json::json!({"total": total[k], "max_rank": max[k]}),
+                    )
+                })
+                .collect(),
+        )
+    }
+}
+
+/// Peak resident memory now, summed over ranks and the largest rank's, in
+/// bytes. Collective.
+pub fn peak_rss<C: Communicator>(world: &C) -> (u64, u64) {
+    let mine = local_peak_rss();
+    let (mut total, mut max) = (0u64, 0u64);
+    world.all_reduce_into(&mine, &mut total, SystemOperation::sum());
+    world.all_reduce_into(&mine, &mut max, SystemOperation::max());
+    (total, max)
+}
