@@ -57,6 +57,8 @@ const FUNCTIONS: &[&str] = &[
     "MatSetType",
     "MatSetFromOptions",
     "MatXAIJSetPreallocation",
+    "MatMPIAIJSetPreallocationCSR",
+    "MatSeqAIJSetPreallocationCSR",
     "MatSetOption",
     "MatSetValues",
     "MatAssemblyBegin",

@@ -1,7 +1,10 @@
 //! Global assembly: the bond operator of each bond for the chosen model,
-//! the exact sparsity of this rank's rows, and the loop over this rank's
-//! bonds writing 6x6 / 8x8 (DLSM) or 4x4 (CLSM) blocks through
-//! [`MatrixSink`] (a PETSc Mat, or an in-memory matrix in tests).
+//! the complete CSR rows of a rank's particles ([`local_rows`], how the
+//! stiffness matrix is built), the exact sparsity of those rows
+//! ([`preallocation`]), and the loop over a rank's own bonds writing 6x6 /
+//! 8x8 (DLSM) or 4x4 (CLSM) blocks through [`MatrixSink`] (in-place
+//! fracture updates, the FEM path's kind of loop, and the tests'
+//! in-memory matrix).
 
 use crate::lattice::{Lattice, StencilKind};
 use crate::partition::DofMap;
@@ -135,6 +138,134 @@ pub fn preallocation(lattice: &Lattice, map: &DofMap, rank: usize, model: Model)
         o[k] = (c.len() - inside) as i32;
     }
     (d, o)
+}
+
+/// The complete rows of one rank's particles in compressed sparse row form
+/// (point rows, block size 2, global columns sorted within each row).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct LocalRows {
+    /// Start of each local row in `cols` / `vals`, plus the end.
+    pub row_ptr: Vec<i32>,
+    /// Global column of each entry.
+    pub cols: Vec<i32>,
+    /// Value of each entry.
+    pub vals: Vec<f64>,
+}
+
+/// The stiffness rows of `rank`'s particles, complete: every intact bond
+/// whose stencil touches one of them adds its blocks to those rows (a bond
+/// next to the partition boundary is evaluated by each rank that owns one
+/// of its particles), so no entry has to travel between ranks. Each entry
+/// is summed over its bonds in bond order, so the values do not depend on
+/// the partition. The sparsity is that of [`preallocation`].
+pub fn local_rows<B: BondSprings + ?Sized>(
+    lattice: &Lattice,
+    map: &DofMap,
+    rank: usize,
+    model: Model,
+    springs: &B,
+    broken: Option<&[bool]>,
+) -> LocalRows {
+    let own = map.owned(rank);
+    let n_own = (own.end - own.start) as usize;
+    let mine = |p: u32| own.contains(&p);
+    let new_ids = |b: usize| {
+        let (nodes, len) = stencil_nodes(lattice, b, model);
+        let mut ids = [0u32; 4];
+        for a in 0..len {
+            ids[a] = map.new_of_old[nodes[a] as usize];
+        }
+        (ids, len)
+    };
+    // The bonds that touch this rank's rows, and an upper bound of each
+    // row's block count (the stencil sizes of its bonds).
+    let mut bonds: Vec<u32> = Vec::new();
+    let mut bound = vec![0usize; n_own + 1];
+    for b in 0..lattice.bonds.len() {
+        let (ids, len) = new_ids(b);
+        let mut touched = false;
+        for &p in ids[..len].iter().filter(|&&p| mine(p)) {
+            bound[(p - own.start) as usize + 1] += len;
+            touched = true;
+        }
+        if touched {
+            bonds.push(b as u32);
+        }
+    }
+    for k in 0..n_own {
+        bound[k + 1] += bound[k];
+    }
+    // Block structure in one flat array: fill, then sort and dedup each
+    // row's segment and compact.
+    let mut flat = vec![0u32; bound[n_own]];
+    let mut fill = bound[..n_own].to_vec();
+    for &b in &bonds {
+        let (ids, len) = new_ids(b as usize);
+        for &p in ids[..len].iter().filter(|&&p| mine(p)) {
+            let r = (p - own.start) as usize;
+            flat[fill[r]..fill[r] + len].copy_from_slice(&ids[..len]);
+            fill[r] += len;
+        }
+    }
+    let mut bptr = vec![0usize; n_own + 1];
+    let mut w = 0;
+    for r in 0..n_own {
+        let seg = &mut flat[bound[r]..fill[r]];
+        seg.sort_unstable();
+        let mut last = u32::MAX;
+        for k in bound[r]..fill[r] {
+            let q = flat[k];
+            if q != last {
+                flat[w] = q;
+                w += 1;
+                last = q;
+            }
+        }
+        bptr[r + 1] = w;
+    }
+    flat.truncate(w);
+    // Point rows 2p and 2p+1 both hold columns 2q, 2q+1 for every coupled q.
+    let mut rows = LocalRows {
+        row_ptr: Vec::with_capacity(2 * n_own + 1),
+        cols: Vec::with_capacity(4 * w),
+        vals: Vec::new(),
+    };
+    rows.row_ptr.push(0);
+    for r in 0..n_own {
+        for _ in 0..2 {
+            for &q in &flat[bptr[r]..bptr[r + 1]] {
+                rows.cols.push(2 * q as i32);
+                rows.cols.push(2 * q as i32 + 1);
+            }
+            rows.row_ptr.push(rows.cols.len() as i32);
+        }
+    }
+    rows.vals = vec![0.0; rows.cols.len()];
+    for &b in &bonds {
+        let b = b as usize;
+        if broken.is_some_and(|br| br[b]) {
+            continue;
+        }
+        let k = bond_kernel(lattice, b, model);
+        let ke = bond_stiffness(&k.op, springs.of(b));
+        let (ids, len) = new_ids(b);
+        for (a, &p) in ids[..len].iter().enumerate().filter(|(_, &p)| mine(p)) {
+            let r = (p - own.start) as usize;
+            let c = &flat[bptr[r]..bptr[r + 1]];
+            let (base, width) = (4 * bptr[r], 2 * c.len());
+            for (e, &q) in ids[..len].iter().enumerate() {
+                let pos = c
+                    .binary_search(&q)
+                    .expect("coupled particle in the row's structure");
+                for i in 0..2 {
+                    for j in 0..2 {
+                        rows.vals[base + i * width + 2 * pos + j] += ke[2 * a + i][2 * e + j];
+                    }
+                }
+            }
+        }
+    }
+    rows
 }
 
 /// Adds the stiffness of every bond `rank` owns to `sink` (global dofs in
@@ -272,6 +403,70 @@ mod tests {
         }
         m.compress();
         m
+    }
+
+    /// The complete local rows of 1 and of 3 "ranks" hold exactly the
+    /// entries of the bond-by-bond assembly (to round-off: the sums run in
+    /// another order), for DLSM and CLSM, with and without broken bonds.
+    #[test]
+    fn local_rows_equal_bond_assembly() {
+        let l = lattice(Structure::C);
+        for model in [Model::Dlsm, Model::Clsm] {
+            for ranks in [1, 3] {
+                let parts: Vec<i32> = (0..l.points.len())
+                    .map(|k| ((k * ranks) / l.points.len()) as i32)
+                    .collect();
+                let map = DofMap::from_parts(&parts, ranks);
+                let broken: Vec<bool> = (0..l.bonds.len()).map(|b| b % 7 == 3).collect();
+                for br in [None, Some(&broken[..])] {
+                    let mut want = TripletMatrix::default();
+                    let mut got = TripletMatrix::default();
+                    for r in 0..ranks {
+                        assemble(&l, &map, r, model, &S, br, &mut want).unwrap();
+                        let rows = local_rows(&l, &map, r, model, &S, br);
+                        let first = 2 * map.owned(r).start as i32;
+                        for k in 0..rows.row_ptr.len() - 1 {
+                            for e in rows.row_ptr[k] as usize..rows.row_ptr[k + 1] as usize {
+                                got.entries.push((first + k as i32, rows.cols[e], rows.vals[e]));
+                            }
+                        }
+                        assert!(rows
+                            .row_ptr
+                            .windows(2)
+                            .all(|w| rows.cols[w[0] as usize..w[1] as usize]
+                                .windows(2)
+                                .all(|c| c[0] < c[1])));
+                        // The sparsity is the one the preallocation counts.
+                        let (d, o) = preallocation(&l, &map, r, model);
+                        let own = 2 * map.owned(r).start as i32..2 * map.owned(r).end as i32;
+                        for k in 0..rows.row_ptr.len() - 1 {
+                            let row = &rows.cols[rows.row_ptr[k] as usize..rows.row_ptr[k + 1] as usize];
+                            let inside = row.iter().filter(|c| own.contains(c)).count() as i32;
+                            assert_eq!((inside, row.len() as i32 - inside), (2 * d[k / 2], 2 * o[k / 2]));
+                        }
+                    }
+                    want.compress();
+                    got.compress();
+                    // Structure: every assembled entry is present (local rows
+                    // may hold explicit zeros where broken bonds were).
+                    let scale = want.entries.iter().map(|e| e.2.abs()).fold(0.0, f64::max);
+                    let mut w = want.entries.iter().peekable();
+                    for g in &got.entries {
+                        match w.peek() {
+                            Some(x) if (x.0, x.1) == (g.0, g.1) => {
+                                assert!(
+                                    (x.2 - g.2).abs() <= 1e-12 * scale,
+                                    "{model:?} {ranks}: {x:?} vs {g:?}"
+                                );
+                                w.next();
+                            }
+                            _ => assert!(g.2.abs() <= 1e-12 * scale, "{model:?} {ranks}: extra {g:?}"),
+                        }
+                    }
+                    assert!(w.next().is_none(), "{model:?} {ranks}: entries missing");
+                }
+            }
+        }
     }
 
     /// Assembling on 1 "rank" and on 3 "ranks" (a split by particle id)

@@ -98,19 +98,19 @@ impl Setup {
     /// The stiffness of every bond not in `broken`, with exact preallocation
     /// (from the stencils the lattice has now).
     pub(crate) fn stiffness(&self, broken: Option<&[bool]>) -> Result<Mat> {
-        let n_own = (self.own.end - self.own.start) as usize;
-        let (d_nnz, o_nnz) = assembly::preallocation(&self.lattice, &self.map, self.rank, self.scene.model);
-        let k = Mat::aij_preallocated(2 * n_own, 2, &d_nnz, &o_nnz)?;
-        assembly::assemble(
+        // Each rank computes its rows complete (bonds on the partition
+        // boundary on both sides) and hands PETSc the CSR in one call: 10x
+        // faster than a MatSetValues per bond (measured, docs/PERFORMANCE.md).
+        let rows = assembly::local_rows(
             &self.lattice,
             &self.map,
             self.rank,
             self.scene.model,
             &self.springs,
             broken,
-            &mut PetscSink(&k),
-        )?;
-        k.assemble()?;
+        );
+        let k = Mat::aij_from_csr(2, &rows.row_ptr, &rows.cols, &rows.vals)?;
+        drop(rows);
         let (mallocs, _) = k.assembly_info()?;
         if mallocs > 0.0 {
             return Err(Error::Numerical(format!(

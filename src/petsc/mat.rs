@@ -7,6 +7,27 @@ pub struct Mat {
 }
 
 impl Mat {
+    /// A square AIJ matrix with `local_rows` rows on this rank and block
+    /// size `bs`, type and options set, not yet preallocated.
+    fn aij_shell(local_rows: usize, bs: usize) -> Result<Mat> {
+        let mut raw: sys::Mat = std::ptr::null_mut();
+        // SAFETY: out-pointer to a local.
+        check(unsafe { sys::MatCreate(world(), &mut raw) }, "MatCreate")?;
+        let m = Mat { raw };
+        let n = to_petsc_int(local_rows)?;
+        // SAFETY: m.raw is a valid Mat for all calls below.
+        unsafe {
+            check(
+                sys::MatSetSizes(m.raw, n, n, sys::PETSC_DETERMINE, sys::PETSC_DETERMINE),
+                "MatSetSizes",
+            )?;
+            check(sys::MatSetBlockSize(m.raw, to_petsc_int(bs)?), "MatSetBlockSize")?;
+            check(sys::MatSetType(m.raw, sys::MATAIJ.as_ptr().cast()), "MatSetType")?;
+            check(sys::MatSetFromOptions(m.raw), "MatSetFromOptions")?;
+        }
+        Ok(m)
+    }
+
     /// An AIJ matrix (MPIAIJ on several ranks, SeqAIJ on one) with `local_rows`
     /// rows on this rank, block size `bs`, and exact preallocation given per
     /// block row as the number of block columns in the diagonal (`d_nnz`) and
@@ -23,21 +44,10 @@ impl Mat {
             d_nnz.len(),
             "o_nnz must have one entry per block row"
         );
-        let mut raw: sys::Mat = std::ptr::null_mut();
-        // SAFETY: out-pointer to a local.
-        check(unsafe { sys::MatCreate(world(), &mut raw) }, "MatCreate")?;
-        let m = Mat { raw };
-        let n = to_petsc_int(local_rows)?;
-        // SAFETY: m.raw is a valid Mat for all calls below; the slices are
-        // d_nnz.len() long as PETSc expects (one per local block row).
+        let m = Mat::aij_shell(local_rows, bs)?;
+        // SAFETY: m.raw is a valid Mat; the slices are d_nnz.len() long as
+        // PETSc expects (one per local block row).
         unsafe {
-            check(
-                sys::MatSetSizes(m.raw, n, n, sys::PETSC_DETERMINE, sys::PETSC_DETERMINE),
-                "MatSetSizes",
-            )?;
-            check(sys::MatSetBlockSize(m.raw, to_petsc_int(bs)?), "MatSetBlockSize")?;
-            check(sys::MatSetType(m.raw, sys::MATAIJ.as_ptr().cast()), "MatSetType")?;
-            check(sys::MatSetFromOptions(m.raw), "MatSetFromOptions")?;
             check(
                 sys::MatXAIJSetPreallocation(
                     m.raw,
@@ -48,6 +58,41 @@ impl Mat {
                     std::ptr::null(),
                 ),
                 "MatXAIJSetPreallocation",
+            )?;
+            check(
+                sys::MatSetOption(m.raw, sys::MAT_NEW_NONZERO_ALLOCATION_ERR, sys::PETSC_TRUE),
+                "MatSetOption",
+            )?;
+        }
+        Ok(m)
+    }
+
+    /// An assembled AIJ matrix (block size `bs`) whose local rows are given
+    /// complete in CSR form: `row_ptr` (local rows + 1 offsets), sorted
+    /// global `cols` per row and their `vals`. PETSc copies the arrays and
+    /// fixes the sparsity (a new nonzero later is an error).
+    pub fn aij_from_csr(bs: usize, row_ptr: &[i32], cols: &[i32], vals: &[f64]) -> Result<Mat> {
+        assert!(
+            !row_ptr.is_empty() && (row_ptr.len() - 1).is_multiple_of(bs),
+            "aij_from_csr: rows not in blocks"
+        );
+        let n_last = *row_ptr.last().expect("non-empty") as usize;
+        assert!(
+            cols.len() == n_last && vals.len() == n_last,
+            "aij_from_csr: array lengths"
+        );
+        let m = Mat::aij_shell(row_ptr.len() - 1, bs)?;
+        // SAFETY: m.raw is valid; the arrays are as long as PETSc reads
+        // (checked above) and PETSc copies them before returning. Each of
+        // the two CSR set-ups is a no-op unless the type matches.
+        unsafe {
+            check(
+                sys::MatSeqAIJSetPreallocationCSR(m.raw, row_ptr.as_ptr(), cols.as_ptr(), vals.as_ptr()),
+                "MatSeqAIJSetPreallocationCSR",
+            )?;
+            check(
+                sys::MatMPIAIJSetPreallocationCSR(m.raw, row_ptr.as_ptr(), cols.as_ptr(), vals.as_ptr()),
+                "MatMPIAIJSetPreallocationCSR",
             )?;
             check(
                 sys::MatSetOption(m.raw, sys::MAT_NEW_NONZERO_ALLOCATION_ERR, sys::PETSC_TRUE),
