@@ -6,11 +6,14 @@ CG + GAMG against MUMPS, assembly rate. Writes docs/results/bench.csv and
 docs/PERFORMANCE.md. The machine is shared and noisy: each figure is the
 median of REPEAT runs made one after the other.
 
-    scripts/bench.py [quick|full] [--repeat R]
+    scripts/bench.py [quick|full] [--repeat R] [--reuse]
 """
 import json, os, statistics, subprocess, sys, time
 
 MODE = "full" if "full" in sys.argv[1:] else "quick"
+# --reuse: take the summaries already in out/bench instead of running again
+# (to redraw the tables after a change to this script).
+REUSE = "--reuse" in sys.argv
 REPEAT = int(sys.argv[sys.argv.index("--repeat") + 1]) if "--repeat" in sys.argv else (3 if MODE == "quick" else 1)
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 os.chdir(ROOT)
@@ -25,6 +28,8 @@ STAGES = ["lattice", "triangulation", "partition", "assembly", "solver_setup", "
 
 def run(tag, np, args):
     out = os.path.join(OUT, tag)
+    if REUSE and os.path.exists(os.path.join(out, "summary.json")):
+        return json.load(open(os.path.join(out, "summary.json")))
     cmd = ([BIN] if np == 1 else ["mpirun", "--oversubscribe", "-n", str(np), BIN]) + args + ["-out", out]
     p = subprocess.run(cmd, env=ENV, capture_output=True, text=True)
     if p.returncode != 0:
@@ -122,7 +127,8 @@ md += ["## DLSM against FEM P1, CG + GAMG against MUMPS (square_hole, 2 ranks)",
        "Solve columns are solver set-up + solve (for MUMPS: analysis, LDL^T factorization and the triangular solves).", "",
        "| N | DLSM nonzeros / row | FEM P1 nonzeros / row | DLSM solve s | FEM P1 solve s | DLSM total s | FEM P1 total s | MUMPS LDL^T solve s | MUMPS peak bytes / particle | GAMG peak bytes / particle |",
        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
-both = lambda s: s["wall_seconds"]["solver_setup"] + s["wall_seconds"]["solve"]
+# (FEM runs time their set-up inside "solve".)
+both = lambda s: s["wall_seconds"].get("solver_setup", 0.0) + s["wall_seconds"]["solve"]
 cross = None
 for n, d, f, m in cmp_rows:
     if not d or not f:
