@@ -172,8 +172,46 @@ pub fn generate_in_team(
     if matches!(structure, Structure::C | Structure::D) {
         perturb(domain, &loops, &p.points, &mut interior, h, perturbation, seed);
     }
+    // Interior particles in Hilbert-curve order: particles near in space
+    // get near ids, so the assembly's row writes, the matrix rows of a rank
+    // and the vectors are walked with cache locality (placement is done;
+    // this only renumbers).
+    let o = domain.outer;
+    let side = ((1u32 << HILBERT_BITS) - 1) as f64;
+    let key = |q: &[f64; 2]| {
+        let ix = (((q[0] - o.x0) / o.width()).clamp(0.0, 1.0) * side) as u32;
+        let iy = (((q[1] - o.y0) / o.height()).clamp(0.0, 1.0) * side) as u32;
+        hilbert_index(ix, iy)
+    };
+    interior.sort_by_cached_key(key);
     p.points.extend(interior);
     p
+}
+
+/// Resolution of the Hilbert ordering: 2^16 cells per side of the plate.
+const HILBERT_BITS: u32 = 16;
+
+/// Position of cell `(x, y)` (each below 2^HILBERT_BITS) along the Hilbert
+/// curve that fills the square of side 2^HILBERT_BITS.
+fn hilbert_index(mut x: u32, mut y: u32) -> u64 {
+    let n = 1u32 << HILBERT_BITS;
+    let mut d = 0u64;
+    let mut s = n / 2;
+    while s > 0 {
+        let rx = u32::from(x & s != 0);
+        let ry = u32::from(y & s != 0);
+        d += s as u64 * s as u64 * ((3 * rx) ^ ry) as u64;
+        // Rotate the quadrant so that the curve continues.
+        if ry == 0 {
+            if rx == 1 {
+                x = n - 1 - x;
+                y = n - 1 - y;
+            }
+            std::mem::swap(&mut x, &mut y);
+        }
+        s /= 2;
+    }
+    d
 }
 
 fn boundary_particles(loops: &[Vec<Edge>], h: f64, hx: f64, hy: f64) -> Particles {
@@ -656,6 +694,27 @@ mod tests {
                     );
                 }
             }
+        }
+    }
+
+    /// The Hilbert index is a bijection of a 2^k grid onto 0..4^k whose
+    /// consecutive cells are edge neighbours (checked on the 16 x 16 corner
+    /// cells, which the curve fills first).
+    #[test]
+    fn hilbert_order_walks_neighbouring_cells() {
+        let side = 16u32;
+        let mut at = vec![None; (side * side) as usize];
+        for x in 0..side {
+            for y in 0..side {
+                let d = hilbert_index(x, y) as usize;
+                assert!(d < at.len(), "({x}, {y}) -> {d}");
+                assert!(at[d].is_none());
+                at[d] = Some((x as i64, y as i64));
+            }
+        }
+        for w in at.windows(2) {
+            let (a, b) = (w[0].unwrap(), w[1].unwrap());
+            assert_eq!((a.0 - b.0).abs() + (a.1 - b.1).abs(), 1, "{a:?} -> {b:?}");
         }
     }
 
