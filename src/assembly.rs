@@ -1,10 +1,8 @@
 //! Global assembly: the bond operator of each bond for the chosen model,
 //! the complete CSR rows of a rank's particles ([`local_rows`], how the
-//! stiffness matrix is built), the exact sparsity of those rows
-//! ([`preallocation`]), and the loop over a rank's own bonds writing 6x6 /
-//! 8x8 (DLSM) or 4x4 (CLSM) blocks through [`MatrixSink`] (in-place
-//! fracture updates, the FEM path's kind of loop, and the tests'
-//! in-memory matrix).
+//! stiffness matrix is built), and one bond's 6x6 / 8x8 (DLSM) or 4x4
+//! (CLSM) block written through a [`MatrixSink`] ([`add_kernel`]: in-place
+//! fracture updates, and the tests' in-memory matrix).
 
 use crate::lattice::{Lattice, StencilKind};
 use crate::partition::DofMap;
@@ -106,40 +104,6 @@ fn stencil_nodes(lattice: &Lattice, b: usize, model: Model) -> ([u32; 4], usize)
     }
 }
 
-/// Exact preallocation for `rank`'s block rows: the number of distinct
-/// particles coupled to each owned particle that are owned by the same rank
-/// (`d_nnz`) and by other ranks (`o_nnz`), counting every bond of any rank.
-pub fn preallocation(lattice: &Lattice, map: &DofMap, rank: usize, model: Model) -> (Vec<i32>, Vec<i32>) {
-    let own = map.owned(rank);
-    let n_own = (own.end - own.start) as usize;
-    let mut cols: Vec<Vec<u32>> = vec![Vec::new(); n_own];
-    for b in 0..lattice.bonds.len() {
-        let (nodes, len) = stencil_nodes(lattice, b, model);
-        let ids: [u32; 4] = nodes.map(|k| {
-            if (k as usize) < lattice.points.len() {
-                map.new_of_old[k as usize]
-            } else {
-                0
-            }
-        });
-        for &p in &ids[..len] {
-            if own.contains(&p) {
-                cols[(p - own.start) as usize].extend_from_slice(&ids[..len]);
-            }
-        }
-    }
-    let mut d = vec![0i32; n_own];
-    let mut o = vec![0i32; n_own];
-    for (k, c) in cols.iter_mut().enumerate() {
-        c.sort_unstable();
-        c.dedup();
-        let inside = c.iter().filter(|q| own.contains(q)).count();
-        d[k] = inside as i32;
-        o[k] = (c.len() - inside) as i32;
-    }
-    (d, o)
-}
-
 /// The complete rows of one rank's particles in compressed sparse row form
 /// (point rows, block size 2, global columns sorted within each row).
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -157,7 +121,8 @@ pub struct LocalRows {
 /// next to the partition boundary is evaluated by each rank that owns one
 /// of its particles), so no entry has to travel between ranks. Each entry
 /// is summed over its bonds in bond order, so the values do not depend on
-/// the partition. The sparsity is that of [`preallocation`].
+/// the partition. The sparsity is fixed by the stencils of all bonds,
+/// broken ones included (fracture updates then need no new nonzero).
 pub fn local_rows<B: BondSprings + ?Sized>(
     lattice: &Lattice,
     map: &DofMap,
@@ -268,29 +233,6 @@ pub fn local_rows<B: BondSprings + ?Sized>(
     rows
 }
 
-/// Adds the stiffness of every bond `rank` owns to `sink` (global dofs in
-/// the new numbering), skipping bonds marked in `broken`. Returns the
-/// number of bonds assembled.
-pub fn assemble<S: MatrixSink, B: BondSprings + ?Sized>(
-    lattice: &Lattice,
-    map: &DofMap,
-    rank: usize,
-    model: Model,
-    springs: &B,
-    broken: Option<&[bool]>,
-    sink: &mut S,
-) -> Result<usize, S::Error> {
-    let mut count = 0;
-    for b in 0..lattice.bonds.len() {
-        if !is_owned(lattice, map, rank, b) || broken.is_some_and(|br| br[b]) {
-            continue;
-        }
-        add_kernel(&bond_kernel(lattice, b, model), map, springs.of(b), 1.0, sink)?;
-        count += 1;
-    }
-    Ok(count)
-}
-
 /// Adds `sign` times one bond's stiffness to `sink` (sign -1 removes it).
 pub fn add_kernel<S: MatrixSink>(
     k: &BondKernel,
@@ -381,6 +323,65 @@ mod tests {
     use super::*;
     use crate::lattice::geometry::{Domain, Rect};
     use crate::lattice::Structure;
+
+    /// Test oracle, counted independently of [`local_rows`]: exact
+    /// preallocation for `rank`'s block rows: the number of distinct
+    /// particles coupled to each owned particle that are owned by the same rank
+    /// (`d_nnz`) and by other ranks (`o_nnz`), counting every bond of any rank.
+    fn preallocation(lattice: &Lattice, map: &DofMap, rank: usize, model: Model) -> (Vec<i32>, Vec<i32>) {
+        let own = map.owned(rank);
+        let n_own = (own.end - own.start) as usize;
+        let mut cols: Vec<Vec<u32>> = vec![Vec::new(); n_own];
+        for b in 0..lattice.bonds.len() {
+            let (nodes, len) = stencil_nodes(lattice, b, model);
+            let ids: [u32; 4] = nodes.map(|k| {
+                if (k as usize) < lattice.points.len() {
+                    map.new_of_old[k as usize]
+                } else {
+                    0
+                }
+            });
+            for &p in &ids[..len] {
+                if own.contains(&p) {
+                    cols[(p - own.start) as usize].extend_from_slice(&ids[..len]);
+                }
+            }
+        }
+        let mut d = vec![0i32; n_own];
+        let mut o = vec![0i32; n_own];
+        for (k, c) in cols.iter_mut().enumerate() {
+            c.sort_unstable();
+            c.dedup();
+            let inside = c.iter().filter(|q| own.contains(q)).count();
+            d[k] = inside as i32;
+            o[k] = (c.len() - inside) as i32;
+        }
+        (d, o)
+    }
+
+    /// Test oracle, the bond-by-bond assembly: adds the stiffness of every
+    /// bond `rank` owns to `sink` (global dofs in
+    /// the new numbering), skipping bonds marked in `broken`. Returns the
+    /// number of bonds assembled.
+    fn assemble<S: MatrixSink, B: BondSprings + ?Sized>(
+        lattice: &Lattice,
+        map: &DofMap,
+        rank: usize,
+        model: Model,
+        springs: &B,
+        broken: Option<&[bool]>,
+        sink: &mut S,
+    ) -> Result<usize, S::Error> {
+        let mut count = 0;
+        for b in 0..lattice.bonds.len() {
+            if !is_owned(lattice, map, rank, b) || broken.is_some_and(|br| br[b]) {
+                continue;
+            }
+            add_kernel(&bond_kernel(lattice, b, model), map, springs.of(b), 1.0, sink)?;
+            count += 1;
+        }
+        Ok(count)
+    }
 
     const S: Springs = Springs {
         k_n: 6859.2,

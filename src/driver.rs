@@ -99,8 +99,9 @@ impl Setup {
     /// (from the stencils the lattice has now).
     pub(crate) fn stiffness(&self, broken: Option<&[bool]>) -> Result<Mat> {
         // Each rank computes its rows complete (bonds on the partition
-        // boundary on both sides) and hands PETSc the CSR in one call: 10x
-        // faster than a MatSetValues per bond (measured, docs/PERFORMANCE.md).
+        // boundary on both sides) and hands PETSc the CSR in one call (at
+        // 1e6 particles on 2 ranks 2.1 s against 3.6 s for a MatSetValues
+        // per bond after the same preallocation).
         let rows = assembly::local_rows(
             &self.lattice,
             &self.map,

@@ -63,7 +63,8 @@ fn notched_plate_separates_and_reaction_vanishes() {
     }
     let pvd = std::fs::read_to_string(d.join("fracture.pvd")).unwrap();
     assert!(pvd.matches("<DataSet").count() >= 50);
-    let frame = std::fs::read_to_string(d.join("frames/step_000100.vtu")).unwrap();
+    let frame =
+        String::from_utf8_lossy(&std::fs::read(d.join("frames/step_000100.vtu")).unwrap()).into_owned();
     assert!(frame.contains("Name=\"damage\""));
 }
 

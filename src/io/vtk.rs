@@ -1,11 +1,12 @@
 //! ParaView output: particles as points with their displacement, bonds as
-//! line cells with their type and spring forces. A whole lattice as one
-//! ASCII VTK XML UnstructuredGrid (fracture frames), or a partitioned result
-//! as one binary piece per rank tied together by a `.pvtu`.
+//! line cells with their type and spring forces, in binary VTK XML
+//! UnstructuredGrid pieces: a whole lattice as one piece (fracture frames),
+//! or a partitioned result as one piece per rank tied together by a `.pvtu`.
 
 use std::io::{Result, Write};
 
 /// What a `.vtu` file shows.
+#[derive(Clone, Copy)]
 pub struct VtuData<'a> {
     /// Particle coordinates.
     pub points: &'a [[f64; 2]],
@@ -23,81 +24,19 @@ pub struct VtuData<'a> {
     pub damage: Option<&'a [f64]>,
 }
 
-/// Writes `d` as a VTK XML UnstructuredGrid.
+/// Writes `d` as one whole (unpartitioned) binary VTK XML UnstructuredGrid:
+/// a single piece with every point owned (fracture frames and results).
 pub fn write_vtu(w: &mut dyn Write, d: &VtuData) -> Result<()> {
-    let (np, nb) = (d.points.len(), d.bonds.len());
-    writeln!(w, "<?xml version=\"1.0\"?>")?;
-    writeln!(
+    let ids: Vec<u32> = (0..d.points.len() as u32).collect();
+    let ghost = vec![0u8; d.points.len()];
+    write_piece(
         w,
-        "<VTKFile type=\"UnstructuredGrid\" version=\"0.1\" byte_order=\"LittleEndian\">"
-    )?;
-    writeln!(w, "<UnstructuredGrid>")?;
-    writeln!(w, "<Piece NumberOfPoints=\"{np}\" NumberOfCells=\"{nb}\">")?;
-    writeln!(w, "<PointData Vectors=\"displacement\">")?;
-    writeln!(
-        w,
-        "<DataArray type=\"Float64\" Name=\"displacement\" NumberOfComponents=\"3\" format=\"ascii\">"
-    )?;
-    for u in d.displacement {
-        writeln!(w, "{:e} {:e} 0", u[0], u[1])?;
-    }
-    writeln!(w, "</DataArray>")?;
-    writeln!(w, "</PointData>")?;
-    writeln!(w, "<CellData Scalars=\"bond_type\">")?;
-    writeln!(
-        w,
-        "<DataArray type=\"UInt8\" Name=\"bond_type\" format=\"ascii\">"
-    )?;
-    for t in d.bond_type {
-        writeln!(w, "{t}")?;
-    }
-    writeln!(w, "</DataArray>")?;
-    let mut fields = vec![("normal_force", d.normal_force), ("shear_force", d.shear_force)];
-    if let Some(dm) = d.damage {
-        fields.push(("damage", dm));
-    }
-    for (name, v) in fields {
-        writeln!(w, "<DataArray type=\"Float64\" Name=\"{name}\" format=\"ascii\">")?;
-        for f in v {
-            writeln!(w, "{f:e}")?;
-        }
-        writeln!(w, "</DataArray>")?;
-    }
-    writeln!(w, "</CellData>")?;
-    writeln!(w, "<Points>")?;
-    writeln!(
-        w,
-        "<DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">"
-    )?;
-    for p in d.points {
-        writeln!(w, "{:e} {:e} 0", p[0], p[1])?;
-    }
-    writeln!(w, "</DataArray>")?;
-    writeln!(w, "</Points>")?;
-    writeln!(w, "<Cells>")?;
-    writeln!(
-        w,
-        "<DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">"
-    )?;
-    for b in d.bonds {
-        writeln!(w, "{} {}", b[0], b[1])?;
-    }
-    writeln!(w, "</DataArray>")?;
-    writeln!(w, "<DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">")?;
-    for k in 0..nb {
-        writeln!(w, "{}", 2 * (k + 1))?;
-    }
-    writeln!(w, "</DataArray>")?;
-    writeln!(w, "<DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">")?;
-    for _ in 0..nb {
-        // VTK_LINE
-        writeln!(w, "3")?;
-    }
-    writeln!(w, "</DataArray>")?;
-    writeln!(w, "</Cells>")?;
-    writeln!(w, "</Piece>")?;
-    writeln!(w, "</UnstructuredGrid>")?;
-    writeln!(w, "</VTKFile>")
+        &Piece {
+            data: *d,
+            point_ids: &ids,
+            ghost: &ghost,
+        },
+    )
 }
 
 /// Writes a ParaView collection (.pvd) of `(time, file)` frames.
