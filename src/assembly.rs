@@ -116,6 +116,71 @@ pub struct LocalRows {
     pub vals: Vec<f64>,
 }
 
+/// [`LocalRows`] split the way a distributed AIJ matrix stores them: the
+/// block of this rank's own columns and the block of the other ranks'.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SplitRows {
+    /// Start of each row's own-column entries in `cols` / `vals`, plus the end.
+    pub diag_ptr: Vec<i32>,
+    /// Start of each row's other-column entries, counted from `diag_ptr`'s
+    /// end, plus the end.
+    pub off_ptr: Vec<i32>,
+    /// Own-column entries of every row first (columns relative to the
+    /// first own column), then the other entries (global columns); sorted
+    /// within each row of each part.
+    pub cols: Vec<i32>,
+    /// Values in the order of `cols`.
+    pub vals: Vec<f64>,
+}
+
+impl LocalRows {
+    /// Splits the rows into the entries of columns `first..first + n` (this
+    /// rank's) and the rest, in place: the arrays are reused and only the
+    /// other ranks' entries are copied aside.
+    pub fn split(self, first: i32, n: i32) -> SplitRows {
+        let LocalRows {
+            mut row_ptr,
+            mut cols,
+            mut vals,
+        } = self;
+        let rows = row_ptr.len().saturating_sub(1);
+        let mut off_cols = Vec::new();
+        let mut off_vals = Vec::new();
+        let mut off_ptr = Vec::with_capacity(rows + 1);
+        off_ptr.push(0);
+        let mut w = 0usize;
+        let mut start = 0usize;
+        for r in 0..rows {
+            let end = row_ptr[r + 1] as usize;
+            for k in start..end {
+                let (c, v) = (cols[k], vals[k]);
+                if c >= first && c < first + n {
+                    // w <= k: the write never overtakes the read.
+                    cols[w] = c - first;
+                    vals[w] = v;
+                    w += 1;
+                } else {
+                    off_cols.push(c);
+                    off_vals.push(v);
+                }
+            }
+            start = end;
+            row_ptr[r + 1] = w as i32;
+            off_ptr.push(off_cols.len() as i32);
+        }
+        cols.truncate(w);
+        vals.truncate(w);
+        cols.extend_from_slice(&off_cols);
+        vals.extend_from_slice(&off_vals);
+        SplitRows {
+            diag_ptr: row_ptr,
+            off_ptr,
+            cols,
+            vals,
+        }
+    }
+}
+
 /// The stiffness rows of `rank`'s particles, complete: every intact bond
 /// whose stencil touches one of them adds its blocks to those rows (a bond
 /// next to the partition boundary is evaluated by each rank that owns one
@@ -466,6 +531,51 @@ mod tests {
                     }
                     assert!(w.next().is_none(), "{model:?} {ranks}: entries missing");
                 }
+            }
+        }
+    }
+
+    /// The split keeps every entry of every row once: own columns (shifted)
+    /// first, the others after, both sorted, checked against a plain filter
+    /// of the unsplit rows.
+    #[test]
+    fn split_rows_partition_each_row() {
+        let l = lattice(Structure::C);
+        let ranks = 3;
+        let parts: Vec<i32> = (0..l.points.len())
+            .map(|k| ((k * ranks) / l.points.len()) as i32)
+            .collect();
+        let map = DofMap::from_parts(&parts, ranks);
+        for r in 0..ranks {
+            let rows = local_rows(&l, &map, r, Model::Dlsm, &S, None);
+            let own = map.owned(r);
+            let (first, n) = (2 * own.start as i32, 2 * (own.end - own.start) as i32);
+            let s = rows.clone().split(first, n);
+            let nd = *s.diag_ptr.last().unwrap() as usize;
+            assert_eq!(s.cols.len(), rows.cols.len());
+            let mut off_seen = 0;
+            for k in 0..rows.row_ptr.len() - 1 {
+                let all = rows.row_ptr[k] as usize..rows.row_ptr[k + 1] as usize;
+                let want_d: Vec<(i32, f64)> = all
+                    .clone()
+                    .filter(|&e| (first..first + n).contains(&rows.cols[e]))
+                    .map(|e| (rows.cols[e] - first, rows.vals[e]))
+                    .collect();
+                let want_o: Vec<(i32, f64)> = all
+                    .filter(|&e| !(first..first + n).contains(&rows.cols[e]))
+                    .map(|e| (rows.cols[e], rows.vals[e]))
+                    .collect();
+                let d = s.diag_ptr[k] as usize..s.diag_ptr[k + 1] as usize;
+                let o = nd + s.off_ptr[k] as usize..nd + s.off_ptr[k + 1] as usize;
+                let got_d: Vec<(i32, f64)> = d.map(|e| (s.cols[e], s.vals[e])).collect();
+                let got_o: Vec<(i32, f64)> = o.map(|e| (s.cols[e], s.vals[e])).collect();
+                assert_eq!(got_d, want_d, "rank {r} row {k}");
+                assert_eq!(got_o, want_o, "rank {r} row {k}");
+                off_seen += want_o.len();
+            }
+            // The middle rank of three has neighbours on both sides.
+            if r == 1 {
+                assert!(off_seen > 0);
             }
         }
     }

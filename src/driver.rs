@@ -99,9 +99,11 @@ impl Setup {
     /// (from the stencils the lattice has now).
     pub(crate) fn stiffness(&self, broken: Option<&[bool]>) -> Result<Mat> {
         // Each rank computes its rows complete (bonds on the partition
-        // boundary on both sides) and hands PETSc the CSR in one call (at
-        // 1e6 particles on 2 ranks 2.1 s against 3.6 s for a MatSetValues
-        // per bond after the same preallocation).
+        // boundary on both sides), splits them into its own and the other
+        // ranks' columns in place, and PETSc adopts the arrays as they are
+        // (at 1e6 particles on 2 ranks 2.1 s against 3.6 s for a
+        // MatSetValues per bond; handing PETSc a copy was another 0.57 s at
+        // 1e6 and 5.7 s at 4e6, and a second copy of the matrix in memory).
         let rows = assembly::local_rows(
             &self.lattice,
             &self.map,
@@ -110,8 +112,9 @@ impl Setup {
             &self.springs,
             broken,
         );
-        let k = Mat::aij_from_csr(2, &rows.row_ptr, &rows.cols, &rows.vals)?;
-        drop(rows);
+        let n = (self.own.end - self.own.start) as i32;
+        let s = rows.split(2 * self.own.start as i32, 2 * n);
+        let k = Mat::aij_adopting(2, s.diag_ptr, s.off_ptr, s.cols, s.vals)?;
         let (mallocs, _) = k.assembly_info()?;
         if mallocs > 0.0 {
             return Err(Error::Numerical(format!(
@@ -414,13 +417,16 @@ fn run_elastic(
         .push(("solve", t.elapsed().as_secs_f64() - info.setup_seconds));
     setup.say(&solve_line(&info));
 
-    // SpMV rate on the assembled matrix (for the benchmarks): 10 products.
+    // SpMV rate on the assembled matrix (for the benchmarks): 10 products,
+    // 3 for matrices above 5e7 nonzeros (0.2 s each on this machine). The
+    // count depends only on the global nonzeros: every rank does the same.
     let y = x.duplicate()?;
+    let products = if nonzeros > 5e7 { 3 } else { 10 };
     let t_mv = Instant::now();
-    for _ in 0..10 {
+    for _ in 0..products {
         a.mult(&x, &y)?;
     }
-    let spmv_seconds = t_mv.elapsed().as_secs_f64() / 10.0;
+    let spmv_seconds = t_mv.elapsed().as_secs_f64() / products as f64;
     setup.times.push(("spmv_benchmark", t_mv.elapsed().as_secs_f64()));
     drop(y);
 
@@ -724,6 +730,23 @@ impl generate::Team for MpiTeam<'_> {
         self.0
             .all_reduce_into(&mine, &mut all, mpi::collective::SystemOperation::min());
         all == 1
+    }
+    fn gather(&self, mine: &[f64]) -> Vec<f64> {
+        let n = self.0.size() as usize;
+        let mut counts = vec![0i32; n];
+        self.0.all_gather_into(&(mine.len() as i32), &mut counts[..]);
+        let displs: Vec<i32> = counts
+            .iter()
+            .scan(0, |acc, &c| {
+                let d = *acc;
+                *acc += c;
+                Some(d)
+            })
+            .collect();
+        let mut all = vec![0.0; counts.iter().map(|&c| c as usize).sum()];
+        let mut part = mpi::datatype::PartitionMut::new(&mut all[..], counts, displs);
+        self.0.all_gather_varcount_into(mine, &mut part);
+        all
     }
 }
 

@@ -67,39 +67,114 @@ impl Mat {
         Ok(m)
     }
 
-    /// An assembled AIJ matrix (block size `bs`) whose local rows are given
-    /// complete in CSR form: `row_ptr` (local rows + 1 offsets), sorted
-    /// global `cols` per row and their `vals`. PETSc copies the arrays and
-    /// fixes the sparsity (a new nonzero later is an error).
-    pub fn aij_from_csr(bs: usize, row_ptr: &[i32], cols: &[i32], vals: &[f64]) -> Result<Mat> {
+    /// An assembled AIJ matrix (block size `bs`) that adopts this rank's
+    /// rows without copying them, in the split form MPIAIJ stores: the
+    /// diagonal block (`diag_ptr`, local rows + 1 offsets; its entries first
+    /// in `cols`/`vals`, with column numbers local to this rank's columns)
+    /// and the off-diagonal block (`off_ptr`, offsets counted from the end of
+    /// the diagonal entries; global column numbers). Columns are sorted
+    /// within each row of each block. The arrays live as long as the matrix
+    /// (PETSc holds them in a container composed with it, so a solver that
+    /// keeps a reference keeps them too); the sparsity is fixed (a new
+    /// nonzero later is an error). On one rank the off-diagonal block must
+    /// be empty and the matrix is SeqAIJ.
+    pub fn aij_adopting(
+        bs: usize,
+        diag_ptr: Vec<i32>,
+        off_ptr: Vec<i32>,
+        cols: Vec<i32>,
+        vals: Vec<f64>,
+    ) -> Result<Mat> {
+        let m = diag_ptr.len().saturating_sub(1);
         assert!(
-            !row_ptr.is_empty() && (row_ptr.len() - 1).is_multiple_of(bs),
-            "aij_from_csr: rows not in blocks"
+            !diag_ptr.is_empty() && off_ptr.len() == m + 1 && m.is_multiple_of(bs),
+            "aij_adopting: rows not in blocks"
         );
-        let n_last = *row_ptr.last().expect("non-empty") as usize;
+        let (nd, no) = (diag_ptr[m] as usize, off_ptr[m] as usize);
         assert!(
-            cols.len() == n_last && vals.len() == n_last,
-            "aij_from_csr: array lengths"
+            cols.len() == nd + no && vals.len() == nd + no,
+            "aij_adopting: array lengths"
         );
-        let m = Mat::aij_shell(row_ptr.len() - 1, bs)?;
-        // SAFETY: m.raw is valid; the arrays are as long as PETSc reads
-        // (checked above) and PETSc copies them before returning. Each of
-        // the two CSR set-ups is a no-op unless the type matches.
+        let mut size: std::os::raw::c_int = 0;
+        // SAFETY: valid communicator, out-pointer to a local.
+        unsafe { mpi::ffi::MPI_Comm_size(world(), &mut size) };
+        let mut arrays = Box::new(Adopted {
+            diag_ptr,
+            off_ptr,
+            cols,
+            vals,
+        });
+        let n = to_petsc_int(m)?;
+        let mut raw: sys::Mat = std::ptr::null_mut();
+        let a = &mut *arrays;
+        let (dc, dv) = (a.cols.as_mut_ptr(), a.vals.as_mut_ptr());
+        // SAFETY: the pointers address the boxed vectors' buffers, as long
+        // as PETSc reads (checked above); the buffers never move or change
+        // length while the matrix lives (the box is handed to PETSc below).
+        // If a call fails the arrays are leaked rather than freed under a
+        // half-built matrix.
+        let created = unsafe {
+            if size == 1 {
+                assert!(no == 0, "aij_adopting: off-diagonal entries on one rank");
+                sys::MatCreateSeqAIJWithArrays(world(), n, n, a.diag_ptr.as_mut_ptr(), dc, dv, &mut raw)
+            } else {
+                sys::MatCreateMPIAIJWithSplitArrays(
+                    world(),
+                    n,
+                    n,
+                    sys::PETSC_DETERMINE,
+                    sys::PETSC_DETERMINE,
+                    a.diag_ptr.as_mut_ptr(),
+                    dc,
+                    dv,
+                    a.off_ptr.as_mut_ptr(),
+                    dc.add(nd),
+                    dv.add(nd),
+                    &mut raw,
+                )
+            }
+        };
+        if let Err(e) = check(created, "MatCreate(MPI|Seq)AIJWith(Split)Arrays") {
+            std::mem::forget(arrays);
+            return Err(e);
+        }
+        let mat = Mat { raw };
+        let mut container: sys::PetscContainer = std::ptr::null_mut();
+        let ptr = Box::into_raw(arrays);
+        // SAFETY: valid Mat and container; the container owns `ptr` from
+        // here on and frees it through `free_adopted` when the last
+        // reference to the matrix is destroyed.
         unsafe {
             check(
-                sys::MatSeqAIJSetPreallocationCSR(m.raw, row_ptr.as_ptr(), cols.as_ptr(), vals.as_ptr()),
-                "MatSeqAIJSetPreallocationCSR",
+                sys::PetscContainerCreate(world(), &mut container),
+                "PetscContainerCreate",
             )?;
             check(
-                sys::MatMPIAIJSetPreallocationCSR(m.raw, row_ptr.as_ptr(), cols.as_ptr(), vals.as_ptr()),
-                "MatMPIAIJSetPreallocationCSR",
+                sys::PetscContainerSetPointer(container, ptr.cast()),
+                "PetscContainerSetPointer",
             )?;
             check(
-                sys::MatSetOption(m.raw, sys::MAT_NEW_NONZERO_ALLOCATION_ERR, sys::PETSC_TRUE),
+                sys::PetscContainerSetUserDestroy(container, Some(free_adopted)),
+                "PetscContainerSetUserDestroy",
+            )?;
+            let composed = sys::PetscObjectCompose(
+                mat.raw as sys::PetscObject,
+                c"dlsm_adopted_arrays".as_ptr(),
+                container as sys::PetscObject,
+            );
+            check(
+                sys::PetscContainerDestroy(&mut container),
+                "PetscContainerDestroy",
+            )?;
+            check(composed, "PetscObjectCompose")?;
+            let b = to_petsc_int(bs)?;
+            check(sys::MatSetBlockSizes(mat.raw, b, b), "MatSetBlockSizes")?;
+            check(
+                sys::MatSetOption(mat.raw, sys::MAT_NEW_NONZERO_ALLOCATION_ERR, sys::PETSC_TRUE),
                 "MatSetOption",
             )?;
         }
-        Ok(m)
+        Ok(mat)
     }
 
     /// Adds a dense `rows x cols` block (row-major) at global indices.
@@ -229,6 +304,24 @@ impl Drop for Mat {
         // SAFETY: created by PETSc, destroyed once.
         let _ = unsafe { sys::MatDestroy(&mut self.raw) };
     }
+}
+
+/// The arrays a matrix made by [`Mat::aij_adopting`] stores its entries in.
+struct Adopted {
+    diag_ptr: Vec<i32>,
+    off_ptr: Vec<i32>,
+    cols: Vec<i32>,
+    vals: Vec<f64>,
+}
+
+/// The container's destructor: frees the adopted arrays.
+unsafe extern "C" fn free_adopted(p: *mut std::os::raw::c_void) -> sys::PetscErrorCode {
+    if !p.is_null() {
+        // SAFETY: `p` came from `Box::into_raw` in `aij_adopting` and PETSc
+        // calls this once.
+        drop(unsafe { Box::from_raw(p.cast::<Adopted>()) });
+    }
+    0
 }
 
 /// A `MatNullSpace`.
