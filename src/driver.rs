@@ -448,6 +448,7 @@ fn run_elastic(
         pieces.release();
         None
     };
+    let rows = gather_particle_rows(world, &setup.lattice, &u);
     let mut work = 0.0;
     if let Some(staged) = staged.as_mut() {
         for r in 1..setup.ranks {
@@ -462,7 +463,7 @@ fn run_elastic(
             .zip(&u)
             .map(|(f, u)| f[0] * u[0] + f[1] * u[1])
             .sum();
-        write_outputs(staged, &setup.scene, &setup.lattice, &u)?;
+        write_outputs(staged, &setup.scene, &setup.lattice, &u, rows)?;
     }
     setup.times.push(("output", t.elapsed().as_secs_f64()));
     setup.times.push(("total", setup.t_total.elapsed().as_secs_f64()));
@@ -735,14 +736,7 @@ impl generate::Team for MpiTeam<'_> {
         let n = self.0.size() as usize;
         let mut counts = vec![0i32; n];
         self.0.all_gather_into(&(mine.len() as i32), &mut counts[..]);
-        let displs: Vec<i32> = counts
-            .iter()
-            .scan(0, |acc, &c| {
-                let d = *acc;
-                *acc += c;
-                Some(d)
-            })
-            .collect();
+        let displs = offsets(&counts);
         let mut all = vec![0.0; counts.iter().map(|&c| c as usize).sum()];
         let mut part = mpi::datatype::PartitionMut::new(&mut all[..], counts, displs);
         self.0.all_gather_varcount_into(mine, &mut part);
@@ -805,12 +799,77 @@ pub(crate) fn mean_diagonal(a: &Mat, like: &PVec) -> Result<f64> {
     Ok(m)
 }
 
-fn write_outputs(staged: &mut Staged, scene: &Scene, lattice: &Lattice, u: &[[f64; 2]]) -> Result<()> {
+/// Exclusive prefix sums of `counts` (displacements of a varcount gather).
+fn offsets(counts: &[i32]) -> Vec<i32> {
+    counts
+        .iter()
+        .scan(0, |acc, &c| {
+            let d = *acc;
+            *acc += c;
+            Some(d)
+        })
+        .collect()
+}
+
+/// The rows of particles.csv for the ids `range`, formatted.
+fn particle_rows(lattice: &Lattice, u: &[[f64; 2]], range: std::ops::Range<usize>) -> Vec<u8> {
+    use std::fmt::Write as _;
+    let mut s = String::with_capacity(90 * range.len());
+    for k in range {
+        let (p, d) = (lattice.points[k], u[k]);
+        writeln!(s, "{k},{},{},{},{}", p[0], p[1], d[0], d[1]).expect("formatting into a String");
+    }
+    s.into_bytes()
+}
+
+/// Most particles for which the ranks format particles.csv's rows in
+/// parallel (each a contiguous share of the ids, gathered on rank 0 with
+/// 32-bit MPI counts); above it rank 0 formats them all.
+const PARALLEL_CSV_MAX: usize = 10_000_000;
+
+/// Every rank formats its share of particles.csv's rows and rank 0
+/// receives them all, in id order (`None` elsewhere, and on rank 0 when it
+/// is to format them itself). The same decision on every rank: it depends
+/// only on the particle count and the rank count.
+fn gather_particle_rows(
+    world: &mpi::topology::SimpleCommunicator,
+    lattice: &Lattice,
+    u: &[[f64; 2]],
+) -> Option<Vec<u8>> {
+    let (n, ranks, rank) = (lattice.points.len(), world.size() as usize, world.rank() as usize);
+    if ranks == 1 || n > PARALLEL_CSV_MAX {
+        return None;
+    }
+    let mine = particle_rows(lattice, u, n * rank / ranks..n * (rank + 1) / ranks);
+    let root = world.process_at_rank(0);
+    let len = mine.len() as i32;
+    if rank != 0 {
+        root.gather_into(&len);
+        root.gather_varcount_into(&mine[..]);
+        return None;
+    }
+    let mut counts = vec![0i32; ranks];
+    root.gather_into_root(&len, &mut counts[..]);
+    let displs = offsets(&counts);
+    let mut all = vec![0u8; counts.iter().map(|&c| c as usize).sum()];
+    let mut part = mpi::datatype::PartitionMut::new(&mut all[..], counts, displs);
+    root.gather_varcount_into_root(&mine[..], &mut part);
+    Some(all)
+}
+
+/// Rank 0's files of the whole lattice; `rows` are particles.csv's rows if
+/// the ranks formatted them.
+fn write_outputs(
+    staged: &mut Staged,
+    scene: &Scene,
+    lattice: &Lattice,
+    u: &[[f64; 2]],
+    rows: Option<Vec<u8>>,
+) -> Result<()> {
+    let rows = rows.unwrap_or_else(|| particle_rows(lattice, u, 0..lattice.points.len()));
     staged.write("particles.csv", |w| {
         writeln!(w, "id,x,y,ux,uy")?;
-        for (k, (p, d)) in lattice.points.iter().zip(u).enumerate() {
-            writeln!(w, "{k},{},{},{},{}", p[0], p[1], d[0], d[1])?;
-        }
+        w.write_all(&rows)?;
         Ok(())
     })?;
     for line in &scene.lines {
