@@ -341,6 +341,11 @@ fn poisson_disc(
     for &p in boundary {
         g.insert(p);
     }
+    // The cells `[x0, x1) x [y0, y1)` of tile t.
+    let tile_cells = |t: usize| {
+        let (tx, ty) = (t % ntx, t / ntx);
+        [tx * tc, ((tx + 1) * tc).min(gw), ty * tc, ((ty + 1) * tc).min(gh)]
+    };
     for colour in 0..4 {
         let tiles: Vec<usize> = (0..ntx * nty)
             .filter(|t| (t % ntx) % 2 + 2 * ((t / ntx) % 2) == colour)
@@ -349,18 +354,16 @@ fn poisson_disc(
         let mine = &tiles[share(team.rank())..share(team.rank() + 1)];
         let before = g.pts.len();
         for &t in mine {
-            let (tx, ty) = (t % ntx, t / ntx);
-            let cells = [tx * tc, ((tx + 1) * tc).min(gw), ty * tc, ((ty + 1) * tc).min(gh)];
             let rng = Rng::new(seed ^ 0xA5A5_0001 ^ (t as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-            sample_tile(domain, loops, &mut g, cells, r, rng);
+            sample_tile(domain, loops, &mut g, tile_cells(t), r, rng);
         }
         let new: Vec<f64> = g.pts[before..].iter().flat_map(|p| [p[0], p[1]]).collect();
         // Take this member's particles out again and insert everyone's in
         // tile order, so that every member holds them in the same order.
         for &t in mine {
-            let (tx, ty) = (t % ntx, t / ntx);
-            for cy in ty * tc..((ty + 1) * tc).min(gh) {
-                for cx in tx * tc..((tx + 1) * tc).min(gw) {
+            let [x0, x1, y0, y1] = tile_cells(t);
+            for cy in y0..y1 {
+                for cx in x0..x1 {
                     let c = &mut g.head[cy * gw + cx];
                     while *c != u32::MAX && *c as usize >= before {
                         *c = g.next[*c as usize];
@@ -370,8 +373,7 @@ fn poisson_disc(
         }
         g.pts.truncate(before);
         g.next.truncate(before);
-        let all = if team.size() == 1 { new } else { team.gather(&new) };
-        for q in all.chunks_exact(2) {
+        for q in team.gather(&new).chunks_exact(2) {
             g.insert([q[0], q[1]]);
         }
     }
