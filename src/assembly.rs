@@ -85,7 +85,7 @@ pub fn bond_kernel(lattice: &Lattice, b: usize, model: Model) -> BondKernel {
             };
             BondKernel {
                 nodes: s.nodes,
-                len: s.len,
+                len: s.node_count(),
                 op,
             }
         }
@@ -100,7 +100,7 @@ pub fn is_owned(lattice: &Lattice, map: &DofMap, rank: usize, b: usize) -> bool 
 fn stencil_nodes(lattice: &Lattice, b: usize, model: Model) -> ([u32; 4], usize) {
     match model {
         Model::Clsm => ([lattice.bonds[b].i, lattice.bonds[b].j, 0, 0], 2),
-        Model::Dlsm => (lattice.stencils[b].nodes, lattice.stencils[b].len),
+        Model::Dlsm => (lattice.stencils[b].nodes, lattice.stencils[b].node_count()),
     }
 }
 

@@ -5,7 +5,7 @@ use crate::bc;
 use crate::error::{Error, Result};
 use crate::io::vtk::VtuData;
 use crate::io::Staged;
-use crate::lattice::{generate, gmsh, Lattice};
+use crate::lattice::{generate, gmsh, Lattice, LatticeStats};
 use crate::options::{self, Settings};
 use crate::partition::{self, DofMap};
 use crate::petsc::{self, Mat, Options, PVec, Petsc};
@@ -125,6 +125,23 @@ impl Setup {
     }
 
     /// The springs with the smallest k_s (the solver strategy follows it).
+    /// Once the matrix is assembled, an elastic run needs of the bonds only
+    /// this rank's own (for its output piece and strain energy): the other
+    /// ranks' bonds, their stencils and springs, and the triangles are
+    /// freed before the solver set-up, where the peak memory is. At 1e6
+    /// particles on 2 ranks this is about 0.14 GB per rank (3e6 bonds of
+    /// 64 bytes with stencil and springs, half of them another rank's, and
+    /// 2e6 triangles of 12 bytes).
+    pub(crate) fn keep_own_bonds(&mut self) {
+        let keep: Vec<bool> = (0..self.lattice.bonds.len())
+            .map(|b| assembly::is_owned(&self.lattice, &self.map, self.rank, b))
+            .collect();
+        let mut flags = keep.iter();
+        self.springs.retain(|_| *flags.next().unwrap_or(&false));
+        self.springs.shrink_to_fit();
+        self.lattice.retain_bonds(&keep);
+    }
+
     pub(crate) fn weakest_springs(&self) -> Springs {
         self.springs
             .iter()
@@ -399,11 +416,15 @@ fn run_elastic(
     let diag = mean_diagonal(&k, &b)?;
     setup.constrain(&k, &b, 1.0, &[], diag)?;
     let a = k;
+    // The strategy depends on every bond's springs: chosen while each rank
+    // still holds them all, so that every rank chooses the same.
+    let strategy = Strategy::for_springs(setup.weakest_springs());
+    let stats = setup.lattice.stats();
+    setup.keep_own_bonds();
     setup.times.push(("assembly", t.elapsed().as_secs_f64()));
 
     let t = Instant::now();
     let x = b.duplicate()?;
-    let strategy = Strategy::for_springs(setup.weakest_springs());
     let info = solver::solve(&a, &b, &x, &coords, strategy, setup.scene.rtol)?;
     if let Some(why) = &info.fallback {
         setup.say(&format!(
@@ -470,7 +491,7 @@ fn run_elastic(
     let (rss_total, rss_max) = peak_rss(world);
     let rss_stages = setup.times.peak_rss_json(world);
     if let Some(mut staged) = staged {
-        let mut summary = summary_json(&setup, &info, energy, &u, mallocs, nonzeros);
+        let mut summary = summary_json(&setup, &info, energy, &u, mallocs, nonzeros, &stats);
         summary["external_work"] = serde_json::json!(work);
         summary["peak_rss_bytes_total"] = serde_json::json!(rss_total);
         summary["peak_rss_bytes_max_rank"] = serde_json::json!(rss_max);
@@ -994,9 +1015,9 @@ pub(crate) fn summary_json(
     u: &[[f64; 2]],
     mallocs: f64,
     nonzeros: f64,
+    stats: &LatticeStats,
 ) -> serde_json::Value {
     let (scene, lattice, sp, alpha) = (&setup.scene, &setup.lattice, setup.sp, setup.alpha);
-    let (n1, n2) = lattice.bond_type_counts();
     let umax = u.iter().map(|d| d[0].hypot(d[1])).fold(0.0, f64::max);
     let times = setup.times.seconds_json();
     serde_json::json!({
@@ -1008,19 +1029,19 @@ pub(crate) fn summary_json(
         "nu": scene.nu,
         "thickness": scene.thickness,
         "h": scene.h,
-        "h_mean_nn": lattice.mean_nearest_neighbour(),
+        "h_mean_nn": stats.h_mean_nn,
         "structure": scene.structure.name(),
         "seed": scene.seed,
         "supports": scene.supports,
         "n_particles": lattice.points.len(),
-        "n_bonds": lattice.bonds.len(),
-        "n_type1": n1,
-        "n_type2": n2,
-        "n_mls_fallback": lattice.mls_fallbacks(),
+        "n_bonds": stats.n_bonds,
+        "n_type1": stats.n_type1,
+        "n_type2": stats.n_type2,
+        "n_mls_fallback": stats.n_mls_fallback,
         "perturbation": scene.perturbation,
-        "min_angle_deg": lattice.quality().0,
-        "n_sliver_triangles": lattice.quality().1,
-        "n_triangles": lattice.triangles.len(),
+        "min_angle_deg": stats.min_angle_deg,
+        "n_sliver_triangles": stats.n_sliver_triangles,
+        "n_triangles": stats.n_triangles,
         "area": lattice.area,
         "alpha": alpha,
         "k_n": sp.k_n,

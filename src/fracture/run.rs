@@ -330,7 +330,8 @@ pub(crate) fn run(
     setup.times.push(("output", t.elapsed().as_secs_f64()));
     setup.times.push(("total", setup.t_total.elapsed().as_secs_f64()));
     let energy = crack_energy(&setup, &crack, &u);
-    let mut summary = summary_json(&setup, &info, energy, &u, mallocs, nonzeros);
+    let stats = setup.lattice.stats();
+    let mut summary = summary_json(&setup, &info, energy, &u, mallocs, nonzeros, &stats);
     let (peak_i, peak) = load_rows
         .iter()
         .enumerate()

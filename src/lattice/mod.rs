@@ -55,21 +55,56 @@ pub enum StencilKind {
     MlsFallback,
 }
 
+/// Counts and quality figures of a lattice, taken before
+/// [`Lattice::retain_bonds`] drops what they are computed from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LatticeStats {
+    /// Bonds.
+    pub n_bonds: usize,
+    /// Type-I bonds (on one triangle).
+    pub n_type1: usize,
+    /// Type-II bonds (shared by two triangles).
+    pub n_type2: usize,
+    /// Type-II bonds whose MLS stencil fell back to a triangle.
+    pub n_mls_fallback: usize,
+    /// The smallest triangle angle, degrees.
+    pub min_angle_deg: f64,
+    /// Triangles whose smallest angle is below [`SLIVER_ANGLE_DEG`].
+    pub n_sliver_triangles: usize,
+    /// Triangles.
+    pub n_triangles: usize,
+    /// Mean distance from a particle to its nearest bonded neighbour.
+    pub h_mean_nn: f64,
+}
+
 /// The particles whose displacements a bond's strain depends on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Stencil {
-    /// Particle ids; the first two are the bond's ends.
+    /// Particle ids; the first two are the bond's ends, the last is
+    /// [`NONE`] for a three-node stencil.
     pub nodes: [u32; 4],
-    /// How many of `nodes` are used (3 or 4).
-    pub len: usize,
-    /// How the strain is computed.
+    /// How the strain is computed (and so how many nodes it uses).
     pub kind: StencilKind,
 }
 
+// 16 bytes of ids and a one-byte kind (see `Stencil::node_count`).
+const _: () = assert!(std::mem::size_of::<Stencil>() == 20);
+
 impl Stencil {
+    /// How many of `nodes` are used: 4 for an MLS stencil, 3 for a
+    /// triangle. Derived from the kind rather than stored, which keeps a
+    /// stencil at 20 bytes (3 per particle: 36 bytes per particle less on
+    /// every rank at 1e6 particles than with a stored `usize`).
+    pub fn node_count(&self) -> usize {
+        match self.kind {
+            StencilKind::Mls => 4,
+            StencilKind::Triangle | StencilKind::MlsFallback => 3,
+        }
+    }
+
     /// The used node ids.
     pub fn ids(&self) -> &[u32] {
-        &self.nodes[..self.len]
+        &self.nodes[..self.node_count()]
     }
 }
 
@@ -268,6 +303,42 @@ impl Lattice {
         })
     }
 
+    /// The lattice's counts and quality figures (for summary.json).
+    pub fn stats(&self) -> LatticeStats {
+        let (n_type1, n_type2) = self.bond_type_counts();
+        let (min_angle_deg, n_sliver_triangles) = self.quality();
+        LatticeStats {
+            n_bonds: self.bonds.len(),
+            n_type1,
+            n_type2,
+            n_mls_fallback: self.mls_fallbacks(),
+            min_angle_deg,
+            n_sliver_triangles,
+            n_triangles: self.triangles.len(),
+            h_mean_nn: self.mean_nearest_neighbour(),
+        }
+    }
+
+    /// Keeps the bonds (and their stencils) marked in `keep` and drops the
+    /// triangles: what a rank still needs once its rows of the matrix are
+    /// assembled, to evaluate its own bonds' forces and energy from the
+    /// displacements. The particles and boundary parts stay whole. Kept
+    /// bonds keep their ends and opposite vertices (so their type), but
+    /// their `triangles` become [`NONE`], since no triangles are left.
+    pub fn retain_bonds(&mut self, keep: &[bool]) {
+        assert_eq!(keep.len(), self.bonds.len(), "one flag per bond");
+        let mut flags = keep.iter();
+        self.bonds.retain(|_| *flags.next().unwrap_or(&false));
+        let mut flags = keep.iter();
+        self.stencils.retain(|_| *flags.next().unwrap_or(&false));
+        for b in &mut self.bonds {
+            b.triangles = [NONE, NONE];
+        }
+        self.bonds.shrink_to_fit();
+        self.stencils.shrink_to_fit();
+        self.triangles = Vec::new();
+    }
+
     /// Number of type-I and type-II bonds.
     pub fn bond_type_counts(&self) -> (usize, usize) {
         let n2 = self.bonds.iter().filter(|b| b.is_type2()).count();
@@ -362,7 +433,6 @@ pub fn stencil_with_intact(points: &[[f64; 2]], b: &Bond, intact: [bool; 2]) -> 
             let k = if has[0] { b.opposite[0] } else { b.opposite[1] };
             Some(Stencil {
                 nodes: [b.i, b.j, k, NONE],
-                len: 3,
                 kind: StencilKind::Triangle,
             })
         }
@@ -378,7 +448,6 @@ fn stencil_of(points: &[[f64; 2]], b: &Bond) -> Stencil {
     if !b.is_type2() {
         return Stencil {
             nodes: [i, j, b.opposite[0], NONE],
-            len: 3,
             kind: StencilKind::Triangle,
         };
     }
@@ -388,7 +457,6 @@ fn stencil_of(points: &[[f64; 2]], b: &Bond) -> Stencil {
     if mls_gradients(&p, xm).is_some() {
         return Stencil {
             nodes: ids,
-            len: 4,
             kind: StencilKind::Mls,
         };
     }
@@ -397,7 +465,6 @@ fn stencil_of(points: &[[f64; 2]], b: &Bond) -> Stencil {
     let k = if area(p[2]) >= area(p[3]) { ids[2] } else { ids[3] };
     Stencil {
         nodes: [i, j, k, NONE],
-        len: 3,
         kind: StencilKind::MlsFallback,
     }
 }
@@ -541,6 +608,26 @@ mod tests {
     }
 
     #[test]
+    fn retained_bonds_keep_their_stencils_and_order() {
+        let full = Lattice::generate(&beam(), 4.0, Structure::C, 3).unwrap();
+        let keep: Vec<bool> = (0..full.bonds.len()).map(|b| b % 3 != 1).collect();
+        let mut l = full.clone();
+        l.retain_bonds(&keep);
+        let kept: Vec<usize> = (0..full.bonds.len()).filter(|&b| keep[b]).collect();
+        assert_eq!(l.bonds.len(), kept.len());
+        assert_eq!(l.stencils.len(), kept.len());
+        for (k, &b) in kept.iter().enumerate() {
+            let (was, is) = (full.bonds[b], l.bonds[k]);
+            assert_eq!((is.i, is.j, is.opposite), (was.i, was.j, was.opposite));
+            assert_eq!(is.triangles, [NONE, NONE]);
+            assert_eq!(l.stencils[k], full.stencils[b]);
+        }
+        assert!(l.triangles.is_empty());
+        assert_eq!(l.points, full.points);
+        assert_eq!(l.parts, full.parts);
+    }
+
+    #[test]
     fn duplicates_are_named() {
         let pts = vec![[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 0.0]];
         let e = triangulate(&pts, vec![], |_| true).unwrap_err();
@@ -564,6 +651,6 @@ mod tests {
         let line = vec![[0.0, 0.0], [2.0, 0.0], [1.0, 0.0], [3.0, 0.0]];
         let s = stencil_of(&line, &b);
         assert_eq!(s.kind, StencilKind::MlsFallback);
-        assert_eq!(s.len, 3);
+        assert_eq!(s.node_count(), 3);
     }
 }
