@@ -124,14 +124,13 @@ impl Setup {
         Ok(k)
     }
 
-    /// The springs with the smallest k_s (the solver strategy follows it).
     /// Once the matrix is assembled, an elastic run needs of the bonds only
     /// this rank's own (for its output piece and strain energy): the other
     /// ranks' bonds, their stencils and springs, and the triangles are
-    /// freed before the solver set-up, where the peak memory is. At 1e6
-    /// particles on 2 ranks this is about 0.14 GB per rank (3e6 bonds of
-    /// 64 bytes with stencil and springs, half of them another rank's, and
-    /// 2e6 triangles of 12 bytes).
+    /// freed before the solver set-up, where the peak memory is: on 2
+    /// ranks about 0.11 KB per particle and rank (3 bonds per particle of
+    /// 60 bytes with stencil and springs, half of them another rank's, and
+    /// 2 triangles of 12 bytes).
     pub(crate) fn keep_own_bonds(&mut self) {
         let keep: Vec<bool> = (0..self.lattice.bonds.len())
             .map(|b| assembly::is_owned(&self.lattice, &self.map, self.rank, b))
@@ -142,6 +141,7 @@ impl Setup {
         self.lattice.retain_bonds(&keep);
     }
 
+    /// The springs with the smallest k_s (the solver strategy follows it).
     pub(crate) fn weakest_springs(&self) -> Springs {
         self.springs
             .iter()

@@ -93,8 +93,8 @@ const _: () = assert!(std::mem::size_of::<Stencil>() == 20);
 impl Stencil {
     /// How many of `nodes` are used: 4 for an MLS stencil, 3 for a
     /// triangle. Derived from the kind rather than stored, which keeps a
-    /// stencil at 20 bytes (3 per particle: 36 bytes per particle less on
-    /// every rank at 1e6 particles than with a stored `usize`).
+    /// stencil at 20 bytes instead of 32 (about 3 per particle: 36 bytes
+    /// per particle less on every rank).
     pub fn node_count(&self) -> usize {
         match self.kind {
             StencilKind::Mls => 4,
