@@ -73,7 +73,10 @@ md.append(f"- **Crack stencils against delete-the-bond-only.** With only the bro
           f"neighbours still reach across the crack: the plate never separates (final reaction "
           f"{base['delete_one']['final_reaction']:.3g} MN, {100*base['delete_one']['final_reaction']/base['delete_one']['peak_reaction']:.0f} % of its peak, "
           f"and a peak of {base['delete_one']['peak_reaction']:.3f} MN instead of {base['crack_one']['peak_reaction']:.3f}). "
-          "With crack stencils the halves separate and the reaction drops to round-off. See `results/fracture_stencils.png`.")
+          f"With crack stencils the crack crosses the plate and the reaction at the last step is "
+          f"{base['crack_one']['final_reaction']:.3g} MN, {100*abs(base['crack_one']['final_reaction'])/base['crack_one']['peak_reaction']:.2g} % of its peak"
+          f"{' (round-off)' if abs(base['crack_one']['final_reaction']) < 1e-6 * base['crack_one']['peak_reaction'] else ''}. "
+          "See `results/fracture_stencils.png`.")
 md.append(f"- **In-place update against full re-assembly.** Removing a broken bond's block (and re-stenciling its "
           f"neighbours) in place costs {base['crack_one']['seconds_per_update']:.1e} s per break; a full re-assembly with a new "
           f"solver costs {base['full_one']['seconds_per_update']:.1e} s. Per re-solve (update + solve) that is "

@@ -97,15 +97,26 @@ for scene in ["square_hole", "beam_bending"]:
             what = "-" if nxt is None else (f"{nxt['status']} ({nxt['neg']} negative eigenvalues)" if nxt["neg"] else nxt["status"])
             md.append(f"| {scene} | {plane} | {s} | {last['nu']:.4g} | {fmt(last['err'], '%.4f')} | "
                       f"{'' if nxt is None else '%.4g' % nxt['nu']} | {what} |" if last else f"| {scene} | {plane} | {s} | none | | | |")
+def limit(scene, plane, s):
+    ok = [r["nu"] for r in rows if r["scene"] == scene and r["plane"] == plane and r["structure"] == s and r["status"] == "solved"]
+    return max(ok) if ok else None
+def span(vals):
+    vals = sorted(v for v in vals if v is not None)
+    if not vals:
+        return "none"
+    return "%.4g" % vals[0] if vals[0] == vals[-1] else "%.4g-%.4g" % (vals[0], vals[-1])
+scenes = ["square_hole", "beam_bending"]
+errs = [r["err"] for r in rows if r["err"] is not None]
 md += ["", "Reading the table: k_s changes sign at nu = 1/3 (plane stress) and 1/4 (plane strain). Below that",
        "the matrix is positive definite and CG + GAMG solves it. Above it the shear springs are negative; the",
        "matrix stays positive definite up to some nu, then loses definiteness:",
        "that nu is the limit of what this lattice can represent, and the run says so instead of returning a",
-       "field. Plane strain loses definiteness just past nu = 0.3 on both scenes and structures; plane",
-       "stress holds to 0.49 on the regular lattice b and to 0.40-0.45 on the perturbed lattice c.",
-       "Err (paper springs, default h) is 2.6-16 % and grows with nu on the square hole; it is a property",
-       "of Eq. 27/28 on these lattices, not of the solver (see docs/ACCURACY.md when it lands; on the beam,",
-       "structure b converges at first order in h while structure c does not: 3.9 / 5.9 / 6.1 % at h = 4 / 2 / 1).",
+       f"field. The largest stable nu is {span(limit(sc, 'strain', s) for sc in scenes for s in 'bc')} in plane strain (both scenes and",
+       f"structures); in plane stress {span(limit(sc, 'stress', 'b') for sc in scenes)} on the regular lattice b and "
+       f"{span(limit(sc, 'stress', 'c') for sc in scenes)} on the perturbed lattice c.",
+       f"Err (paper springs, default h) is {100 * min(errs):.2g}-{100 * max(errs):.2g} %; it is a property",
+       "of Eq. 27/28 on these lattices, not of the solver (docs/ACCURACY.md, Table 2 and the convergence",
+       "table, follow it with h).",
        "", "Other hard cases and the test that keeps each: `tests/stability.rs` (inertia, fallback to MUMPS when",
        "CG + GAMG fails, perturbations up to 0.45 h, coincident particles, zero-area triangles, isolated",
        "particles, a lattice in pieces, gamma_t <= 0), `tests/bad_input.rs` (scene files, options, output",

@@ -204,20 +204,22 @@ fit = [r for r in conv if r[0] == "DLSM fitted"]
 pap = [r for r in conv if r[0] == "DLSM paper"]
 md += ["", f"With the paper's springs DLSM stops converging on the perturbed lattice (Err {100*pap[-2][3]:.1f} % at h = {pap[-2][1]:g}, "
        f"{100*pap[-1][3]:.1f} % at h = {pap[-1][1]:g}): the bias of Eq. 27 on a perturbed lattice does not shrink with h.",
-       f"The fitted springs converge (Err {100*fit[-1][3]:.2f} % at h = {fit[-1][1]:g}). CLSM never converges (rotation",
-       "dependence)."]
+       f"The fitted springs are far closer (Err {100*fit[-1][3]:.2f} % at h = {fit[-1][1]:g}) but level off too (see below). "
+       "CLSM never converges (rotation dependence)."]
 ratios = []
 for r in fit:
     p1 = [q for q in conv if q[0] == "FEM P1" and q[3] is not None and q[3] <= r[3]]
     if p1:
         best = min(p1, key=lambda q: q[4])
         ratios.append((r[4] / best[4], r, best))
-if ratios:
+fine = [r for r in fit if r[1] <= 1 and r[3] is not None]
+if ratios and fine:
     x, r, best = min(ratios, key=lambda t: t[0])
     md += [f"At equal error the lattice is at best {x:.1f}x slower than FEM P1: fitted DLSM reaches {100*r[3]:.2f} % at h = {r[1]:g} "
            f"({r[2]} particles, {r[4]:.3f} s), P1 reaches {100*best[3]:.2f} % at h = {best[1]:g} ({best[2]} nodes, {best[4]:.3f} s). "
            "That is the price of a lattice on an elastic problem (its bonds can break; P1's elements cannot); the fitted",
-           "DLSM error levels off near 0.1-0.2 %, the accuracy to which the calibration patch pins E and nu."]
+           f"DLSM error levels off at {100*min(q[3] for q in fine):.2f}-{100*max(q[3] for q in fine):.2f} % for h <= 1, "
+           "the accuracy to which the calibration patch (a 32 h x 16 h lattice of the same structure, the same one at every h) pins E and nu."]
 md += ["Orders are left out where an error is within 5x of the reference's own estimated error.", ""]
 
 # ------------------------------------------------------- cantilever (exact)
