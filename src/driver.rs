@@ -135,9 +135,7 @@ impl Setup {
         let keep: Vec<bool> = (0..self.lattice.bonds.len())
             .map(|b| assembly::is_owned(&self.lattice, &self.map, self.rank, b))
             .collect();
-        let mut flags = keep.iter();
-        self.springs.retain(|_| *flags.next().unwrap_or(&false));
-        self.springs.shrink_to_fit();
+        crate::lattice::retain_marked(&mut self.springs, &keep);
         self.lattice.retain_bonds(&keep);
     }
 

@@ -326,16 +326,11 @@ impl Lattice {
     /// bonds keep their ends and opposite vertices (so their type), but
     /// their `triangles` become [`NONE`], since no triangles are left.
     pub fn retain_bonds(&mut self, keep: &[bool]) {
-        assert_eq!(keep.len(), self.bonds.len(), "one flag per bond");
-        let mut flags = keep.iter();
-        self.bonds.retain(|_| *flags.next().unwrap_or(&false));
-        let mut flags = keep.iter();
-        self.stencils.retain(|_| *flags.next().unwrap_or(&false));
+        retain_marked(&mut self.bonds, keep);
+        retain_marked(&mut self.stencils, keep);
         for b in &mut self.bonds {
             b.triangles = [NONE, NONE];
         }
-        self.bonds.shrink_to_fit();
-        self.stencils.shrink_to_fit();
         self.triangles = Vec::new();
     }
 
@@ -414,6 +409,15 @@ impl Lattice {
         }
         nn.iter().sum::<f64>() / nn.len() as f64
     }
+}
+
+/// Keeps the items of `v` marked in `keep` (one flag per item), in order,
+/// and releases the freed capacity.
+pub fn retain_marked<T>(v: &mut Vec<T>, keep: &[bool]) {
+    assert_eq!(keep.len(), v.len(), "one flag per item");
+    let mut flags = keep.iter();
+    v.retain(|_| *flags.next().expect("one flag per item"));
+    v.shrink_to_fit();
 }
 
 /// The stencil of bond `b` when only its triangles marked in `intact` may be
