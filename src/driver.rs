@@ -2,6 +2,7 @@
 
 use crate::assembly::{self, bond_kernel, MatrixSink};
 use crate::bc;
+use crate::comm::{agree, Exit};
 use crate::error::{Error, Result};
 use crate::io::vtk::VtuData;
 use crate::io::Staged;
@@ -37,26 +38,32 @@ pub fn main_with_args(args: Vec<String>) -> i32 {
     let world = universe.world();
     let rank = world.rank() as usize;
     let ranks = world.size() as usize;
+    // SIGINT, SIGTERM and SIGHUP are ours (they clean the work directory
+    // up); PETSc's handler would abort the job first.
+    crate::io::install_signal_cleanup(rank);
+    let mut args = args;
+    args.push("-no_signal_handler".into());
+    let exit = Exit::new(&world);
     let code = match Petsc::init(&args, &options::help_text()) {
-        Err(e) => {
-            eprintln!("dlsm-petsc: error: {e}");
-            4
-        }
+        Err(e) => exit.finish(Err(e.into())),
         Ok(petsc) => {
-            let r = run(&world, rank, ranks);
-            let code = match r {
-                Ok(()) => 0,
-                Err(e) => {
-                    if rank == 0 {
-                        eprintln!("dlsm-petsc: error: {e}");
-                    }
-                    e.exit_code()
-                }
-            };
+            // A panic is a bug; caught here so that it ends the job on every
+            // rank (through the exit agreement) instead of hanging the others.
+            let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run(&world, rank, ranks)))
+                .unwrap_or_else(|p| {
+                    let what = p
+                        .downcast_ref::<&str>()
+                        .map(|s| s.to_string())
+                        .or_else(|| p.downcast_ref::<String>().cloned())
+                        .unwrap_or_else(|| "a panic".into());
+                    Err(Error::Internal(what))
+                });
+            let code = exit.finish(r);
             drop(petsc);
             code
         }
     };
+    drop(exit);
     drop(universe);
     code
 }
@@ -269,6 +276,13 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
             Ok(())
         };
     }
+    // Fault injection for the tests of the exit agreement: rank R fails
+    // alone, before a collective that the others enter (`DLSM_FAIL_LOCAL=R`).
+    if std::env::var("DLSM_FAIL_LOCAL").is_ok_and(|r| r.trim().parse() == Ok(rank)) {
+        return Err(Error::Output(format!(
+            "injected failure on rank {rank} alone (DLSM_FAIL_LOCAL)"
+        )));
+    }
     let settings: Settings = options::read()?;
     let path = scene::resolve_case(&settings.case)?;
     let scene = scene::load(&path, &settings.overrides)?;
@@ -277,12 +291,10 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
         .clone()
         .or_else(|| settings.restart.clone())
         .unwrap_or_else(|| PathBuf::from("out").join(&scene.name));
+    // Will it fit? Refused before anything is built or written.
+    agree(world, check_memory(world, &scene, ranks))?;
     // Check the output directory before any work is done.
-    let staged = if rank == 0 {
-        Some(Staged::new(&out_dir)?)
-    } else {
-        None
-    };
+    let staged = Staged::open(world, &out_dir, settings.restart.is_some())?;
     // The reference field is only used by rank 0 (it writes summary.json).
     let reference_file = Options::string("-reference")?;
     let reference = if rank == 0 {
@@ -293,8 +305,7 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
     } else {
         Ok(None)
     };
-    agree(world, rank, reference.as_ref().map(|_| ()))?;
-    let reference = reference?;
+    let reference = agree(world, reference)?;
     if let Some(order) = scene.fem {
         let h = match Options::string("-fem_h")? {
             Some(v) => v
@@ -404,7 +415,7 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
 fn run_elastic(
     world: &mpi::topology::SimpleCommunicator,
     mut setup: Setup,
-    staged: Option<Staged>,
+    mut staged: Staged,
 ) -> Result<()> {
     let t = Instant::now();
     let k = setup.stiffness(None)?;
@@ -450,101 +461,122 @@ fn run_elastic(
     drop(y);
 
     // Output: every rank writes its piece of result.pvtu and sums the
-    // strain energy of its bonds; rank 0 writes the rest.
+    // strain energy of its bonds; rank 0 writes the rest. Each step that a
+    // rank does alone is agreed before the next collective.
     let t = Instant::now();
     let u = setup.to_particles(&x.gather_to_all()?);
-    let mut pieces = match staged {
-        Some(s) => s,
-        None => Staged::new(&setup.out_dir)?,
-    };
-    let piece = write_piece(&mut pieces, &setup, &u);
-    agree(world, setup.rank, piece.as_ref().map(|_| ()))?;
+    let piece = agree(world, write_piece(&mut staged, &setup, &u))?;
     let mut energy = 0.0;
-    world.all_reduce_into(&piece?, &mut energy, mpi::collective::SystemOperation::sum());
-    let mut staged = if setup.rank == 0 {
-        Some(pieces)
-    } else {
-        pieces.release();
-        None
-    };
+    world.all_reduce_into(&piece, &mut energy, mpi::collective::SystemOperation::sum());
     let rows = gather_particle_rows(world, &setup.lattice, &u);
-    let mut work = 0.0;
-    if let Some(staged) = staged.as_mut() {
-        for r in 1..setup.ranks {
-            staged.adopt(&piece_name(r));
-        }
+    let written = if setup.rank == 0 {
         let names: Vec<String> = (0..setup.ranks).map(piece_name).collect();
-        staged.write("result.pvtu", |w| crate::io::vtk::write_pvtu(w, &names, false))?;
-        work = setup
-            .loading
-            .forces
-            .iter()
-            .zip(&u)
-            .map(|(f, u)| f[0] * u[0] + f[1] * u[1])
-            .sum();
-        write_outputs(staged, &setup.scene, &setup.lattice, &u, rows)?;
-    }
+        staged
+            .write("result.pvtu", |w| crate::io::vtk::write_pvtu(w, &names, false))
+            .and_then(|()| write_outputs(&mut staged, &setup.scene, &setup.lattice, &u, rows))
+    } else {
+        Ok(())
+    };
+    agree(world, written)?;
     setup.times.push(("output", t.elapsed().as_secs_f64()));
     setup.times.push(("total", setup.t_total.elapsed().as_secs_f64()));
     let (rss_total, rss_max) = peak_rss(world);
     let rss_stages = setup.times.peak_rss_json(world);
-    if let Some(mut staged) = staged {
-        let mut summary = summary_json(&setup, &info, energy, &u, mallocs, nonzeros, &stats);
-        summary["external_work"] = serde_json::json!(work);
-        summary["peak_rss_bytes_total"] = serde_json::json!(rss_total);
-        summary["peak_rss_bytes_max_rank"] = serde_json::json!(rss_max);
-        summary["peak_rss_bytes_after_stage"] = rss_stages;
-        summary["spmv_seconds"] = serde_json::json!(spmv_seconds);
-        // Bytes one AIJ SpMV must move at least: values and column indices,
-        // row pointers, x read once, y written once.
-        let n = 2.0 * setup.lattice.points.len() as f64;
-        let bytes = nonzeros * (8.0 + 4.0) + n * (4.0 + 8.0 + 8.0);
-        summary["spmv_gbytes_per_second"] = serde_json::json!(bytes / spmv_seconds / 1e9);
-        // Errors against the reference (a FEM field, else the exact solution).
-        let exact = setup.scene.exact;
-        let (e, nu) = (setup.scene.e, setup.scene.nu);
-        let mut outside = 0;
-        let measured = match setup.reference.as_mut() {
-            Some(r) => {
-                let about = r.about.clone();
-                let eval = |x: [f64; 2]| {
-                    let (v, inside) = r.eval(x);
-                    outside += usize::from(!inside);
-                    v
-                };
-                Some((
-                    reference_errors(&setup.lattice, &setup.scene, &u, eval, &mut summary),
-                    about,
-                ))
-            }
-            None => exact.map(|x| {
-                (
-                    reference_errors(
-                        &setup.lattice,
-                        &setup.scene,
-                        &u,
-                        |p| x.eval(p, e, nu),
-                        &mut summary,
-                    ),
-                    x.name(),
-                )
-            }),
-        };
-        if let Some(((err, rms), name)) = measured {
-            summary["reference"] = serde_json::json!(name);
-            if setup.reference.is_some() {
-                summary["reference_points_outside_mesh"] = serde_json::json!(outside);
-            }
-            println!("dlsm-petsc: Err vs reference {err:.4e} (RMS {rms:.4e}); reference: {name}");
+    let committed = if setup.rank == 0 {
+        finish_elastic(
+            staged,
+            &mut setup,
+            &info,
+            energy,
+            &u,
+            [mallocs, nonzeros, spmv_seconds],
+            &stats,
+            [rss_total, rss_max],
+            rss_stages,
+        )
+    } else {
+        staged.release();
+        Ok(())
+    };
+    agree(world, committed)
+}
+
+/// Rank 0's end of an elastic run: summary.json (with the errors against
+/// the reference) and the commit of the result directory.
+#[allow(clippy::too_many_arguments)]
+fn finish_elastic(
+    mut staged: Staged,
+    setup: &mut Setup,
+    info: &SolveInfo,
+    energy: f64,
+    u: &[[f64; 2]],
+    [mallocs, nonzeros, spmv_seconds]: [f64; 3],
+    stats: &LatticeStats,
+    [rss_total, rss_max]: [u64; 2],
+    rss_stages: serde_json::Value,
+) -> Result<()> {
+    let work: f64 = setup
+        .loading
+        .forces
+        .iter()
+        .zip(u)
+        .map(|(f, u)| f[0] * u[0] + f[1] * u[1])
+        .sum();
+    let mut summary = summary_json(setup, info, energy, u, mallocs, nonzeros, stats);
+    summary["external_work"] = serde_json::json!(work);
+    summary["peak_rss_bytes_total"] = serde_json::json!(rss_total);
+    summary["peak_rss_bytes_max_rank"] = serde_json::json!(rss_max);
+    summary["peak_rss_bytes_after_stage"] = rss_stages;
+    summary["spmv_seconds"] = serde_json::json!(spmv_seconds);
+    // Bytes one AIJ SpMV must move at least: values and column indices,
+    // row pointers, x read once, y written once.
+    let n = 2.0 * setup.lattice.points.len() as f64;
+    let bytes = nonzeros * (8.0 + 4.0) + n * (4.0 + 8.0 + 8.0);
+    summary["spmv_gbytes_per_second"] = serde_json::json!(bytes / spmv_seconds / 1e9);
+    // Errors against the reference (a FEM field, else the exact solution).
+    let exact = setup.scene.exact;
+    let (e, nu) = (setup.scene.e, setup.scene.nu);
+    let mut outside = 0;
+    let measured = match setup.reference.as_mut() {
+        Some(r) => {
+            let about = r.about.clone();
+            let eval = |x: [f64; 2]| {
+                let (v, inside) = r.eval(x);
+                outside += usize::from(!inside);
+                v
+            };
+            Some((
+                reference_errors(&setup.lattice, &setup.scene, u, eval, &mut summary),
+                about,
+            ))
         }
-        staged.write_json("summary.json", &summary)?;
-        let files = staged.commit()?;
-        println!(
-            "dlsm-petsc: strain energy {energy:.6e}, wrote {} files to {}",
-            files.len(),
-            setup.out_dir.display()
-        );
+        None => exact.map(|x| {
+            (
+                reference_errors(
+                    &setup.lattice,
+                    &setup.scene,
+                    u,
+                    |p| x.eval(p, e, nu),
+                    &mut summary,
+                ),
+                x.name(),
+            )
+        }),
+    };
+    if let Some(((err, rms), name)) = measured {
+        summary["reference"] = serde_json::json!(name);
+        if setup.reference.is_some() {
+            summary["reference_points_outside_mesh"] = serde_json::json!(outside);
+        }
+        println!("dlsm-petsc: Err vs reference {err:.4e} (RMS {rms:.4e}); reference: {name}");
     }
+    staged.write_json("summary.json", &summary)?;
+    let files = staged.commit()?;
+    println!(
+        "dlsm-petsc: strain energy {energy:.6e}, wrote {} files to {}",
+        files.len(),
+        setup.out_dir.display()
+    );
     Ok(())
 }
 
@@ -575,16 +607,7 @@ fn plot_load_curves(spec: &str) -> Result<()> {
         .map(|(l, xy)| crate::io::plot::Series { label: l, xy })
         .collect();
     let path = PathBuf::from(&out);
-    let dir = path
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(std::path::Path::new("."));
-    let mut staged = Staged::new(dir)?;
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "plot.png".into());
-    staged.write(&name, |w| {
+    crate::io::write_file_atomic(&path, |w| {
         crate::io::plot::line_plot(
             w,
             "LOAD - DISPLACEMENT",
@@ -593,9 +616,38 @@ fn plot_load_curves(spec: &str) -> Result<()> {
             &series,
         )
     })?;
-    staged.commit()?;
     println!("dlsm-petsc: wrote {}", path.display());
     Ok(())
+}
+
+/// The memory the scene's run needs on this rank (estimated from its area
+/// and h) against what this node and process allow (`-memory_check false`
+/// skips it). Generated lattices only: a mesh file's size bounds its own.
+fn check_memory(world: &mpi::topology::SimpleCommunicator, scene: &Scene, ranks: usize) -> Result<()> {
+    let on_node = world.split_shared(world.rank()).size() as usize;
+    if !Options::bool("-memory_check")?.unwrap_or(true) || scene.fem.is_some() {
+        return Ok(());
+    }
+    let Geometry::Generated(d) = &scene.geometry else {
+        return Ok(());
+    };
+    let limit = match scene.plane {
+        crate::physics::springs::Plane::Stress => 1.0 / 3.0,
+        crate::physics::springs::Plane::Strain => 0.25,
+    };
+    let need = crate::resources::need(
+        d.area(),
+        scene.h,
+        scene.structure,
+        ranks,
+        scene.nu > limit,
+        scene.effects.contains(&Effect::Fracture),
+    );
+    match crate::resources::available(on_node) {
+        Some(avail) => crate::resources::check(&need, &avail, scene.h, ranks)
+            .map_err(|m| Error::Input(format!("{}: {m}", scene.source.display()))),
+        None => Ok(()),
+    }
 }
 
 /// METIS on rank 0, the parts broadcast, the dof map built on every rank.
@@ -963,46 +1015,6 @@ fn write_piece(staged: &mut Staged, setup: &Setup, u: &[[f64; 2]]) -> Result<f64
         crate::io::vtk::write_piece(w, &piece)
     })?;
     Ok(energy)
-}
-
-/// Collective: if `r` failed on any rank, every rank returns the error of
-/// the lowest failing rank (its kind and message broadcast from it), so
-/// that rank 0 reports it and all ranks stop together.
-pub(crate) fn agree<T>(
-    world: &mpi::topology::SimpleCommunicator,
-    rank: usize,
-    r: std::result::Result<T, &Error>,
-) -> Result<()> {
-    let ranks = world.size();
-    let me = if r.is_err() { rank as i32 } else { ranks };
-    let mut first = 0i32;
-    world.all_reduce_into(&me, &mut first, mpi::collective::SystemOperation::min());
-    if first == ranks {
-        return Ok(());
-    }
-    let (mut code, mut msg) = match r {
-        Err(e) if rank as i32 == first => {
-            let m = if first == 0 {
-                e.to_string()
-            } else {
-                format!("rank {first}: {e}")
-            };
-            (e.exit_code(), m.into_bytes())
-        }
-        _ => (0, Vec::new()),
-    };
-    let root = world.process_at_rank(first);
-    let mut len = msg.len() as u64;
-    root.broadcast_into(&mut code);
-    root.broadcast_into(&mut len);
-    msg.resize(len as usize, 0);
-    root.broadcast_into(&mut msg[..]);
-    let msg = String::from_utf8_lossy(&msg).into_owned();
-    Err(match code {
-        2 => Error::Input(msg),
-        3 => Error::Numerical(msg),
-        _ => Error::Output(msg),
-    })
 }
 
 /// summary.json's common part.

@@ -16,9 +16,16 @@ pub enum Error {
     /// A PETSc call failed. Exit code 4.
     #[error(transparent)]
     Petsc(#[from] PetscError),
+    /// A PETSc call failed on another rank (its message, as that rank
+    /// reported it). Exit code 4.
+    #[error("{0}")]
+    PetscElsewhere(String),
     /// Writing results failed. Exit code 5.
     #[error("{0}")]
     Output(String),
+    /// A bug: a panic caught at the top of the run. Exit code 6.
+    #[error("internal error (a bug, please report it): {0}")]
+    Internal(String),
 }
 
 impl Error {
@@ -27,8 +34,21 @@ impl Error {
         match self {
             Error::Input(_) => 2,
             Error::Numerical(_) => 3,
-            Error::Petsc(_) => 4,
+            Error::Petsc(_) | Error::PetscElsewhere(_) => 4,
             Error::Output(_) => 5,
+            Error::Internal(_) => 6,
+        }
+    }
+
+    /// The error that another rank reported with exit code `code` and
+    /// message `msg` (see `comm::agree`): the same kind, so the same code.
+    pub fn from_code(code: i32, msg: String) -> Error {
+        match code {
+            2 => Error::Input(msg),
+            3 => Error::Numerical(msg),
+            4 => Error::PetscElsewhere(msg),
+            6 => Error::Internal(msg),
+            _ => Error::Output(msg),
         }
     }
 }

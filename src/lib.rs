@@ -11,6 +11,7 @@
 pub mod assembly;
 pub mod bc;
 pub mod calibrate;
+pub mod comm;
 pub mod driver;
 pub mod error;
 pub mod fem;
@@ -21,6 +22,7 @@ pub mod options;
 pub mod partition;
 pub mod petsc;
 pub mod physics;
+pub mod resources;
 pub mod scene;
 pub mod solver;
 pub mod stages;

@@ -162,7 +162,8 @@ fn killed_run_restarts_to_the_same_result() {
         .stderr(std::process::Stdio::null())
         .spawn()
         .unwrap();
-    let cp = part.join("checkpoint.json");
+    // A running job writes into DIR.partial; DIR appears only at the end.
+    let cp = Path::new(&format!("{}.partial", part.display())).join("checkpoint.json");
     let t0 = std::time::Instant::now();
     let killed_at = loop {
         if let Ok(text) = std::fs::read_to_string(&cp) {

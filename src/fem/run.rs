@@ -25,7 +25,7 @@ pub(crate) fn run(
     scene: &Scene,
     order: u8,
     h: f64,
-    staged: Option<Staged>,
+    staged: Staged,
     out_dir: &std::path::Path,
     reference: Option<FemField>,
 ) -> Result<()> {
@@ -205,7 +205,11 @@ pub(crate) fn run(
     let energy = 0.5 * x.dot(&kx)?;
     let t = Instant::now();
     let xs = x.gather_to_zero()?;
-    let Some(mut staged) = staged else { return Ok(()) };
+    if rank != 0 {
+        staged.release();
+        return Ok(());
+    }
+    let mut staged = staged;
     let u: Vec<[f64; 2]> = (0..nn)
         .map(|old| {
             let new = map.new_of_old[old] as usize;

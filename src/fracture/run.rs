@@ -6,6 +6,7 @@
 
 use super::crack::{Change, Checkpoint, Crack, EventKind};
 use crate::assembly::{self, add_kernel, bond_kernel};
+use crate::comm::agree;
 use crate::driver::{material_text, mean_diagonal, solve_line, summary_json, PetscSink, Setup};
 use crate::error::{Error, Result};
 use crate::io::plot::{crack_picture, line_plot, Series};
@@ -15,11 +16,11 @@ use crate::petsc::Mat;
 use crate::scene::{BreakPolicy, FractureSpec, StencilUpdate};
 use crate::solver::{LinearSolver, SolveInfo, Strategy};
 use std::io::{IsTerminal, Write};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Instant;
 
 /// Checkpoint format version.
-const CHECKPOINT_VERSION: u32 = 1;
+const CHECKPOINT_VERSION: u32 = 2;
 /// Loading stages (percent of the final displacement) with crack pictures.
 const STAGES: [u32; 4] = [25, 50, 75, 100];
 /// At most this many ParaView frames per run.
@@ -38,12 +39,39 @@ struct Costs {
     updates: usize,
 }
 
-/// What the user needs to know to rerun a step identically: used to refuse
-/// a checkpoint made by other inputs.
+/// What a restart must share with the run it continues: a hash of the whole
+/// resolved scene (geometry, material, loads and supports, springs and
+/// calibration, lattice, fracture settings; the scene file's path and the
+/// settings that only change how often files are written or how the solver
+/// gets there are left out), the content of a mesh file, the lattice's size,
+/// and the PETSc options that change the solution. The readable part names
+/// the main values, so that a refusal shows what differs.
 fn fingerprint(setup: &Setup, spec: &FractureSpec) -> String {
     let s = &setup.scene;
+    let mut resolved = s.clone();
+    resolved.source = std::path::PathBuf::new();
+    if let Some(f) = resolved.fracture.as_mut() {
+        f.checkpoint_every = 0;
+        f.pc_reuse = 0;
+        f.full_reassembly = false;
+    }
+    let mut text = format!("{resolved:?}");
+    if let crate::scene::Geometry::Mesh(p) = &s.geometry {
+        text.push_str(&format!("{:?}", std::fs::read(p).ok()));
+    }
+    for name in [
+        "-ksp_type",
+        "-pc_type",
+        "-ksp_rtol",
+        "-ksp_atol",
+        "-pc_factor_mat_solver_type",
+    ] {
+        if let Ok(Some(v)) = crate::petsc::Options::string(name) {
+            text.push_str(&format!(" {name}={v}"));
+        }
+    }
     format!(
-        "case={} model={} particles={} bonds={} E={:e} nu={} plane={} h={} structure={} seed={} gamma_t={:e} steps={} policy={:?} stencils={:?} weibull={:?}",
+        "case={} model={} particles={} bonds={} E={:e} nu={} plane={} h={} structure={} seed={} gamma_t={:e} steps={} scene-hash={:016x}",
         s.name,
         s.model.name(),
         setup.lattice.points.len(),
@@ -56,10 +84,16 @@ fn fingerprint(setup: &Setup, spec: &FractureSpec) -> String {
         s.seed,
         spec.gamma_t,
         spec.steps,
-        spec.policy,
-        spec.stencils,
-        spec.weibull
+        fnv1a(text.as_bytes())
     )
+}
+
+/// The 64-bit FNV-1a hash (stable across builds and platforms, unlike
+/// std's hasher).
+fn fnv1a(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
+    })
 }
 
 fn read_checkpoint(dir: &Path) -> Result<Checkpoint> {
@@ -83,29 +117,6 @@ fn read_checkpoint(dir: &Path) -> Result<Checkpoint> {
     Ok(cp)
 }
 
-/// Writes `checkpoint.json` atomically: a new file renamed over the old one.
-fn write_checkpoint(dir: &Path, cp: &Checkpoint) -> Result<()> {
-    let fin = dir.join("checkpoint.json");
-    let tmp = dir.join(".checkpoint.json.tmp");
-    let err = |e: std::io::Error| Error::Output(format!("{}: {e}", fin.display()));
-    let mut f = std::fs::File::create(&tmp).map_err(err)?;
-    serde_json::to_writer(&mut f, cp).map_err(|e| Error::Output(format!("{}: {e}", fin.display())))?;
-    f.sync_all().map_err(err)?;
-    std::fs::rename(&tmp, &fin).map_err(err)
-}
-
-/// Writes one file completely under a temporary name, then renames it.
-fn write_now(path: &Path, f: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> Result<()> {
-    let err = |e: std::io::Error| Error::Output(format!("{}: {e}", path.display()));
-    let tmp = path.with_extension("tmp");
-    let file = std::fs::File::create(&tmp).map_err(err)?;
-    let mut w = std::io::BufWriter::new(file);
-    f(&mut w).map_err(err)?;
-    w.flush().map_err(err)?;
-    drop(w);
-    std::fs::rename(&tmp, path).map_err(err)
-}
-
 /// The steps at which each stage is recorded.
 fn stage_steps(steps: usize) -> Vec<(u32, usize)> {
     STAGES
@@ -118,9 +129,8 @@ fn stage_steps(steps: usize) -> Vec<(u32, usize)> {
 pub(crate) fn run(
     world: &mpi::topology::SimpleCommunicator,
     mut setup: Setup,
-    staged: Option<Staged>,
+    mut staged: Staged,
 ) -> Result<()> {
-    let _ = world;
     let spec = setup
         .scene
         .fracture
@@ -133,11 +143,11 @@ pub(crate) fn run(
     let mut stages: Vec<(u32, Vec<u32>)> = Vec::new();
     let mut first = 1;
     if let Some(dir) = setup.restart.clone() {
-        let cp = read_checkpoint(&dir)?;
+        let cp = read_checkpoint(staged.work_dir())?;
         if cp.fingerprint != fp {
             return Err(Error::Input(format!(
                 "{}: the checkpoint was written by a different run:\n  checkpoint: {}\n  this run:   {fp}",
-                dir.join("checkpoint.json").display(),
+                staged.work_dir().join(crate::io::CHECKPOINT).display(),
                 cp.fingerprint
             )));
         }
@@ -185,10 +195,11 @@ pub(crate) fn run(
     let part = setup.lattice.parts[&spec.load_part].nodes.clone();
     let frame_every = spec.steps.div_ceil(MAX_FRAMES).max(1);
     let stage_at = stage_steps(spec.steps);
-    let frames_dir = setup.out_dir.join("frames");
     if setup.rank == 0 {
-        std::fs::create_dir_all(&frames_dir)
-            .map_err(|e| Error::Input(format!("{}: cannot create: {e}", frames_dir.display())))?;
+        // Frames after the checkpoint that a stopped run wrote are its, not ours.
+        for step in first..=spec.steps {
+            let _ = std::fs::remove_file(staged.work_dir().join(frame_name(step)));
+        }
     }
     let mut costs = Costs::default();
     let mut since_build = usize::MAX;
@@ -295,26 +306,40 @@ pub(crate) fn run(
                 stages.push((pct, crack.order.iter().map(|&(_, b)| b).collect()));
             }
         }
-        if setup.rank == 0 && (step % frame_every == 0 || step == spec.steps) {
-            let path = frames_dir.join(format!("step_{step:06}.vtu"));
-            write_now(&path, |w| write_frame(w, &setup, &crack, &u))?;
+        // Rank 0's files of this step (a frame, a checkpoint), agreed before
+        // the next step's collectives.
+        let frame = step % frame_every == 0 || step == spec.steps;
+        let checkpoint = spec.checkpoint_every > 0 && step % spec.checkpoint_every == 0;
+        if frame || checkpoint {
+            let written = if setup.rank != 0 {
+                Ok(())
+            } else {
+                let r = if frame {
+                    staged.write(&frame_name(step), |w| write_frame(w, &setup, &crack, &u))
+                } else {
+                    Ok(())
+                };
+                r.and_then(|()| {
+                    if !checkpoint {
+                        return Ok(());
+                    }
+                    staged.write_checkpoint(&Checkpoint {
+                        version: CHECKPOINT_VERSION,
+                        case: setup.scene.name.clone(),
+                        fingerprint: fp.clone(),
+                        step,
+                        order: crack.order.clone(),
+                        strength: crack.strength.clone(),
+                        held: crack.held_dofs(),
+                        detached: crack.detached.clone(),
+                        load: load_rows.clone(),
+                        stages: stages.clone(),
+                    })
+                })
+            };
+            agree(world, written)?;
         }
         progress.update(step, crack.n_broken());
-        if spec.checkpoint_every > 0 && step % spec.checkpoint_every == 0 && setup.rank == 0 {
-            let cp = Checkpoint {
-                version: CHECKPOINT_VERSION,
-                case: setup.scene.name.clone(),
-                fingerprint: fp.clone(),
-                step,
-                order: crack.order.clone(),
-                strength: crack.strength.clone(),
-                held: crack.held_dofs(),
-                detached: crack.detached.clone(),
-                load: load_rows.clone(),
-                stages: stages.clone(),
-            };
-            write_checkpoint(&setup.out_dir, &cp)?;
-        }
     }
     costs.t_steps = t_loop.elapsed().as_secs_f64();
     progress.finish();
@@ -324,7 +349,10 @@ pub(crate) fn run(
         .ok_or_else(|| Error::Input("nothing to do: the checkpoint is already at the last step".into()))?;
     setup.say(&solve_line(&info));
 
-    let Some(mut staged) = staged else { return Ok(()) };
+    if setup.rank != 0 {
+        staged.release();
+        return Ok(());
+    }
     let t = Instant::now();
     write_results(&mut staged, &setup, &spec, &crack, &u, &load_rows, &stages)?;
     setup.times.push(("output", t.elapsed().as_secs_f64()));
@@ -513,11 +541,10 @@ fn write_results(
     // The ParaView series lists every frame written (by this run or, after
     // a restart, by the run that was stopped).
     let mut frames: Vec<(f64, String)> = Vec::new();
-    let dir = setup.out_dir.join("frames");
     for step in 1..=spec.steps {
-        let name = format!("step_{step:06}.vtu");
-        if dir.join(&name).is_file() {
-            frames.push((step as f64 / spec.steps as f64, format!("frames/{name}")));
+        let name = frame_name(step);
+        if staged.work_dir().join(&name).is_file() {
+            frames.push((step as f64 / spec.steps as f64, name));
         }
     }
     staged.write("fracture.pvd", |w| write_pvd(w, &frames))?;
@@ -568,7 +595,7 @@ impl Progress {
     }
 }
 
-/// Where a fracture run would put its checkpoint.
-pub fn checkpoint_path(out_dir: &Path) -> PathBuf {
-    out_dir.join("checkpoint.json")
+/// The ParaView frame of load step `step`, relative to the result directory.
+fn frame_name(step: usize) -> String {
+    format!("frames/step_{step:06}.vtu")
 }

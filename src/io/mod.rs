@@ -1,15 +1,22 @@
-//! Output: every file is written under a temporary name and renamed into
-//! place only when the whole run has succeeded, so a failed run leaves no
-//! half-written result.
+//! Output: a run writes every file into a work directory of its own beside
+//! the result directory (`DIR.partial`), and only when the whole run has
+//! succeeded on every rank does rank 0 swap it in for `DIR` whole. A result
+//! directory therefore always holds exactly one run's files, and a failed or
+//! interrupted run leaves the previous result untouched (see [`Staged`]).
 
 pub mod plot;
 pub mod raster;
 pub mod vtk;
 
+use crate::comm::agree;
 use crate::error::{Error, Result};
+use mpi::topology::SimpleCommunicator;
+use mpi::traits::*;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
 
 /// Writes `line_NAME.csv` (`x,y,ux,uy`) for the points `nodes` of a
 /// boundary part, ordered along its longer extent.
@@ -37,53 +44,313 @@ pub fn write_line(
     })
 }
 
-/// A set of output files staged in a directory.
+/// The file that marks a directory as a dlsm-petsc result (written last,
+/// into every result), so that a later run may replace it whole.
+pub const MARKER: &str = ".dlsm-petsc-result";
+
+/// The fracture checkpoint's file name.
+pub const CHECKPOINT: &str = "checkpoint.json";
+
+/// The work directory of a run whose result goes to `dir`: `DIR.partial`
+/// beside it (same file system, so the final swap is a rename).
+pub fn work_dir(dir: &Path) -> PathBuf {
+    let name = dir
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    dir.with_file_name(format!("{name}.partial"))
+}
+
+/// Checks an output directory's path: not empty, not `.`, `..` or a root.
+pub fn check_out_path(dir: &Path) -> Result<()> {
+    let bad = |why: &str| Err(Error::Input(format!("-out '{}': {why}", dir.display())));
+    if dir.as_os_str().is_empty() {
+        return bad("the output directory needs a name");
+    }
+    match dir.components().next_back() {
+        Some(std::path::Component::Normal(_)) => Ok(()),
+        _ => bad("must name a directory of its own (not '.', '..' or '/'): the run replaces it whole"),
+    }
+}
+
+/// Why `dir` may not be replaced by a run's result, if it may not: it is a
+/// file, or a non-empty directory that is not a dlsm-petsc result.
+fn replaceable(dir: &Path) -> std::result::Result<(), String> {
+    let meta = match std::fs::symlink_metadata(dir) {
+        Err(_) => return Ok(()),
+        Ok(m) => m,
+    };
+    if !meta.is_dir() {
+        return Err("exists and is not a directory".into());
+    }
+    let mut entries = std::fs::read_dir(dir).map_err(|e| format!("cannot be read: {e}"))?;
+    if entries.next().is_none() || dir.join(MARKER).is_file() || dir.join("summary.json").is_file() {
+        return Ok(());
+    }
+    Err(format!(
+        "is a non-empty directory that is not a dlsm-petsc result (no {MARKER} or summary.json): a run replaces its output directory whole, so give a new or empty directory"
+    ))
+}
+
+/// Fault injection for the tests (`DLSM_FAIL_WRITE=R:N`: the N-th file that
+/// rank R opens for writing fails; `N` alone means rank 0).
+fn injected_failure(path: &Path) -> std::io::Result<()> {
+    static WRITES: AtomicUsize = AtomicUsize::new(0);
+    let n = WRITES.fetch_add(1, Ordering::SeqCst) + 1;
+    let Ok(spec) = std::env::var("DLSM_FAIL_WRITE") else {
+        return Ok(());
+    };
+    let (rank, at) = spec.split_once(':').unwrap_or(("0", spec.as_str()));
+    let my_rank = std::env::var("OMPI_COMM_WORLD_RANK")
+        .or_else(|_| std::env::var("PMI_RANK"))
+        .unwrap_or_else(|_| "0".into());
+    if rank.trim() == my_rank && at.trim().parse::<usize>().ok() == Some(n) {
+        return Err(std::io::Error::other(format!(
+            "injected write failure #{n} (DLSM_FAIL_WRITE={spec}) at {}",
+            path.display()
+        )));
+    }
+    Ok(())
+}
+
+/// Creates `path` for writing, fills it with `f`, flushes and syncs it.
+fn write_file(path: &Path, f: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> std::io::Result<()> {
+    injected_failure(path)?;
+    let file = File::create(path)?;
+    let mut w = BufWriter::new(file);
+    f(&mut w)?;
+    w.flush()?;
+    w.into_inner().map_err(|e| e.into_error())?.sync_all()
+}
+
+/// Writes one file completely under a temporary name in its directory, then
+/// renames it into place (a lone file, such as a plot).
+pub fn write_file_atomic(path: &Path, f: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> Result<()> {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .ok_or_else(|| Error::Input(format!("{}: not a file name", path.display())))?;
+    let tmp = path.with_file_name(format!(".{name}.tmp"));
+    let err = |e: std::io::Error| Error::Output(format!("{}: {e}", path.display()));
+    let r = write_file(&tmp, f).and_then(|()| std::fs::rename(&tmp, path));
+    if r.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    r.map_err(err)
+}
+
+/// The work directory that a signal must clean up: (path, this process
+/// owns it (rank 0), it holds a checkpoint to keep).
+static ACTIVE: Mutex<Option<(PathBuf, bool, bool)>> = Mutex::new(None);
+
+fn set_active(v: Option<(PathBuf, bool, bool)>) {
+    if let Ok(mut a) = ACTIVE.lock() {
+        *a = v;
+    }
+}
+
+/// On SIGINT, SIGTERM or SIGHUP: remove the run's work directory (or, if it
+/// holds a checkpoint, everything in it but the checkpoint and its frames),
+/// say so on rank 0, and exit with 128 + the signal number.
+pub fn install_signal_cleanup(rank: usize) {
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+    let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP]) else {
+        return;
+    };
+    std::thread::spawn(move || {
+        if let Some(sig) = signals.forever().next() {
+            // Every rank cleans (mpirun kills the others as soon as one
+            // exits, so rank 0 may not get the time); what is kept is the
+            // checkpoint, if one was written.
+            let active = ACTIVE.lock().ok().and_then(|a| a.clone());
+            if let Some((work, _, _)) = active {
+                let keep = work.join(CHECKPOINT).is_file();
+                abandon(&work, keep);
+                if rank == 0 {
+                    if keep {
+                        let dir = work.to_string_lossy();
+                        eprintln!(
+                            "dlsm-petsc: interrupted (signal {sig}); the checkpoint is kept in {}: continue with -restart {}",
+                            work.display(),
+                            dir.strip_suffix(".partial").unwrap_or(&dir)
+                        );
+                    } else {
+                        eprintln!("dlsm-petsc: interrupted (signal {sig}); no result was written");
+                    }
+                }
+            }
+            signal_hook::low_level::exit(128 + sig);
+        }
+    });
+}
+
+/// Removes a failed run's work directory; with `keep` (it holds a
+/// checkpoint), only what a restart cannot use: everything but the
+/// checkpoint, the frames and the lock, and any temporary file.
+fn abandon(work: &Path, keep: bool) {
+    if !keep {
+        let _ = std::fs::remove_dir_all(work);
+        return;
+    }
+    let Ok(entries) = std::fs::read_dir(work) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let p = e.path();
+        if name == "frames" {
+            if let Ok(frames) = std::fs::read_dir(&p) {
+                for f in frames.flatten() {
+                    if !f.file_name().to_string_lossy().ends_with(".vtu") {
+                        let _ = std::fs::remove_file(f.path());
+                    }
+                }
+            }
+        } else if name != CHECKPOINT && name != ".lock" {
+            if p.is_dir() {
+                let _ = std::fs::remove_dir_all(&p);
+            } else {
+                let _ = std::fs::remove_file(&p);
+            }
+        }
+    }
+}
+
+/// A run's output, written into its work directory `DIR.partial` and
+/// swapped in for `DIR` whole by [`Staged::commit`].
+///
+/// Rank 0 owns the work directory: it checks that `DIR` may be replaced
+/// (absent, empty, or a dlsm-petsc result), takes a lock in the work
+/// directory (two runs cannot write the same result at once), clears what a
+/// stopped run left there (unless this run restarts from its checkpoint),
+/// and on failure or a signal removes it again. Every rank writes its own
+/// files into it. A directory that holds a checkpoint survives a failure or
+/// a signal with just the checkpoint and its frames, for `-restart`.
 #[derive(Debug)]
 pub struct Staged {
     dir: PathBuf,
-    files: Vec<(PathBuf, PathBuf)>,
+    work: PathBuf,
+    owner: bool,
+    lock: Option<File>,
+    written: Vec<PathBuf>,
+    keep: bool,
     committed: bool,
 }
 
 impl Staged {
-    /// Creates `dir` if needed and checks that it can be written.
-    pub fn new(dir: &Path) -> Result<Staged> {
-        std::fs::create_dir_all(dir).map_err(|e| {
-            Error::Input(format!(
-                "-out {}: cannot create the output directory: {e}",
-                dir.display()
-            ))
-        })?;
-        let probe = dir.join(".dlsm-petsc-write-test");
-        File::create(&probe)
+    /// Collective: prepares the output of a run into `dir` (see [`Staged`]).
+    /// With `restart`, the work directory must hold a stopped run's
+    /// checkpoint, and it and the frames are kept.
+    pub fn open(world: &SimpleCommunicator, dir: &Path, restart: bool) -> Result<Staged> {
+        let rank = world.rank() as usize;
+        let work = work_dir(dir);
+        let mut staged = Staged {
+            dir: dir.to_path_buf(),
+            work: work.clone(),
+            owner: rank == 0,
+            lock: None,
+            written: Vec::new(),
+            keep: restart,
+            committed: false,
+        };
+        let prepared = if rank == 0 {
+            staged.prepare(restart)
+        } else {
+            Ok(())
+        };
+        agree(world, prepared)?;
+        // Every rank writes into it: check that each can (a probe of its own).
+        let probe = work.join(format!(".probe-{rank}"));
+        let probed = File::create(&probe)
             .and_then(|_| std::fs::remove_file(&probe))
             .map_err(|e| {
                 Error::Input(format!(
                     "-out {}: the output directory is not writable: {e}",
                     dir.display()
                 ))
-            })?;
-        Ok(Staged {
-            dir: dir.to_path_buf(),
-            files: Vec::new(),
-            committed: false,
-        })
+            });
+        agree(world, probed)?;
+        set_active(Some((work, staged.owner, restart)));
+        Ok(staged)
     }
 
-    /// Writes `name` (temporarily as `.name.tmp`) with `f`.
-    pub fn write(&mut self, name: &str, f: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> Result<()> {
-        let (tmp, fin) = self.paths(name);
-        let err = |e: std::io::Error| Error::Output(format!("{}: {e}", fin.display()));
-        let file = File::create(&tmp).map_err(err)?;
-        let mut w = BufWriter::new(file);
-        f(&mut w).map_err(err)?;
-        w.flush().map_err(err)?;
-        w.into_inner()
-            .map_err(|e| err(e.into_error()))?
-            .sync_all()
-            .map_err(err)?;
-        self.files.push((tmp, fin));
+    /// Rank 0's part of [`Staged::open`].
+    fn prepare(&mut self, restart: bool) -> Result<()> {
+        check_out_path(&self.dir)?;
+        let (dir, work) = (&self.dir, &self.work);
+        let input = |m: String| Error::Input(format!("-out {}: {m}", dir.display()));
+        replaceable(dir).map_err(input)?;
+        if restart && !work.join(CHECKPOINT).is_file() {
+            return Err(Error::Input(if dir.join(CHECKPOINT).is_file() {
+                format!(
+                    "-restart {}: that run finished (its result is complete); there is nothing to continue",
+                    dir.display()
+                )
+            } else {
+                format!(
+                    "-restart {}: no stopped run to continue (no {})",
+                    dir.display(),
+                    work.join(CHECKPOINT).display()
+                )
+            }));
+        }
+        std::fs::create_dir_all(work).map_err(|e| {
+            input(format!(
+                "cannot create the work directory {}: {e}",
+                work.display()
+            ))
+        })?;
+        let lock = File::options()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(work.join(".lock"))
+            .map_err(|e| input(format!("the output directory is not writable: {e}")))?;
+        if lock.try_lock().is_err() {
+            return Err(input(format!(
+                "another dlsm-petsc run is writing this result (its work directory {} is locked)",
+                work.display()
+            )));
+        }
+        self.lock = Some(lock);
+        // What a stopped run left behind (its checkpoint and frames only if
+        // this run continues it).
+        abandon(work, true);
+        if !restart {
+            let _ = std::fs::remove_file(work.join(CHECKPOINT));
+            let _ = std::fs::remove_dir_all(work.join("frames"));
+        }
+        set_active(Some((work.clone(), true, restart)));
         Ok(())
+    }
+
+    /// The work directory (where a restart finds its checkpoint).
+    pub fn work_dir(&self) -> &Path {
+        &self.work
+    }
+
+    /// The result directory.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// Writes `name` (a path relative to the result directory; its parent
+    /// directories are created) with `f`.
+    pub fn write(&mut self, name: &str, f: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> Result<()> {
+        let path = self.work.join(name);
+        let shown = self.dir.join(name);
+        let err = |e: std::io::Error| Error::Output(format!("{}: {e}", shown.display()));
+        // Subdirectories only: a work directory removed by a signal is
+        // not made again.
+        if let Some(parent) = path.parent().filter(|p| *p != self.work) {
+            if let Err(e) = std::fs::create_dir(parent) {
+                if e.kind() != std::io::ErrorKind::AlreadyExists {
+                    return Err(err(e));
+                }
+            }
+        }
+        self.written.push(path.clone());
+        write_file(&path, f).map_err(err)
     }
 
     /// Writes `name` as pretty-printed JSON.
@@ -94,42 +361,109 @@ impl Staged {
         })
     }
 
-    /// The staged (temporary) path and final path of `name`, as
-    /// [`Staged::write`] names them.
-    pub fn paths(&self, name: &str) -> (PathBuf, PathBuf) {
-        (self.dir.join(format!(".{name}.tmp")), self.dir.join(name))
+    /// Writes the checkpoint: a new file renamed over the old one, so that a
+    /// run killed at any moment leaves a complete checkpoint. From now on a
+    /// failure or a signal keeps it (and the frames) in the work directory.
+    pub fn write_checkpoint(&mut self, value: &impl serde::Serialize) -> Result<()> {
+        let fin = self.work.join(CHECKPOINT);
+        let tmp = self.work.join(format!(".{CHECKPOINT}.tmp"));
+        let err = |e: std::io::Error| Error::Output(format!("{}: {e}", fin.display()));
+        let r = write_file(&tmp, |w| {
+            serde_json::to_writer(&mut *w, value).map_err(std::io::Error::from)
+        })
+        .and_then(|()| std::fs::rename(&tmp, &fin));
+        if r.is_err() {
+            let _ = std::fs::remove_file(&tmp);
+        }
+        r.map_err(err)?;
+        self.keep = true;
+        set_active(Some((self.work.clone(), self.owner, true)));
+        Ok(())
     }
 
-    /// Hands the staged files over to another `Staged` (rank 0's, which
-    /// renames them with its own): they are no longer removed on drop.
+    /// This rank's files are done and complete: rank 0 commits them with
+    /// its own (call after every rank agreed that its files were written).
     pub fn release(mut self) {
         self.committed = true;
+        set_active(None);
     }
 
-    /// Takes over a file staged by another process as `name` (see
-    /// [`Staged::release`]): renamed on commit, removed on drop.
-    pub fn adopt(&mut self, name: &str) {
-        let p = self.paths(name);
-        self.files.push(p);
-    }
-
-    /// Renames every staged file into place.
+    /// Rank 0, after every rank agreed that its files were written: marks
+    /// the work directory as a complete result and swaps it in for the
+    /// result directory (the old result, if any, removed). Returns the
+    /// files of the result.
     pub fn commit(mut self) -> Result<Vec<PathBuf>> {
-        let mut out = Vec::new();
-        for (tmp, fin) in &self.files {
-            std::fs::rename(tmp, fin).map_err(|e| Error::Output(format!("{}: {e}", fin.display())))?;
-            out.push(fin.clone());
+        let out = |m: String| Error::Output(format!("{}: {m}", self.dir.display()));
+        write_file(&self.work.join(MARKER), |w| {
+            writeln!(
+                w,
+                "a dlsm-petsc result: the next run into this directory replaces it whole"
+            )
+        })
+        .map_err(|e| out(e.to_string()))?;
+        let _ = std::fs::remove_file(self.work.join(".lock"));
+        let _ = std::fs::remove_file(self.work.join(CHECKPOINT).with_extension("json.tmp"));
+        let old = self.dir.with_file_name(format!(
+            "{}.replaced-{}",
+            self.dir
+                .file_name()
+                .map(|n| n.to_string_lossy())
+                .unwrap_or_default(),
+            std::process::id()
+        ));
+        let had_old = self.dir.exists();
+        if had_old {
+            std::fs::rename(&self.dir, &old)
+                .map_err(|e| out(format!("cannot move the old result aside: {e}")))?;
+        }
+        if let Err(e) = std::fs::rename(&self.work, &self.dir) {
+            if had_old {
+                let _ = std::fs::rename(&old, &self.dir);
+            }
+            return Err(out(format!("cannot move the new result into place: {e}")));
         }
         self.committed = true;
-        Ok(out)
+        set_active(None);
+        if had_old {
+            let _ = std::fs::remove_dir_all(&old);
+        }
+        let mut files = Vec::new();
+        list_files(&self.dir, &mut files);
+        files.retain(|f| f.file_name().is_some_and(|n| n != MARKER));
+        Ok(files)
+    }
+}
+
+/// Every regular file under `dir`, recursively.
+fn list_files(dir: &Path, out: &mut Vec<PathBuf>) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.flatten() {
+        let p = e.path();
+        if p.is_dir() {
+            list_files(&p, out);
+        } else {
+            out.push(p);
+        }
     }
 }
 
 impl Drop for Staged {
     fn drop(&mut self) {
-        if !self.committed {
-            for (tmp, _) in &self.files {
-                let _ = std::fs::remove_file(tmp);
+        if self.committed {
+            return;
+        }
+        if self.owner {
+            // Only the run that holds the lock cleans the work directory.
+            if self.lock.is_some() {
+                set_active(None);
+                abandon(&self.work, self.keep);
+            }
+        } else {
+            set_active(None);
+            for p in &self.written {
+                let _ = std::fs::remove_file(p);
             }
         }
     }

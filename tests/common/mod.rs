@@ -11,22 +11,49 @@ pub const BIN: &str = env!("CARGO_BIN_EXE_dlsm-petsc");
 pub fn out_dir(name: &str) -> PathBuf {
     let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
     let _ = std::fs::remove_dir_all(&d);
+    let _ = std::fs::remove_dir_all(d.with_file_name(format!("{name}.partial")));
     d
 }
 
-/// Runs the program on `np` ranks with `args`.
-pub fn run(np: usize, args: &[&str]) -> Output {
-    let mut cmd = if np == 1 {
-        Command::new(BIN)
-    } else {
-        let mut c = Command::new("mpirun");
-        c.args(["--oversubscribe", "-n", &np.to_string(), BIN]);
-        c
-    };
-    cmd.args(args)
+/// Seconds after which a test run counts as hung and is killed (exit code
+/// 124): a hang fails its test instead of stalling CI.
+/// `DLSM_TEST_TIMEOUT` overrides.
+pub fn timeout_seconds() -> u64 {
+    std::env::var("DLSM_TEST_TIMEOUT")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(600)
+}
+
+/// The command that runs the program on `np` ranks under `timeout`, with
+/// the environment variables `env` (mpirun passes them on to every rank).
+pub fn command(np: usize, env: &[(&str, &str)]) -> Command {
+    let mut c = Command::new("timeout");
+    c.args(["-k", "10", &timeout_seconds().to_string()]);
+    if np > 1 {
+        c.args(["mpirun", "--oversubscribe", "-n", &np.to_string()]);
+        for (k, _) in env {
+            c.args(["-x", k]);
+        }
+    }
+    c.arg(BIN)
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
         .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        .envs(env.iter().copied());
+    c
+}
+
+/// Runs the program on `np` ranks with `args` (under a timeout: exit code
+/// 124 means it hung).
+pub fn run(np: usize, args: &[&str]) -> Output {
+    run_env(np, args, &[])
+}
+
+/// As [`run`] with environment variables for every rank.
+pub fn run_env(np: usize, args: &[&str], env: &[(&str, &str)]) -> Output {
+    command(np, env)
+        .args(args)
         .output()
         .expect("cannot start dlsm-petsc")
 }

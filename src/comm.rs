@@ -1,0 +1,137 @@
+//! The collective error boundary: how the ranks of a run agree that a step
+//! succeeded, and how a run ends on every rank with one message and one exit
+//! code, whatever failed where.
+//!
+//! Two rules keep a run from hanging:
+//! - every step that one rank does alone (rank 0's files, a rank's own piece
+//!   of the output, a rank's share of the set-up) ends in [`agree`] before
+//!   anyone enters the next collective: if it failed anywhere, every rank
+//!   leaves with the error of the lowest failing rank;
+//! - every rank ends the run in [`Exit::finish`], on a communicator of its
+//!   own, with a non-blocking reduction. A rank that failed waits there a
+//!   bounded time for the others; if they do not come (they are blocked in a
+//!   collective the failed rank will never enter: a bug, or a failure that
+//!   was not agreed), it prints its own error and aborts the whole job with
+//!   its exit code instead of letting the job hang.
+
+use crate::error::{Error, Result};
+use mpi::collective::SystemOperation;
+use mpi::topology::SimpleCommunicator;
+use mpi::traits::*;
+use std::time::{Duration, Instant};
+
+/// How long a failed rank waits in [`Exit::finish`] for the others before it
+/// aborts the job (seconds; `DLSM_EXIT_TIMEOUT` overrides).
+pub const EXIT_TIMEOUT_SECONDS: f64 = 30.0;
+
+/// Collective: if `r` failed on any rank, every rank returns the error of
+/// the lowest failing rank (its exit code and message broadcast from it, the
+/// message prefixed with `rank N:` for N > 0), so that rank 0 reports it
+/// and all ranks stop together. Every rank must call it at the same point.
+pub fn agree<T>(world: &SimpleCommunicator, r: Result<T>) -> Result<T> {
+    let rank = world.rank();
+    let ranks = world.size();
+    let me = if r.is_err() { rank } else { ranks };
+    let mut first = 0i32;
+    world.all_reduce_into(&me, &mut first, SystemOperation::min());
+    if first == ranks {
+        return r;
+    }
+    let (code, msg) = match &r {
+        Err(e) if rank == first => (e.exit_code(), tagged(first, &e.to_string())),
+        _ => (0, String::new()),
+    };
+    let (code, msg) = broadcast_error(world, first, code, msg);
+    Err(Error::from_code(code, msg))
+}
+
+/// `msg` as rank `rank` reports it.
+fn tagged(rank: i32, msg: &str) -> String {
+    if rank == 0 || msg.starts_with("rank ") {
+        msg.to_string()
+    } else {
+        format!("rank {rank}: {msg}")
+    }
+}
+
+/// Collective: rank `root`'s `(code, msg)` on every rank.
+fn broadcast_error(world: &SimpleCommunicator, root: i32, mut code: i32, msg: String) -> (i32, String) {
+    let mut bytes = msg.into_bytes();
+    let root = world.process_at_rank(root);
+    let mut len = bytes.len() as u64;
+    root.broadcast_into(&mut code);
+    root.broadcast_into(&mut len);
+    bytes.resize(len as usize, 0);
+    root.broadcast_into(&mut bytes[..]);
+    (code, String::from_utf8_lossy(&bytes).into_owned())
+}
+
+/// The end of a run on every rank (see the module's documentation).
+pub struct Exit {
+    comm: SimpleCommunicator,
+    timeout: Duration,
+}
+
+impl Exit {
+    /// Collective: a communicator of its own for the final agreement, so
+    /// that it never matches a collective of the run that a rank is still
+    /// blocked in.
+    pub fn new(world: &SimpleCommunicator) -> Exit {
+        let timeout = std::env::var("DLSM_EXIT_TIMEOUT")
+            .ok()
+            .and_then(|v| v.trim().parse::<f64>().ok())
+            .filter(|t| *t > 0.0 && t.is_finite())
+            .unwrap_or(EXIT_TIMEOUT_SECONDS);
+        Exit {
+            comm: world.duplicate(),
+            timeout: Duration::from_secs_f64(timeout),
+        }
+    }
+
+    /// Every rank ends here with its outcome; returns the exit code (the
+    /// same on every rank) after rank 0 printed the error of the lowest
+    /// failing rank. A failed rank whose peers do not arrive within the
+    /// timeout prints its own error and aborts the job with its code.
+    pub fn finish(&self, outcome: Result<()>) -> i32 {
+        let rank = self.comm.rank();
+        let ranks = self.comm.size();
+        let me = if outcome.is_err() { rank } else { ranks };
+        let mut first = ranks;
+        mpi::request::scope(|scope| {
+            let mut req = self
+                .comm
+                .immediate_all_reduce_into(scope, &me, &mut first, SystemOperation::min());
+            let t0 = Instant::now();
+            loop {
+                match req.test() {
+                    Ok(_) => return,
+                    Err(r) => req = r,
+                }
+                if let Err(e) = &outcome {
+                    if t0.elapsed() > self.timeout {
+                        eprintln!(
+                            "dlsm-petsc: error: {}\ndlsm-petsc: the other ranks did not reach the end of the run within {:.0} s (see DLSM_EXIT_TIMEOUT): aborting the job",
+                            tagged(rank, &e.to_string()),
+                            self.timeout.as_secs_f64()
+                        );
+                        // The request stays pending: the job ends here.
+                        self.comm.abort(e.exit_code());
+                    }
+                }
+                std::thread::sleep(Duration::from_millis(1));
+            }
+        });
+        if first == ranks {
+            return 0;
+        }
+        let (code, msg) = match &outcome {
+            Err(e) if rank == first => (e.exit_code(), tagged(first, &e.to_string())),
+            _ => (0, String::new()),
+        };
+        let (code, msg) = broadcast_error(&self.comm, first, code, msg);
+        if rank == 0 {
+            eprintln!("dlsm-petsc: error: {msg}");
+        }
+        code
+    }
+}
