@@ -34,45 +34,116 @@ pub use options::Options;
 pub use vec::{PVec, Scatter};
 
 use std::ffi::{CStr, CString};
-use std::os::raw::{c_char, c_int};
+use std::os::raw::{c_char, c_int, c_void};
+use std::sync::Mutex;
 
 // The code assumes Debian's configuration; build.rs checks petscconf.h, and
 // these assertions check what bindgen produced from it.
 const _: () = assert!(std::mem::size_of::<sys::PetscInt>() == 4);
 const _: () = assert!(std::mem::size_of::<sys::PetscScalar>() == 8);
 
-/// A failed PETSc call: the function, its error code and PETSc's text for it.
+/// A failed PETSc call: the function, its error code and PETSc's message.
 #[derive(Debug, Clone, thiserror::Error)]
-#[error("PETSc error {code} in {function}: {message}")]
+#[error("PETSc error {code} in {function}{}: {message}", origin_text(.function, .origin))]
 pub struct PetscError {
     /// PETSc's error code (`PetscErrorCode`).
     pub code: i32,
     /// The C function that returned it.
     pub function: &'static str,
-    /// PETSc's message for the code.
+    /// The PETSc function that detected the error (may be `function`
+    /// itself or one it called; empty if unknown).
+    pub origin: String,
+    /// PETSc's message: the text the detecting function gave (e.g. "Unable
+    /// to find requested KSP type bogus"), or the code's generic text.
     pub message: String,
+}
+
+fn origin_text(function: &str, origin: &str) -> String {
+    if origin.is_empty() || origin == function {
+        String::new()
+    } else {
+        format!(" (from {origin})")
+    }
 }
 
 /// Result of a PETSc call.
 pub type Result<T> = std::result::Result<T, PetscError>;
 
-/// Turns a PETSc error code into a `Result`.
+/// The message and function of the last error PETSc detected (its
+/// `PETSC_ERROR_INITIAL` call of the error handler), taken by [`check`].
+static LAST_ERROR: Mutex<Option<(String, String)>> = Mutex::new(None);
+
+/// Our PETSc error handler: records the first message of an error (the one
+/// that says what went wrong, e.g. "Unable to find requested KSP type
+/// bogus") instead of printing PETSc's traceback, and returns the code so
+/// that the error propagates to [`check`], which puts the message into the
+/// [`PetscError`]. It must not unwind into C: nothing here panics (a
+/// poisoned lock is skipped).
+unsafe extern "C" fn record_error(
+    _comm: sys::MPI_Comm,
+    _line: c_int,
+    func: *const c_char,
+    _file: *const c_char,
+    code: sys::PetscErrorCode,
+    kind: sys::PetscErrorType,
+    message: *const c_char,
+    _ctx: *mut c_void,
+) -> sys::PetscErrorCode {
+    if kind == sys::PETSC_ERROR_INITIAL {
+        let text = from_cstr(message).trim().to_string();
+        let func = from_cstr(func);
+        if let Ok(mut last) = LAST_ERROR.lock() {
+            *last = Some((func, text));
+        }
+    }
+    code
+}
+
+/// Installs [`record_error`] as PETSc's error handler. Called before
+/// `PetscInitialize` so that errors inside it (an unreadable
+/// `-options_file`) are recorded too.
+fn install_error_handler() -> Result<()> {
+    // SAFETY: the handler has PETSc's signature and lives for the whole
+    // program; PETSc copies the pointer into its handler stack.
+    let rc = unsafe { sys::PetscPushErrorHandler(Some(record_error), std::ptr::null_mut()) };
+    if rc != 0 {
+        return Err(PetscError {
+            code: rc,
+            function: "PetscPushErrorHandler",
+            origin: String::new(),
+            message: "cannot install the error handler".into(),
+        });
+    }
+    Ok(())
+}
+
+/// Turns a PETSc error code into a `Result`, with PETSc's own message for
+/// it (recorded by our error handler) or, failing that, the code's text.
 pub(crate) fn check(code: sys::PetscErrorCode, function: &'static str) -> Result<()> {
     if code == 0 {
         return Ok(());
     }
-    let mut text: *const c_char = std::ptr::null();
-    // SAFETY: PetscErrorMessage only writes a pointer to a static string.
-    let rc = unsafe { sys::PetscErrorMessage(code, &mut text, std::ptr::null_mut()) };
-    let message = if rc == 0 && !text.is_null() {
-        // SAFETY: PETSc returned a NUL-terminated static string.
-        unsafe { CStr::from_ptr(text) }.to_string_lossy().into_owned()
-    } else {
-        "unknown error".to_string()
+    let recorded = LAST_ERROR.lock().ok().and_then(|mut l| l.take());
+    let (origin, message) = match recorded {
+        Some((origin, text)) if !text.is_empty() => (origin, text),
+        other => {
+            let origin = other.map(|(o, _)| o).unwrap_or_default();
+            let mut text: *const c_char = std::ptr::null();
+            // SAFETY: PetscErrorMessage only writes a pointer to a static string.
+            let rc = unsafe { sys::PetscErrorMessage(code, &mut text, std::ptr::null_mut()) };
+            let message = if rc == 0 && !text.is_null() {
+                // SAFETY: PETSc returned a NUL-terminated static string.
+                unsafe { CStr::from_ptr(text) }.to_string_lossy().into_owned()
+            } else {
+                format!("error code {code}")
+            };
+            (origin, message)
+        }
     };
     Err(PetscError {
         code,
         function,
+        origin,
         message,
     })
 }
@@ -82,6 +153,7 @@ pub(crate) fn cstring(s: &str, function: &'static str) -> Result<CString> {
     CString::new(s).map_err(|_| PetscError {
         code: 62,
         function,
+        origin: String::new(),
         message: format!("argument {s:?} contains a NUL byte"),
     })
 }
@@ -101,6 +173,7 @@ pub fn to_petsc_int(n: usize) -> Result<sys::PetscInt> {
     sys::PetscInt::try_from(n).map_err(|_| PetscError {
         code: 63,
         function: "to_petsc_int",
+        origin: String::new(),
         message: format!("{n} does not fit a 32-bit PetscInt"),
     })
 }
@@ -133,6 +206,7 @@ impl Petsc {
         let mut argc: c_int = c_int::try_from(args.len()).unwrap_or(c_int::MAX);
         let mut argv_ptr = argv.as_mut_ptr();
         let help = cstring(help, "PetscInitialize")?;
+        install_error_handler()?;
         // SAFETY: argc/argv point to live storage kept in the returned guard.
         let rc = unsafe { sys::PetscInitialize(&mut argc, &mut argv_ptr, std::ptr::null(), help.as_ptr()) };
         // PETSc keeps the help string pointer for -help: leak it deliberately
