@@ -39,8 +39,9 @@ pub fn main_with_args(args: Vec<String>) -> i32 {
     let ranks = world.size() as usize;
     let code = match Petsc::init(&args, &options::help_text()) {
         Err(e) => {
+            let e = options::init_error(e);
             eprintln!("dlsm-petsc: error: {e}");
-            4
+            e.exit_code()
         }
         Ok(petsc) => {
             let r = run(&world, rank, ranks);

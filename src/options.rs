@@ -3,7 +3,7 @@
 //! Raw option values become typed [`Settings`] here, once.
 
 use crate::error::{Error, Result};
-use crate::petsc::Options;
+use crate::petsc::{Options, PetscError};
 use crate::scene::{FractureOverrides, Overrides};
 use std::path::PathBuf;
 
@@ -128,6 +128,150 @@ fn number<T: std::str::FromStr>(name: &str) -> Result<Option<T>> {
     }
 }
 
+/// A boolean value as PETSc spells them: true/false, 1/0, yes/no, on/off
+/// (any case); an empty value (a bare `-name`) is true.
+pub fn parse_bool(v: &str) -> Option<bool> {
+    match v.trim().to_ascii_lowercase().as_str() {
+        "" | "true" | "1" | "yes" | "on" => Some(true),
+        "false" | "0" | "no" | "off" => Some(false),
+        _ => None,
+    }
+}
+
+/// A boolean option, parsed here with PETSc's spellings ([`parse_bool`]).
+fn flag(name: &str) -> Result<Option<bool>> {
+    match opt(name, Options::string(name))? {
+        None => Ok(None),
+        Some(v) => parse_bool(&v).map(Some).ok_or_else(|| {
+            Error::Input(format!(
+                "option {name}: '{v}' is not a boolean (use true or false)"
+            ))
+        }),
+    }
+}
+
+/// A directory option (`-out`, `-restart`): a value is required, and it
+/// must name a directory of its own, not `.`, `..` or `/` (which would put
+/// the results among whatever is there).
+fn directory(name: &str) -> Result<Option<PathBuf>> {
+    let Some(v) = opt(name, Options::string(name))? else {
+        return Ok(None);
+    };
+    if v.trim().is_empty() {
+        return Err(Error::Input(format!(
+            "option {name} needs a directory name (got an empty value)"
+        )));
+    }
+    let p = PathBuf::from(&v);
+    if !p
+        .components()
+        .any(|c| matches!(c, std::path::Component::Normal(_)))
+    {
+        return Err(Error::Input(format!(
+            "option {name}: '{v}' is not a directory of its own: give a new or existing subdirectory such as out/run1"
+        )));
+    }
+    Ok(Some(p))
+}
+
+/// PETSc's special values for a real option (left to PETSc).
+fn petsc_keyword(v: &str) -> bool {
+    matches!(
+        v.trim().to_ascii_uppercase().as_str(),
+        "DEFAULT" | "PETSC_DEFAULT" | "DECIDE" | "PETSC_DECIDE" | "DETERMINE" | "PETSC_DETERMINE"
+    )
+}
+
+/// The option prefixes our solvers read PETSc's options under: the first
+/// solver's (none) and the direct fallback's.
+pub const SOLVER_PREFIXES: [&str; 2] = ["", "fallback_"];
+
+/// Checks the KSP tolerances of the options database the way the scene file
+/// checks `solver.rtol`, before PETSc sees them: `-ksp_rtol` in (0, 1),
+/// `-ksp_atol` >= 0, `-ksp_max_it` >= 0 (also under the `fallback_` prefix).
+pub fn check_solver_options() -> Result<()> {
+    for prefix in SOLVER_PREFIXES {
+        let name = format!("-{prefix}ksp_rtol");
+        if let Some(v) = opt(&name, Options::string(&name))? {
+            if !petsc_keyword(&v) {
+                match v.trim().parse::<f64>() {
+                    Ok(r) if r > 0.0 && r < 1.0 => {}
+                    _ => {
+                        return Err(Error::Input(format!(
+                            "option {name}: the relative tolerance must be in (0, 1) (as the scene's solver.rtol), got '{v}'"
+                        )))
+                    }
+                }
+            }
+        }
+        let name = format!("-{prefix}ksp_atol");
+        if let Some(v) = opt(&name, Options::string(&name))? {
+            if !petsc_keyword(&v) {
+                match v.trim().parse::<f64>() {
+                    Ok(a) if a.is_finite() && a >= 0.0 => {}
+                    _ => {
+                        return Err(Error::Input(format!(
+                            "option {name}: the absolute tolerance must be a finite number >= 0, got '{v}'"
+                        )))
+                    }
+                }
+            }
+        }
+        let name = format!("-{prefix}ksp_max_it");
+        if let Some(v) = opt(&name, Options::string(&name))? {
+            if !petsc_keyword(&v) {
+                match v.trim().parse::<i32>() {
+                    Ok(n) if n >= 0 => {}
+                    _ => {
+                        return Err(Error::Input(format!(
+                            "option {name}: the iteration cap must be an integer >= 0, got '{v}'"
+                        )))
+                    }
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// What a failed `PetscInitialize` means for the user: an unreadable
+/// `-options_file` is bad input (exit 2), anything else a PETSc error.
+pub fn init_error(e: PetscError) -> Error {
+    if let Some(file) = e.message.strip_prefix("Unable to open options file ") {
+        return Error::Input(format!("option -options_file: cannot read {}", file.trim()));
+    }
+    if e.message.starts_with("Missing filename for -options_file") {
+        return Error::Input("option -options_file needs a file name".into());
+    }
+    Error::Petsc(e)
+}
+
+/// A PETSc error raised while it read its options (`KSPSetFromOptions`,
+/// a type set from `-ksp_type` ...) as bad input naming the option, where
+/// PETSc's message says which one (`prefix` is the solver's options prefix).
+pub fn petsc_option_error(e: PetscError, prefix: &str) -> Error {
+    let m = e.message.as_str();
+    let named = [
+        ("requested KSP type", "ksp_type"),
+        ("requested PC type", "pc_type"),
+        ("Unknown Mat type", "mat_type"),
+        ("Could not locate solver type", "pc_factor_mat_solver_type"),
+        ("Could not locate a solver type", "pc_factor_mat_solver_type"),
+        ("requested KSPGuess type", "ksp_guess_type"),
+    ];
+    for (pattern, option) in named {
+        if m.contains(pattern) {
+            return Error::Input(format!("option -{prefix}{option}: PETSc: {m}"));
+        }
+    }
+    if e.function.ends_with("SetFromOptions") {
+        return Error::Input(format!(
+            "a PETSc option (-{prefix}ksp_*, -{prefix}pc_*, ...): PETSc: {m}"
+        ));
+    }
+    Error::Petsc(e)
+}
+
 /// Reads our options.
 pub fn read() -> Result<Settings> {
     let case = opt("-case", Options::string("-case"))?.unwrap_or_else(|| "square_hole".into());
@@ -141,7 +285,7 @@ pub fn read() -> Result<Settings> {
         seed: number::<i64>("-seed")?,
         perturbation: number::<f64>("-perturbation")?,
         springs: opt("-springs", Options::string("-springs"))?,
-        calibrate: opt("-calibrate", Options::bool("-calibrate"))?,
+        calibrate: flag("-calibrate")?,
         supports: opt("-supports", Options::string("-supports"))?,
         fracture: FractureOverrides {
             gamma_t: number::<f64>("-gamma_t")?,
@@ -152,14 +296,11 @@ pub fn read() -> Result<Settings> {
             weibull_seed: number::<i64>("-weibull_seed")?,
             checkpoint_every: number::<i64>("-checkpoint_every")?,
             pc_reuse: number::<i64>("-fracture_pc_reuse")?,
-            full_reassembly: opt(
-                "-fracture_full_reassembly",
-                Options::bool("-fracture_full_reassembly"),
-            )?,
+            full_reassembly: flag("-fracture_full_reassembly")?,
             given: Vec::new(),
         },
     };
-    let restart = opt("-restart", Options::string("-restart"))?.map(PathBuf::from);
+    let restart = directory("-restart")?;
     let mut overrides = overrides;
     for name in [
         "-gamma_t",
@@ -177,7 +318,8 @@ pub fn read() -> Result<Settings> {
             overrides.fracture.given.push(name.to_string());
         }
     }
-    let out = opt("-out", Options::string("-out"))?.map(PathBuf::from);
+    let out = directory("-out")?;
+    check_solver_options()?;
     if case.is_empty() {
         return Err(Error::Input("option -case needs a value".into()));
     }

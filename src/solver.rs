@@ -4,6 +4,7 @@
 //! the PETSc options database. A diverged solve or a NaN is an error.
 
 use crate::error::{Error, Result};
+use crate::options;
 use crate::petsc::{Ksp, Mat, NullSpace, Options, PVec};
 use crate::physics::Springs;
 use serde::Serialize;
@@ -77,6 +78,8 @@ pub const GAMG_DEFAULTS: [(&str, &str); 7] = [
 pub struct LinearSolver {
     ksp: Ksp,
     strategy: Strategy,
+    // The options prefix, for naming an option in errors.
+    prefix: String,
     // Held so that the near-null space outlives the solves that use it.
     _null_space: Option<NullSpace>,
 }
@@ -125,7 +128,12 @@ impl LinearSolver {
         // default preconditioned norm left 1e-5 true residual at rtol 1e-8).
         ksp.set_unpreconditioned_norm()?;
         ksp.set_tolerances(rtol, 10_000)?;
-        ksp.set_from_options()?;
+        // A bad -ksp_type, -pc_type ... fails here: bad input naming the option.
+        let from_options = |ksp: &Ksp| {
+            ksp.set_from_options()
+                .map_err(|e| options::petsc_option_error(e, prefix))
+        };
+        from_options(&ksp)?;
         if ksp.pc_type()? == "gamg" {
             // GAMG as tuned on this matrix (docs/GAMG.md): PETSc 3.18's
             // defaults held up against every change tried, except a coarse
@@ -136,7 +144,7 @@ impl LinearSolver {
             for (k, v) in GAMG_DEFAULTS {
                 Options::set_default(&format!("-{prefix}{k}"), v)?;
             }
-            ksp.set_from_options()?;
+            from_options(&ksp)?;
         }
         let iterative = ksp.ksp_type()? != "preonly";
         if iterative {
@@ -151,6 +159,7 @@ impl LinearSolver {
         Ok(LinearSolver {
             ksp,
             strategy,
+            prefix: prefix.to_string(),
             _null_space: null_space,
         })
     }
@@ -171,7 +180,10 @@ impl LinearSolver {
     pub fn solve(&self, a: &Mat, b: &PVec, x: &PVec) -> Result<SolveInfo> {
         // Set-up (GAMG hierarchy, or the factorization) timed on its own.
         let t = std::time::Instant::now();
-        self.ksp.set_up()?;
+        // A factorization package that does not exist fails here.
+        self.ksp
+            .set_up()
+            .map_err(|e| options::petsc_option_error(e, &self.prefix))?;
         let setup_seconds = t.elapsed().as_secs_f64();
         let rep = self.ksp.solve(b, x)?;
         let ksp_type = self.ksp.ksp_type()?;
@@ -251,11 +263,61 @@ pub fn solve(a: &Mat, b: &PVec, x: &PVec, coords: &PVec, strategy: Strategy, rto
 /// Refuses an indefinite or singular matrix: its LDL^T inertia must have
 /// no negative and no zero eigenvalue. `what` names the material and
 /// lattice in the message.
+///
+/// When the springs have k_s < 0 (the strategy is the direct solver) the
+/// outcome is stated on rank 0, once per `what`: the inertia found, or that
+/// the solver options in use gave none, so definiteness was not checked.
 pub fn check_definite(info: &SolveInfo, what: &str) -> Result<()> {
-    match info.inertia {
-        Some((neg, zero, _)) if neg > 0 || zero > 0 => Err(Error::Numerical(format!(
-            "the stiffness matrix is not positive definite ({neg} negative and {zero} zero eigenvalues after the boundary conditions): this lattice cannot represent {what} stably; no result was written"
-        ))),
-        _ => Ok(()),
+    if let Some((neg, zero, _)) = info.inertia {
+        if neg > 0 || zero > 0 {
+            return Err(Error::Numerical(format!(
+                "the stiffness matrix is not positive definite ({neg} negative and {zero} zero eigenvalues after the boundary conditions): this lattice cannot represent {what} stably; no result was written"
+            )));
+        }
     }
+    if info.strategy == Strategy::MumpsCholesky {
+        if let Some(note) = definiteness_note(info, what) {
+            say_once(&note);
+        }
+    }
+    Ok(())
+}
+
+/// The statement [`check_definite`] prints for a k_s < 0 solve that passed.
+pub fn definiteness_note(info: &SolveInfo, what: &str) -> Option<String> {
+    if info.strategy != Strategy::MumpsCholesky {
+        return None;
+    }
+    if info.fallback.is_some() {
+        let (neg, zero, pos) = info.inertia?;
+        return Some(format!(
+            "dlsm-petsc: the direct fallback's MUMPS LDL^T inertia: {neg} negative, {zero} zero, {pos} positive eigenvalues: the stiffness matrix is positive definite"
+        ));
+    }
+    Some(match info.inertia {
+        Some((neg, zero, pos)) => format!(
+            "dlsm-petsc: k_s < 0 for {what}: MUMPS LDL^T inertia {neg} negative, {zero} zero, {pos} positive eigenvalues: the stiffness matrix is positive definite"
+        ),
+        None => format!(
+            "dlsm-petsc: warning: k_s < 0 for {what}, but the solver in use ({} + {}) reports no inertia: whether the stiffness matrix is positive definite was not checked",
+            info.ksp_type, info.pc_type
+        ),
+    })
+}
+
+/// Prints `line` on rank 0 unless it was printed before (a fracture run
+/// checks every step).
+fn say_once(line: &str) {
+    use mpi::traits::Communicator;
+    static SAID: std::sync::Mutex<Vec<String>> = std::sync::Mutex::new(Vec::new());
+    if mpi::topology::SimpleCommunicator::world().rank() != 0 {
+        return;
+    }
+    if let Ok(mut said) = SAID.lock() {
+        if said.iter().any(|s| s == line) {
+            return;
+        }
+        said.push(line.to_string());
+    }
+    println!("{line}");
 }
