@@ -234,6 +234,24 @@ pub fn check_solver_options() -> Result<()> {
     Ok(())
 }
 
+/// `-mat_type` other than AIJ is refused: the lattice's stiffness rows are
+/// handed to PETSc as AIJ arrays (MatCreateMPIAIJWithSplitArrays, no
+/// conversion), and the FEM matrix, though it reads `-mat_type`, fails as
+/// BAIJ (no graph for GAMG) and as SBAIJ (it sets both triangles).
+pub fn check_matrix_type() -> Result<()> {
+    if let Some(t) = opt("-mat_type", Options::string("-mat_type"))? {
+        if !matches!(
+            t.trim().to_ascii_lowercase().as_str(),
+            "aij" | "mpiaij" | "seqaij"
+        ) {
+            return Err(Error::Input(format!(
+                "option -mat_type: '{t}' is not supported: the stiffness matrix is always AIJ (the lattice's rows are handed to PETSc as AIJ arrays; BAIJ has no graph for GAMG, SBAIJ keeps one triangle)"
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// What a failed `PetscInitialize` means for the user: an unreadable
 /// `-options_file` is bad input (exit 2), anything else a PETSc error.
 pub fn init_error(e: PetscError) -> Error {
@@ -320,6 +338,7 @@ pub fn read() -> Result<Settings> {
     }
     let out = directory("-out")?;
     check_solver_options()?;
+    check_matrix_type()?;
     if case.is_empty() {
         return Err(Error::Input("option -case needs a value".into()));
     }
@@ -340,4 +359,22 @@ pub fn help_text() -> String {
     s.push_str("Solver options are PETSc's: -ksp_type, -pc_type, -pc_factor_mat_solver_type, -ksp_rtol,\n");
     s.push_str("-ksp_monitor, -ksp_view, -log_view, -options_file FILE, ... (listed below by PETSc).\n");
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_bool;
+
+    #[test]
+    fn booleans_as_petsc_spells_them() {
+        for t in ["", "true", "TRUE", "1", "yes", "Yes", "on", "ON"] {
+            assert_eq!(parse_bool(t), Some(true), "{t}");
+        }
+        for f in ["false", "False", "0", "no", "NO", "off", "Off"] {
+            assert_eq!(parse_bool(f), Some(false), "{f}");
+        }
+        for bad in ["maybe", "2", "t", "y", "truee"] {
+            assert_eq!(parse_bool(bad), None, "{bad}");
+        }
+    }
 }

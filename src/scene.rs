@@ -344,6 +344,8 @@ struct RawScene {
     model: Option<String>,
     #[serde(default)]
     supports: Option<String>,
+    #[serde(default)]
+    support_variants: Option<Vec<String>>,
     material: RawMaterial,
     lattice: RawLattice,
     geometry: RawGeometry,
@@ -476,6 +478,12 @@ struct RawSolver {
     rtol: Option<f64>,
 }
 
+/// Accepted Young's modulus (MPa): measured on square_hole, E from 1e-10
+/// to 1e100 solves as at 1e3 (same iterations), 1e-15 needs 7x the
+/// iterations, 1e-50 gives a NaN stiffness matrix and 1e200 stalls CG; the
+/// range keeps a wide margin and covers real solids in MPa (and in GPa).
+pub const E_RANGE: (f64, f64) = (1e-9, 1e12);
+
 /// Directories searched for `-case NAME`: `$DLSM_MESHES`, `./meshes`, and
 /// the source tree's `meshes/`.
 pub fn scene_dirs() -> Vec<PathBuf> {
@@ -554,9 +562,32 @@ pub fn parse(text: &str, path: &Path, ov: &Overrides) -> Result<Scene> {
         ),
     };
 
+    if !is_file_name(&raw.name) {
+        return Err(bad(
+            "name",
+            format!(
+                "{:?} must be a plain file name (letters, digits, '_', '-', '.', not starting with '.'): the default output directory is out/NAME",
+                raw.name
+            ),
+        ));
+    }
+
     let e = ov.e.unwrap_or(raw.material.e);
+    let e_from = if ov.e.is_some() { " (option -E)" } else { "" };
     if !(e.is_finite() && e > 0.0) {
-        return Err(bad("material.E", format!("Young's modulus must be > 0, got {e}")));
+        return Err(bad(
+            "material.E",
+            format!("Young's modulus{e_from} must be > 0, got {e}"),
+        ));
+    }
+    if !(E_RANGE.0..=E_RANGE.1).contains(&e) {
+        return Err(bad(
+            "material.E",
+            format!(
+                "Young's modulus{e_from} must be in [{:e}, {:e}] MPa, got {e:e}: the stiffness scales with E and the displacements with 1/E, and far outside this range the solve breaks down in double precision (E = 1e-50 gives a NaN stiffness matrix, 1e-300 underflows GAMG's eigenvalue estimate, 1e200 stalls CG)",
+                E_RANGE.0, E_RANGE.1
+            ),
+        ));
     }
     let nu = ov.nu.unwrap_or(raw.material.nu);
     if !(nu.is_finite() && nu > -1.0 && nu < 0.5) {
@@ -673,33 +704,79 @@ pub fn parse(text: &str, path: &Path, ov: &Overrides) -> Result<Scene> {
             if h > feature * (1.0 + 1e-9) {
                 return Err(bad(
                     "lattice.h",
-                    format!("h = {h} is larger than the smallest feature of the geometry ({feature}); the lattice could not resolve it"),
+                    format!("h = {h:?} is larger than the smallest feature of the geometry ({feature}); the lattice could not resolve it"),
                 ));
             }
             if dom.area() / (h * h) > 5e8 {
                 return Err(bad(
                     "lattice.h",
-                    format!("h = {h} would need more than 5e8 particles"),
+                    format!("h = {h:?} would need more than 5e8 particles"),
                 ));
             }
             Geometry::Generated(dom)
         }
     };
 
-    // Support variants: bcs tagged `supports = "NAME"` apply only when that
-    // variant is selected; untagged bcs always apply.
-    let mut variants: Vec<String> = raw.bc.iter().filter_map(|b| b.supports.clone()).collect();
-    variants.sort();
-    variants.dedup();
-    let supports = match ov.supports.clone().or(raw.supports.clone()) {
+    // Support variants: the scene declares them once (`support_variants`);
+    // bcs tagged `supports = "NAME"` apply only when that variant is
+    // selected, untagged bcs always. A tag or a selection that names no
+    // declared variant is an error, so a misspelling cannot become a new,
+    // silently empty variant.
+    let variants: Vec<String> = raw.support_variants.clone().unwrap_or_default();
+    for (k, v) in variants.iter().enumerate() {
+        if !is_plain_name(v) {
+            return Err(bad(
+                &format!("support_variants[{k}]"),
+                format!("'{v}' must be letters, digits, '_' or '-'"),
+            ));
+        }
+        if variants[..k].contains(v) {
+            return Err(bad(
+                &format!("support_variants[{k}]"),
+                format!("'{v}' listed twice"),
+            ));
+        }
+    }
+    for (k, b) in raw.bc.iter().enumerate() {
+        let Some(tag) = &b.supports else { continue };
+        if variants.is_empty() {
+            return Err(bad(
+                &format!("bc[{k}].supports"),
+                format!("tag '{tag}', but the scene declares no support_variants: list every variant at the top level, e.g. support_variants = [\"{tag}\", ...]"),
+            ));
+        }
+        if !variants.contains(tag) {
+            return Err(bad(
+                &format!("bc[{k}].supports"),
+                format!(
+                    "'{tag}' is not a declared support variant (support_variants: {})",
+                    variants.join(", ")
+                ),
+            ));
+        }
+    }
+    for (k, v) in variants.iter().enumerate() {
+        if !raw.bc.iter().any(|b| b.supports.as_ref() == Some(v)) {
+            return Err(bad(
+                &format!("support_variants[{k}]"),
+                format!("variant '{v}' is declared, but no [[bc]] is tagged supports = \"{v}\""),
+            ));
+        }
+    }
+    let (chosen, from) = match (&ov.supports, &raw.supports) {
+        (Some(s), _) => (Some(s.clone()), " (option -supports)"),
+        (None, Some(s)) => (Some(s.clone()), ""),
+        (None, None) => (None, ""),
+    };
+    let supports = match chosen {
         Some(s) if variants.contains(&s) => Some(s),
         Some(s) => {
             return Err(bad(
                 "supports",
                 if variants.is_empty() {
-                    format!("'{s}' given, but the scene defines no support variants")
+                    format!("'{s}'{from} given, but the scene defines no support variants")
                 } else {
-                    format!("'{s}' is not one of {}", variants.join(", "))
+                    format!("'{s}'{from} is not one of {}", variants.join(", "))
                 },
             ))
         }
@@ -786,12 +863,7 @@ pub fn parse(text: &str, path: &Path, ov: &Overrides) -> Result<Scene> {
                 ));
             }
         }
-        if l.name.is_empty()
-            || !l
-                .name
-                .chars()
-                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
-        {
+        if !is_plain_name(&l.name) {
             return Err(bad(
                 &format!("line[{k}].name"),
                 format!("'{}' must be letters, digits, '_' or '-'", l.name),
@@ -821,6 +893,19 @@ pub fn parse(text: &str, path: &Path, ov: &Overrides) -> Result<Scene> {
             ));
         }
         effects.push(eff);
+    }
+    if let (Some(order), true) = (fem, effects.contains(&Effect::Fracture)) {
+        let from = if ov.model.is_some() {
+            " (option -model)"
+        } else {
+            ""
+        };
+        return Err(bad(
+            "model",
+            format!(
+                "'fem{order}'{from} solves elasticity only, but the scene lists the effect 'fracture': use dlsm or clsm"
+            ),
+        ));
     }
     let fracture = if effects.contains(&Effect::Fracture) {
         let rf = raw.fracture.as_ref().ok_or_else(|| {
@@ -952,6 +1037,17 @@ fn fracture_spec(
         }
     };
     let weibull = match ov.weibull_modulus.or(rf.weibull_modulus) {
+        None if ov.weibull_seed.is_some() => {
+            return Err(Error::Input(
+                "option -weibull_seed needs -weibull_modulus (or fracture.weibull_modulus in the scene): the seed only draws Weibull strengths".into(),
+            ))
+        }
+        None if rf.weibull_seed.is_some() => {
+            return Err(bad(
+                "fracture.weibull_seed",
+                "given without fracture.weibull_modulus: the seed only draws Weibull strengths".into(),
+            ))
+        }
         None => None,
         Some(m) if m.is_finite() && m > 0.0 => {
             let seed = ov.weibull_seed.or(rf.weibull_seed).unwrap_or(1);
@@ -993,6 +1089,23 @@ fn fracture_spec(
         pc_reuse,
         full_reassembly: ov.full_reassembly.unwrap_or(false),
     })
+}
+
+/// Letters, digits, '_' or '-', at least one character.
+fn is_plain_name(s: &str) -> bool {
+    !s.is_empty()
+        && s.chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+}
+
+/// A plain file-name component for the scene name (the default output
+/// directory is out/NAME): letters, digits, '_', '-' and '.', not starting
+/// with '.' (so no path separator, no `..`, no hidden or absolute path).
+fn is_file_name(s: &str) -> bool {
+    !s.is_empty()
+        && !s.starts_with('.')
+        && s.chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-' || c == '.')
 }
 
 fn check_profile(p: &Profile) -> std::result::Result<(), String> {
@@ -1087,11 +1200,106 @@ on = "hole.top"
     #[test]
     fn support_variants() {
         let text = GOOD.replace("[[bc]]\nat = [0.0, 0.0]\nux = 0.0", "[[bc]]\nat = [0.0, 0.0]\nux = 0.0\nsupports = \"paper\"\n[[bc]]\non = \"left\"\nux = 0.0\nsupports = \"clamped\"");
+        let text = format!("support_variants = [\"clamped\", \"paper\"]\n{text}");
         assert!(err(&text).contains("choose one"));
         let text = format!("supports = \"clamped\"\n{text}");
         let s = p(&text).unwrap();
         assert_eq!(s.supports.as_deref(), Some("clamped"));
         assert_eq!(s.bcs.len(), 3);
+    }
+
+    #[test]
+    fn misspelt_support_variants_are_errors() {
+        let tagged = GOOD.replace(
+            "[[bc]]\nat = [0.0, 0.0]\nux = 0.0",
+            "[[bc]]\nat = [0.0, 0.0]\nux = 0.0\nsupports = \"paper\"\n[[bc]]\non = \"left\"\nux = 0.0\nsupports = \"clamped\"",
+        );
+        let declared = format!("supports = \"paper\"\nsupport_variants = [\"clamped\", \"paper\"]\n{tagged}");
+        assert!(p(&declared).is_ok());
+        // A tag that is no declared variant.
+        let e = err(&declared.replacen("supports = \"paper\"\n[[bc]]", "supports = \"papr\"\n[[bc]]", 1));
+        assert!(
+            e.contains("bc[1].supports") && e.contains("'papr'") && e.contains("clamped, paper"),
+            "{e}"
+        );
+        // Tags without a declaration.
+        let e = err(&format!("supports = \"paper\"\n{tagged}"));
+        assert!(
+            e.contains("bc[1].supports") && e.contains("support_variants"),
+            "{e}"
+        );
+        // A declared variant that no bc carries.
+        let e = err(&declared.replace("[\"clamped\", \"paper\"]", "[\"clamped\", \"paper\", \"pinned\"]"));
+        assert!(e.contains("support_variants[2]") && e.contains("pinned"), "{e}");
+        // A selection that is no variant, from the file or the command line.
+        let e = err(&declared.replacen("supports = \"paper\"", "supports = \"papr\"", 1));
+        assert!(e.contains("key 'supports'") && e.contains("'papr'"), "{e}");
+        let ov = Overrides {
+            supports: Some("papr".into()),
+            ..Default::default()
+        };
+        let e = parse(&declared, Path::new("t.toml"), &ov)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("-supports") && e.contains("clamped, paper"), "{e}");
+    }
+
+    #[test]
+    fn scene_name_is_a_plain_file_name() {
+        for bad in ["../up", "/abs", "a/b", ".hidden", "", "a\\b", "x y"] {
+            let e = err(&GOOD.replace("name = \"t\"", &format!("name = {bad:?}")));
+            assert!(e.contains("key 'name'"), "{bad}: {e}");
+        }
+        for good in ["t", "beam_bending", "run-2.a"] {
+            assert!(
+                p(&GOOD.replace("name = \"t\"", &format!("name = {good:?}"))).is_ok(),
+                "{good}"
+            );
+        }
+    }
+
+    #[test]
+    fn young_modulus_range() {
+        for e in ["1e-300", "1e-10", "1e13", "1e300"] {
+            let m = err(&GOOD.replace("E = 1000.0", &format!("E = {e}")));
+            assert!(m.contains("material.E") && m.contains("[1e-9, 1e12]"), "{e}: {m}");
+        }
+        assert!(p(&GOOD.replace("E = 1000.0", "E = 2e5")).is_ok());
+    }
+
+    const FRACTURE: &str = "effects = [\"fracture\"]\n";
+
+    #[test]
+    fn fracture_settings_that_would_be_ignored() {
+        let text = format!("{FRACTURE}{GOOD}\n[fracture]\ngamma_t = 0.01\nload_part = \"top\"\n");
+        assert!(p(&text).is_ok());
+        let e = err(&format!("{text}weibull_seed = 4\n"));
+        assert!(
+            e.contains("fracture.weibull_seed") && e.contains("weibull_modulus"),
+            "{e}"
+        );
+        assert!(p(&format!("{text}weibull_seed = 4\nweibull_modulus = 6.0\n")).is_ok());
+        let ov = Overrides {
+            fracture: FractureOverrides {
+                weibull_seed: Some(4),
+                given: vec!["-weibull_seed".into()],
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let e = parse(&text, Path::new("t.toml"), &ov).unwrap_err().to_string();
+        assert!(
+            e.contains("-weibull_seed") && e.contains("-weibull_modulus"),
+            "{e}"
+        );
+        for fem in ["fem1", "fem2"] {
+            let ov = Overrides {
+                model: Some(fem.into()),
+                ..Default::default()
+            };
+            let e = parse(&text, Path::new("t.toml"), &ov).unwrap_err().to_string();
+            assert!(e.contains("-model") && e.contains("elasticity only"), "{e}");
+        }
     }
 
     #[test]

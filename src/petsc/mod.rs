@@ -90,7 +90,13 @@ unsafe extern "C" fn record_error(
     _ctx: *mut c_void,
 ) -> sys::PetscErrorCode {
     if kind == sys::PETSC_ERROR_INITIAL {
-        let text = from_cstr(message).trim().to_string();
+        // One line: PETSc's multi-line messages become "first; second".
+        let text = from_cstr(message)
+            .lines()
+            .map(str::trim)
+            .filter(|l| !l.is_empty())
+            .collect::<Vec<_>>()
+            .join("; ");
         let func = from_cstr(func);
         if let Ok(mut last) = LAST_ERROR.lock() {
             *last = Some((func, text));
