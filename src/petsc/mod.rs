@@ -189,6 +189,51 @@ pub(crate) fn world() -> sys::MPI_Comm {
     unsafe { sys::PETSC_COMM_WORLD }
 }
 
+/// Checks that rank 0 can open every `-options_file` (and
+/// `-options_file_yaml`) of the command line, and tells every rank.
+///
+/// PETSc 3.18 opens the file on rank 0 only and fails there before the
+/// broadcast the other ranks wait in, so an unreadable file would leave
+/// them hanging inside `PetscInitialize`. Fails on every rank with the
+/// message PETSc gives ("Unable to open options file F"). Paths PETSc
+/// would expand (`~`, `$`) are left to PETSc.
+fn check_options_files(args: &[CString]) -> Result<()> {
+    use mpi::traits::{Communicator, Root};
+    let world = mpi::topology::SimpleCommunicator::world();
+    let root = world.process_at_rank(0);
+    let mut missing: Vec<u8> = Vec::new();
+    if world.rank() == 0 {
+        let args: Vec<String> = args.iter().map(|a| a.to_string_lossy().into_owned()).collect();
+        for w in args.windows(2) {
+            let (flag, file) = (&w[0], &w[1]);
+            if (flag == "-options_file" || flag == "-options_file_yaml")
+                && !file.starts_with('-')
+                && !file.contains(['~', '$'])
+                && std::fs::File::open(file).is_err()
+            {
+                missing = file.as_bytes().to_vec();
+                break;
+            }
+        }
+    }
+    let mut len = missing.len() as u64;
+    root.broadcast_into(&mut len);
+    missing.resize(len as usize, 0);
+    root.broadcast_into(&mut missing[..]);
+    if missing.is_empty() {
+        return Ok(());
+    }
+    Err(PetscError {
+        code: 65,
+        function: "PetscInitialize",
+        origin: "dlsm-petsc".into(),
+        message: format!(
+            "Unable to open options file {}",
+            String::from_utf8_lossy(&missing)
+        ),
+    })
+}
+
 /// PETSc's lifetime: `PetscInitialize` on creation, `PetscFinalize` on drop.
 ///
 /// Create it after `mpi::initialize()` and drop every PETSc object before it;
@@ -213,6 +258,7 @@ impl Petsc {
         let mut argv_ptr = argv.as_mut_ptr();
         let help = cstring(help, "PetscInitialize")?;
         install_error_handler()?;
+        check_options_files(&args)?;
         // SAFETY: argc/argv point to live storage kept in the returned guard.
         let rc = unsafe { sys::PetscInitialize(&mut argc, &mut argv_ptr, std::ptr::null(), help.as_ptr()) };
         // PETSc keeps the help string pointer for -help: leak it deliberately
