@@ -218,11 +218,11 @@ fn check_options_files(args: &[CString]) -> Result<()> {
     }
     let mut len = missing.len() as u64;
     root.broadcast_into(&mut len);
-    missing.resize(len as usize, 0);
-    root.broadcast_into(&mut missing[..]);
-    if missing.is_empty() {
+    if len == 0 {
         return Ok(());
     }
+    missing.resize(len as usize, 0);
+    root.broadcast_into(&mut missing[..]);
     Err(PetscError {
         code: 65,
         function: "PetscInitialize",

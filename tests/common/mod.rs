@@ -31,6 +31,24 @@ pub fn run(np: usize, args: &[&str]) -> Output {
         .expect("cannot start dlsm-petsc")
 }
 
+/// Runs the program on `np` ranks with `args` under coreutils' `timeout`, so
+/// that a hang (a rank left waiting in a collective) fails the test instead
+/// of stalling it: exit status 124 after `secs` seconds.
+pub fn run_within(secs: u64, np: usize, args: &[&str]) -> Output {
+    let mut cmd = Command::new("timeout");
+    cmd.args(["--kill-after=10", &secs.to_string()]);
+    if np > 1 {
+        cmd.args(["mpirun", "--oversubscribe", "-n", &np.to_string()]);
+    }
+    cmd.arg(BIN)
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        .output()
+        .expect("cannot start timeout / dlsm-petsc")
+}
+
 /// Runs and insists on success.
 pub fn run_ok(np: usize, args: &[&str]) -> Output {
     let o = run(np, args);
