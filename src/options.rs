@@ -29,7 +29,7 @@ pub const OPTIONS: &[(&str, &str, &str)] = &[
         "none",
         "a fem_solution.json to measure the lattice result against (Err in summary.json)",
     ),
-    ("-E", "scene's", "Young's modulus (MPa), > 0"),
+    ("-E", "scene's", "Young's modulus (MPa), 1e-9 to 1e12"),
     ("-nu", "scene's", "Poisson's ratio, -1 < nu < 0.5"),
     ("-plane", "scene's (stress)", "stress | strain"),
     ("-h", "scene's", "nominal lattice spacing (m), > 0"),
@@ -46,9 +46,9 @@ pub const OPTIONS: &[(&str, &str, &str)] = &[
     (
         "-supports",
         "scene's",
-        "support variant of the scene (e.g. clamped | paper for beam_bending)",
+        "support variant of the scene, one of its support_variants (e.g. clamped | paper for beam_bending)",
     ),
-    ("-out", "out/CASE", "output directory"),
+    ("-out", "out/NAME", "output directory (not ., .. or /)"),
     (
         "-gamma_t",
         "scene's",

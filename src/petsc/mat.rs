@@ -32,7 +32,8 @@ impl Mat {
     /// rows on this rank, block size `bs`, and exact preallocation given per
     /// block row as the number of block columns in the diagonal (`d_nnz`) and
     /// off-diagonal (`o_nnz`) parts. A nonzero outside that pattern is an error.
-    /// `-mat_type` from the options database can change the format.
+    /// `-mat_type` from the options database is read here, but the program
+    /// refuses any type other than AIJ beforehand (`options::check_matrix_type`).
     pub fn aij_preallocated(local_rows: usize, bs: usize, d_nnz: &[i32], o_nnz: &[i32]) -> Result<Mat> {
         assert_eq!(
             d_nnz.len() * bs,
