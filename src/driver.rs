@@ -45,7 +45,7 @@ pub fn main_with_args(args: Vec<String>) -> i32 {
     args.push("-no_signal_handler".into());
     let exit = Exit::new(&world);
     let code = match Petsc::init(&args, &options::help_text()) {
-        Err(e) => exit.finish(Err(e.into())),
+        Err(e) => exit.finish(Err(options::init_error(e))),
         Ok(petsc) => {
             // A panic is a bug; caught here so that it ends the job on every
             // rank (through the exit agreement) instead of hanging the others.
@@ -292,7 +292,7 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
         .or_else(|| settings.restart.clone())
         .unwrap_or_else(|| PathBuf::from("out").join(&scene.name));
     // Will it fit? Refused before anything is built or written.
-    agree(world, check_memory(world, &scene, ranks))?;
+    agree(world, check_memory(world, &scene, ranks, settings.memory_check))?;
     // Check the output directory before any work is done.
     let staged = Staged::open(world, &out_dir, settings.restart.is_some())?;
     // The reference field is only used by rank 0 (it writes summary.json).
@@ -623,9 +623,14 @@ fn plot_load_curves(spec: &str) -> Result<()> {
 /// The memory the scene's run needs on this rank (estimated from its area
 /// and h) against what this node and process allow (`-memory_check false`
 /// skips it). Generated lattices only: a mesh file's size bounds its own.
-fn check_memory(world: &mpi::topology::SimpleCommunicator, scene: &Scene, ranks: usize) -> Result<()> {
+fn check_memory(
+    world: &mpi::topology::SimpleCommunicator,
+    scene: &Scene,
+    ranks: usize,
+    enabled: bool,
+) -> Result<()> {
     let on_node = world.split_shared(world.rank()).size() as usize;
-    if !Options::bool("-memory_check")?.unwrap_or(true) || scene.fem.is_some() {
+    if !enabled || scene.fem.is_some() {
         return Ok(());
     }
     let Geometry::Generated(d) = &scene.geometry else {

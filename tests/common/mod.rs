@@ -28,8 +28,13 @@ pub fn timeout_seconds() -> u64 {
 /// The command that runs the program on `np` ranks under `timeout`, with
 /// the environment variables `env` (mpirun passes them on to every rank).
 pub fn command(np: usize, env: &[(&str, &str)]) -> Command {
+    command_within(timeout_seconds(), np, env)
+}
+
+/// As [`command`] with a timeout of `secs`.
+pub fn command_within(secs: u64, np: usize, env: &[(&str, &str)]) -> Command {
     let mut c = Command::new("timeout");
-    c.args(["-k", "10", &timeout_seconds().to_string()]);
+    c.args(["-k", "10", &secs.to_string()]);
     if np > 1 {
         c.args(["mpirun", "--oversubscribe", "-n", &np.to_string()]);
         for (k, _) in env {
@@ -56,6 +61,16 @@ pub fn run_env(np: usize, args: &[&str], env: &[(&str, &str)]) -> Output {
         .args(args)
         .output()
         .expect("cannot start dlsm-petsc")
+}
+
+/// Runs the program on `np` ranks with `args` under coreutils' `timeout`, so
+/// that a hang (a rank left waiting in a collective) fails the test instead
+/// of stalling it: exit status 124 after `secs` seconds.
+pub fn run_within(secs: u64, np: usize, args: &[&str]) -> Output {
+    command_within(secs, np, &[])
+        .args(args)
+        .output()
+        .expect("cannot start timeout / dlsm-petsc")
 }
 
 /// Runs and insists on success.
