@@ -139,6 +139,27 @@ pub enum LatticeError {
     /// A triangulation failure.
     #[error("triangulation failed: {0}")]
     Triangulation(String),
+    /// Two triangles with the same three particles.
+    #[error("triangles {0} and {1} are the same triangle (particles {2}, {3}, {4}) given twice")]
+    DuplicateTriangle(u32, u32, u32, u32, u32),
+    /// An edge of more than two triangles.
+    #[error("the edge between particles {0} and {1} belongs to {2} triangles ({3:?}); an edge may belong to at most two (non-manifold mesh)")]
+    NonManifold(u32, u32, usize, Vec<u32>),
+    /// Two triangles on the same side of their shared edge.
+    #[error("triangles {0} and {1} lie on the same side of their shared edge (particles {2}, {3}): the mesh is folded there (overlapping triangles)")]
+    Folded(u32, u32, u32, u32),
+    /// A particle whose triangles form several fans touching only at it.
+    #[error("particle {0} joins {1} pieces of the mesh that share no edge there (a hinge: the pieces could turn about it)")]
+    Hinge(u32, usize),
+    /// A particle whose triangles wind around it more than once, or whose
+    /// triangles overlap.
+    #[error("the triangles around particle {0} overlap: they wind around it more than once, or several fans of them meet only there (the mesh is folded or pinched at that particle; {1} turns counted)")]
+    FoldedNode(u32, usize),
+    /// Pieces that share no edge.
+    #[error(
+        "the mesh falls into {0} pieces that share no edge (triangles {1} and {2} are in different pieces)"
+    )]
+    Pieces(usize, u32, u32),
 }
 
 /// A 2D lattice of particles and bonds.
@@ -235,28 +256,56 @@ impl Lattice {
             }
             area += 0.5 * twice;
         }
-        // Edges as (i, j, triangle, opposite vertex), grouped by sorting.
+        // Edges as (i, j, 2 triangle + [the triangle runs i -> j], opposite
+        // vertex), grouped by sorting (in triangle order within a group).
+        if triangles.len() >= 1 << 31 {
+            return Err(LatticeError::Empty(format!(
+                "{} triangles is more than this program can number",
+                triangles.len()
+            )));
+        }
         let mut edges: Vec<(u32, u32, u32, u32)> = Vec::with_capacity(3 * triangles.len());
         for (t, tri) in triangles.iter().enumerate() {
             for k in 0..3 {
                 let (a, b, o) = (tri[k], tri[(k + 1) % 3], tri[(k + 2) % 3]);
-                edges.push((a.min(b), a.max(b), t as u32, o));
+                edges.push((a.min(b), a.max(b), 2 * t as u32 + u32::from(a < b), o));
             }
         }
         edges.sort_unstable();
         let mut bonds = Vec::with_capacity(edges.len() / 2 + 1);
+        // Per bond: it runs i -> j in its first triangle.
+        let mut forward = Vec::with_capacity(edges.len() / 2 + 1);
         let mut k = 0;
         while k < edges.len() {
             let (i, j, t0, o0) = edges[k];
-            if k + 1 < edges.len() && edges[k + 1].0 == i && edges[k + 1].1 == j {
+            let (t0, fwd0) = (t0 >> 1, t0 & 1 == 1);
+            let run = edges[k..].iter().take_while(|e| e.0 == i && e.1 == j).count();
+            let group = &edges[k..k + run];
+            // The same triangle twice: its edges repeat with the same
+            // opposite vertex (found before the non-manifold edge it makes).
+            for (x, a) in group.iter().enumerate() {
+                if let Some(b) = group[x + 1..].iter().find(|b| b.3 == a.3) {
+                    return Err(LatticeError::DuplicateTriangle(a.2 >> 1, b.2 >> 1, i, j, a.3));
+                }
+            }
+            if run > 2 {
+                let ts: Vec<u32> = group.iter().map(|e| e.2 >> 1).collect();
+                return Err(LatticeError::NonManifold(i, j, run, ts));
+            }
+            if run == 2 {
                 let (_, _, t1, o1) = edges[k + 1];
+                let (t1, fwd1) = (t1 >> 1, t1 & 1 == 1);
+                // Counter-clockwise triangles on the two sides of an edge
+                // run along it in opposite directions.
+                if fwd0 == fwd1 {
+                    return Err(LatticeError::Folded(t0, t1, i, j));
+                }
                 bonds.push(Bond {
                     i,
                     j,
                     opposite: [o0, o1],
                     triangles: [t0, t1],
                 });
-                k += 2;
             } else {
                 bonds.push(Bond {
                     i,
@@ -264,9 +313,11 @@ impl Lattice {
                     opposite: [o0, NONE],
                     triangles: [t0, NONE],
                 });
-                k += 1;
             }
+            forward.push(fwd0);
+            k += run;
         }
+        drop(edges);
         let mut used = vec![false; points.len()];
         for tri in &triangles {
             for &v in tri {
@@ -277,6 +328,7 @@ impl Lattice {
         if !isolated.is_empty() {
             return Err(LatticeError::Isolated(isolated));
         }
+        check_topology(&points, &triangles, &bonds, &forward)?;
         // Near-coincident particles (closer than 1e-6 of the mean bond
         // length) make needle triangles whose strain operators blow up.
         let len = |b: &Bond| {
@@ -506,6 +558,120 @@ pub fn triangulate(
     Ok(tris)
 }
 
+/// Whether the triangles around each particle and the mesh as a whole are
+/// what the model needs: one piece of plane, nowhere folded. Called by
+/// [`Lattice::from_triangles`] with counter-clockwise, non-degenerate
+/// triangles and bonds in which no edge has more than two triangles, no
+/// triangle repeats and the two triangles of every edge lie on either side
+/// of it (those are refused while the bonds are grouped); `forward[b]` says
+/// whether bond `b` runs `i -> j` in its first triangle. Refuses, naming
+/// the particles and triangles:
+/// - a particle where several fans of triangles meet sharing no edge (more
+///   than two boundary edges: a hinge, about which the pieces could turn;
+///   the stiffness matrix is then singular, which CG need not notice);
+/// - a particle around which its triangles turn more than once or, on the
+///   boundary, by a full turn or more, and a particle with a closed fan
+///   besides its own (a folded or pinched node);
+/// - a mesh in several pieces that share no edge.
+///
+/// O(particles + triangles), no sorting: about 0.1 s at 1e6 particles
+/// (ARCHITECTURE.md). What it does not see: two parts of the mesh
+/// overlapping away from any shared particle (a boundary that crosses
+/// itself), and a boundary particle whose open fan turns by between one
+/// and about two full turns.
+pub fn check_topology(
+    points: &[[f64; 2]],
+    triangles: &[[u32; 3]],
+    bonds: &[Bond],
+    forward: &[bool],
+) -> Result<(), LatticeError> {
+    let n = points.len();
+    // Boundary edges at each particle, and the far end of the one leaving
+    // it counter-clockwise (where the fan around a boundary particle starts).
+    let mut n_boundary = vec![0u32; n];
+    let mut start = vec![NONE; n];
+    for (b, &fwd) in bonds.iter().zip(forward) {
+        if b.triangles[1] == NONE {
+            n_boundary[b.i as usize] += 1;
+            n_boundary[b.j as usize] += 1;
+            if fwd {
+                start[b.i as usize] = b.j;
+            } else {
+                start[b.j as usize] = b.i;
+            }
+        }
+    }
+    if let Some(v) = (0..n).find(|&v| n_boundary[v] > 2) {
+        return Err(LatticeError::Hinge(v as u32, n_boundary[v] as usize / 2));
+    }
+    drop(n_boundary);
+    // Turns of each particle's fan: corner by corner, the sweep from the
+    // edge to the next vertex to the edge to the previous one (less than a
+    // half turn, counter-clockwise) crosses the reference ray when it goes
+    // from the lower half-plane to the upper one. The reference is +x for
+    // an interior particle (so the classes are exact: signs of coordinate
+    // differences) and the fan's first edge for a boundary particle (whose
+    // own direction counts as upper). One closed fan turning once crosses
+    // once; an open fan of less than a full turn starting on the ray never.
+    let mut turns = vec![0u32; n];
+    let upper = |w: [f64; 2]| w[1] > 0.0 || (w[1] == 0.0 && w[0] > 0.0);
+    for tri in triangles {
+        let p = tri.map(|v| points[v as usize]);
+        // Edge vectors p[k+1] - p[k]; the way back is their exact negative.
+        let e: [[f64; 2]; 3] =
+            std::array::from_fn(|k| [p[(k + 1) % 3][0] - p[k][0], p[(k + 1) % 3][1] - p[k][1]]);
+        for k in 0..3 {
+            let v = tri[k] as usize;
+            let prev = e[(k + 2) % 3];
+            let (mut a, mut b) = (e[k], [-prev[0], -prev[1]]);
+            if start[v] != NONE {
+                let q = points[start[v] as usize];
+                let r = [q[0] - p[k][0], q[1] - p[k][1]];
+                let turn = |w: [f64; 2]| [r[0] * w[0] + r[1] * w[1], r[0] * w[1] - r[1] * w[0]];
+                a = turn(a);
+                b = turn(b);
+            }
+            if !upper(a) && upper(b) {
+                turns[v] += 1;
+            }
+        }
+    }
+    for v in 0..n {
+        let expected = u32::from(start[v] == NONE);
+        if turns[v] != expected {
+            return Err(LatticeError::FoldedNode(v as u32, turns[v] as usize));
+        }
+    }
+    drop((turns, start));
+    // Pieces: triangles joined through shared edges.
+    let mut parent: Vec<u32> = (0..triangles.len() as u32).collect();
+    fn root(p: &mut [u32], mut x: u32) -> u32 {
+        while p[x as usize] != x {
+            p[x as usize] = p[p[x as usize] as usize];
+            x = p[x as usize];
+        }
+        x
+    }
+    let mut pieces = triangles.len();
+    for b in bonds {
+        let [t0, t1] = b.triangles;
+        if t1 != NONE {
+            let (r0, r1) = (root(&mut parent, t0), root(&mut parent, t1));
+            if r0 != r1 {
+                parent[r0.max(r1) as usize] = r0.min(r1);
+                pieces -= 1;
+            }
+        }
+    }
+    if pieces > 1 {
+        let other = (0..triangles.len() as u32)
+            .find(|&t| root(&mut parent, t) != 0)
+            .expect("more than one piece");
+        return Err(LatticeError::Pieces(pieces, 0, other));
+    }
+    Ok(())
+}
+
 /// Rejects coincident particles (within 1e-12 of the lattice extent), naming them.
 fn check_duplicates(points: &[[f64; 2]]) -> Result<(), LatticeError> {
     let mut idx: Vec<u32> = (0..points.len() as u32).collect();
@@ -636,6 +802,93 @@ mod tests {
         let pts = vec![[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 0.0]];
         let e = triangulate(&pts, vec![], |_| true).unwrap_err();
         assert_eq!(e, LatticeError::Duplicate(1, 3, 1.0, 0.0));
+    }
+
+    fn mesh(points: &[[f64; 2]], triangles: &[[u32; 3]]) -> Result<Lattice, LatticeError> {
+        Lattice::from_triangles(points.to_vec(), triangles.to_vec(), BTreeMap::new())
+    }
+
+    #[test]
+    fn sound_meshes_pass_the_topology_check() {
+        // A square in two triangles, one given clockwise.
+        let sq = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
+        assert!(mesh(&sq, &[[0, 1, 2], [0, 3, 2]]).is_ok());
+        // An interior node: four triangles around the centre.
+        let mut pts = sq.to_vec();
+        pts.push([0.5, 0.5]);
+        assert!(mesh(&pts, &[[0, 1, 4], [1, 2, 4], [2, 3, 4], [3, 0, 4]]).is_ok());
+    }
+
+    #[test]
+    fn hinge_of_two_triangles_is_refused() {
+        let pts = [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]];
+        let e = mesh(&pts, &[[0, 1, 2], [0, 3, 4]]).unwrap_err();
+        assert_eq!(e, LatticeError::Hinge(0, 2));
+        assert!(e.to_string().contains("particle 0 joins 2 pieces"), "{e}");
+    }
+
+    #[test]
+    fn non_manifold_edge_is_refused() {
+        let pts = [[0.0, 0.0], [1.0, 0.0], [0.5, 1.0], [0.5, -1.0], [0.5, 2.0]];
+        let e = mesh(&pts, &[[0, 1, 2], [0, 1, 3], [0, 1, 4]]).unwrap_err();
+        assert_eq!(e, LatticeError::NonManifold(0, 1, 3, vec![0, 1, 2]));
+    }
+
+    #[test]
+    fn duplicate_triangles_are_refused() {
+        let sq = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
+        let e = mesh(&sq, &[[0, 1, 2], [0, 2, 3], [2, 1, 0]]).unwrap_err();
+        assert_eq!(e, LatticeError::DuplicateTriangle(0, 2, 0, 1, 2));
+    }
+
+    #[test]
+    fn fold_over_a_shared_edge_is_refused() {
+        // Both triangles above edge (0, 1): they overlap.
+        let pts = [[0.0, 0.0], [1.0, 0.0], [0.5, 1.0], [0.5, 0.5]];
+        let e = mesh(&pts, &[[0, 1, 2], [0, 1, 3]]).unwrap_err();
+        assert_eq!(e, LatticeError::Folded(0, 1, 0, 1));
+    }
+
+    #[test]
+    fn node_wound_twice_is_refused() {
+        // Five triangles of 144 degrees each around node 0: every edge has
+        // its triangles on opposite sides, but the fan turns twice.
+        let mut pts = vec![[0.0, 0.0]];
+        for k in 0..5 {
+            let a = (144.0 * k as f64).to_radians();
+            pts.push([a.cos(), a.sin()]);
+        }
+        let tris: Vec<[u32; 3]> = (0..5).map(|k| [0, 1 + k, 1 + (k + 1) % 5]).collect();
+        let e = mesh(&pts, &tris).unwrap_err();
+        assert_eq!(e, LatticeError::FoldedNode(0, 2));
+    }
+
+    #[test]
+    fn extra_fan_at_a_boundary_node_is_refused() {
+        // Node 0 on the boundary of an open fan (upper half), and besides a
+        // closed fan around it on other nodes, sharing no edge: two
+        // boundary edges only, so no hinge by count, but a turn too many.
+        let mut pts = vec![[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [-1.0, 0.0]];
+        for k in 0..4 {
+            let a = (45.0 + 90.0 * k as f64).to_radians();
+            pts.push([0.5 * a.cos(), 0.5 * a.sin()]);
+        }
+        let tris = [[0, 1, 2], [0, 2, 3], [0, 4, 5], [0, 5, 6], [0, 6, 7], [0, 7, 4]];
+        assert_eq!(mesh(&pts, &tris).unwrap_err(), LatticeError::FoldedNode(0, 1));
+    }
+
+    #[test]
+    fn separate_pieces_are_refused() {
+        let pts = [
+            [0.0, 0.0],
+            [1.0, 0.0],
+            [0.0, 1.0],
+            [3.0, 0.0],
+            [4.0, 0.0],
+            [3.0, 1.0],
+        ];
+        let e = mesh(&pts, &[[0, 1, 2], [3, 4, 5]]).unwrap_err();
+        assert_eq!(e, LatticeError::Pieces(2, 0, 1));
     }
 
     #[test]
