@@ -308,3 +308,66 @@ fn weibull_strength_is_seeded() {
     assert_ne!(broken_order(&a), broken_order(&c));
     assert_eq!(summary(&a)["fracture"]["weibull_modulus"], 6.0);
 }
+
+/// A checkpoint with a bad entry is refused before anything is replayed:
+/// exit code 2, the file, the field, the entry and the value named, no
+/// panic.
+#[test]
+fn corrupt_checkpoint_is_refused_naming_the_field() {
+    let dir = out_dir("corrupt_checkpoint");
+    run_ok(
+        1,
+        &[
+            "-case",
+            "notched_tension",
+            "-out",
+            dir.to_str().unwrap(),
+            "-checkpoint_every",
+            "50",
+        ],
+    );
+    let path = dir.join("checkpoint.json");
+    let good: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    assert!(!good["order"].as_array().unwrap().is_empty());
+    type Edit = fn(&mut serde_json::Value);
+    let cases: [(&str, Edit, &str); 4] = [
+        (
+            "order",
+            |v| v["order"][0][1] = 999999.into(),
+            "field `order` entry 0: bond 999999 is out of range",
+        ),
+        (
+            "held",
+            |v| v["held"] = serde_json::json!([[0, 5, 0.0]]),
+            "field `held` entry 0: component 5",
+        ),
+        (
+            "strength",
+            |v| {
+                v["strength"].as_array_mut().unwrap().pop();
+            },
+            "field `strength`",
+        ),
+        (
+            "repeat",
+            |v| {
+                let first = v["order"][0].clone();
+                v["order"].as_array_mut().unwrap().push(first);
+            },
+            "breaks again",
+        ),
+    ];
+    for (name, edit, words) in cases {
+        let mut v = good.clone();
+        edit(&mut v);
+        std::fs::write(&path, v.to_string()).unwrap();
+        let o = run(
+            1,
+            &["-case", "notched_tension", "-restart", dir.to_str().unwrap()],
+        );
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{name}: {e}");
+        assert!(e.contains("checkpoint.json") && e.contains(words), "{name}: {e}");
+        assert!(!e.contains("panicked"), "{name}: {e}");
+    }
+}

@@ -179,6 +179,35 @@ impl Crack {
         changes
     }
 
+    /// What [`Crack::remove`] does to the broken flags and the intact
+    /// triangles, on copies and without touching stencils or kernels: for
+    /// checking a checkpoint before it is replayed. A bond left with no
+    /// intact triangle is detached exactly when `stencil_with_intact` (the
+    /// rule `remove` applies) gives it no stencil.
+    fn remove_on_triangles(&self, lattice: &Lattice, broken: &mut [bool], intact: &mut [bool], b: usize) {
+        broken[b] = true;
+        for &t in &lattice.bonds[b].triangles {
+            if t == NONE || !intact[t as usize] {
+                continue;
+            }
+            intact[t as usize] = false;
+            if self.mode == StencilUpdate::Delete || self.model == Model::Clsm {
+                continue;
+            }
+            for &e in &self.tri_bonds[t as usize] {
+                let e = e as usize;
+                if e == b || broken[e] {
+                    continue;
+                }
+                let bond = lattice.bonds[e];
+                let keep = bond.triangles.map(|tt| tt != NONE && intact[tt as usize]);
+                if stencil_with_intact(&lattice.points, &bond, keep).is_none() {
+                    broken[e] = true;
+                }
+            }
+        }
+    }
+
     /// Keeps the system solvable after breaks. The material is the set of
     /// intact triangles; triangles sharing an intact edge form a body.
     /// - A body with no constrained dof that touches no other body has lost
@@ -456,6 +485,195 @@ pub struct Checkpoint {
     pub stages: Vec<(u32, Vec<u32>)>,
 }
 
+impl Checkpoint {
+    /// Whether this checkpoint can be replayed onto `crack` (as
+    /// [`Crack::new`] made it for this run: nothing broken) over `lattice`
+    /// in a run of `steps` load steps whose stages are recorded at
+    /// `stage_steps` (percent, step). Checks every index against the
+    /// lattice, every step against the run, every value for finiteness, and
+    /// replays the breaks and detachments on the triangles alone (no
+    /// stencil or matrix work), so that the replay cannot meet a bond
+    /// broken twice. The message names the field and entry, e.g. "field
+    /// `order` entry 3: bond 999999 is out of range (the lattice has 5432
+    /// bonds)".
+    pub fn validate(
+        &self,
+        crack: &Crack,
+        lattice: &Lattice,
+        steps: usize,
+        stage_steps: &[(u32, usize)],
+    ) -> Result<(), String> {
+        let (np, nb) = (lattice.points.len(), lattice.bonds.len());
+        let field = |f: &str, k: usize, m: String| format!("checkpoint field `{f}` entry {k}: {m}");
+        if self.step == 0 || self.step > steps {
+            return Err(format!(
+                "checkpoint field `step`: {} is not a load step of this run (1 to {steps})",
+                self.step
+            ));
+        }
+        let bond = |f: &str, k: usize, b: u32| {
+            if b as usize >= nb {
+                Err(field(
+                    f,
+                    k,
+                    format!("bond {b} is out of range (the lattice has {nb} bonds)"),
+                ))
+            } else {
+                Ok(b as usize)
+            }
+        };
+        let step_in = |f: &str, k: usize, s: usize| {
+            if s == 0 || s > self.step {
+                Err(field(
+                    f,
+                    k,
+                    format!("step {s} is not a completed load step (1 to {})", self.step),
+                ))
+            } else {
+                Ok(())
+            }
+        };
+        if self.strength.len() != nb {
+            return Err(format!(
+                "checkpoint field `strength`: {} values for {nb} bonds",
+                self.strength.len()
+            ));
+        }
+        if let Some(k) = self.strength.iter().position(|v| !(v.is_finite() && *v >= 0.0)) {
+            return Err(field(
+                "strength",
+                k,
+                format!("{} is not a finite non-negative strength", self.strength[k]),
+            ));
+        }
+        // Replay on the triangles: which bonds each break takes with it.
+        let mut broken = crack.broken.clone();
+        let mut intact = crack.triangle_intact.clone();
+        if broken.len() != nb || intact.len() != lattice.triangles.len() || broken.iter().any(|&b| b) {
+            return Err("checkpoint: the fracture state to replay onto is not a fresh one".into());
+        }
+        let mut first: Vec<Option<(&str, usize)>> = vec![None; nb];
+        for (k, &(s, b)) in self.order.iter().enumerate() {
+            let b = bond("order", k, b)?;
+            step_in("order", k, s)?;
+            if let Some((f, j)) = first[b] {
+                return Err(field(
+                    "order",
+                    k,
+                    format!("bond {b} breaks again (already in `{f}` entry {j})"),
+                ));
+            }
+            first[b] = Some(("order", k));
+            if broken[b] {
+                return Err(field(
+                    "order",
+                    k,
+                    format!("bond {b} cannot break: an earlier break already detached it"),
+                ));
+            }
+            crack.remove_on_triangles(lattice, &mut broken, &mut intact, b);
+        }
+        for (k, &(s, b)) in self.detached.iter().enumerate() {
+            let b = bond("detached", k, b)?;
+            step_in("detached", k, s)?;
+            if let Some((f, j)) = first[b] {
+                return Err(field(
+                    "detached",
+                    k,
+                    format!("bond {b} is detached again (already in `{f}` entry {j})"),
+                ));
+            }
+            first[b] = Some(("detached", k));
+            if !broken[b] {
+                crack.remove_on_triangles(lattice, &mut broken, &mut intact, b);
+            }
+        }
+        let mut seen = BTreeMap::new();
+        for (k, &(p, c, v)) in self.held.iter().enumerate() {
+            if p as usize >= np {
+                return Err(field(
+                    "held",
+                    k,
+                    format!("particle {p} is out of range (the lattice has {np} particles)"),
+                ));
+            }
+            if c > 1 {
+                return Err(field(
+                    "held",
+                    k,
+                    format!("component {c} is neither 0 (x) nor 1 (y)"),
+                ));
+            }
+            if !v.is_finite() {
+                return Err(field("held", k, format!("value {v} is not finite")));
+            }
+            if let Some(j) = seen.insert((p, c), k) {
+                return Err(field(
+                    "held",
+                    k,
+                    format!("particle {p} component {c} is held twice (also entry {j})"),
+                ));
+            }
+        }
+        let mut last = 0;
+        for (k, &(s, top, react, n)) in self.load.iter().enumerate() {
+            step_in("load", k, s)?;
+            if s <= last {
+                return Err(field("load", k, format!("step {s} does not follow step {last}")));
+            }
+            last = s;
+            if !(top.is_finite() && react.is_finite()) {
+                return Err(field(
+                    "load",
+                    k,
+                    format!("displacement {top} or reaction {react} is not finite"),
+                ));
+            }
+            if n > nb {
+                return Err(field(
+                    "load",
+                    k,
+                    format!("{n} broken bonds is more than the lattice has ({nb})"),
+                ));
+            }
+        }
+        // The stages recorded so far: exactly those due by `step`, in order.
+        let due: Vec<u32> = stage_steps
+            .iter()
+            .filter(|&&(_, at)| at <= self.step)
+            .map(|&(p, _)| p)
+            .collect();
+        for (k, (pct, bonds)) in self.stages.iter().enumerate() {
+            if due.get(k) != Some(pct) {
+                return Err(field(
+                    "stages",
+                    k,
+                    format!(
+                        "stage {pct} % is not the stage due there (this run records {due:?} % by step {})",
+                        self.step
+                    ),
+                ));
+            }
+            if let Some(&b) = bonds.iter().find(|&&b| b as usize >= nb) {
+                return Err(field(
+                    "stages",
+                    k,
+                    format!("bond {b} is out of range (the lattice has {nb} bonds)"),
+                ));
+            }
+        }
+        if self.stages.len() != due.len() {
+            return Err(format!(
+                "checkpoint field `stages`: {} stages recorded, but {} are due by step {} ({due:?} %)",
+                self.stages.len(),
+                due.len(),
+                self.step
+            ));
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -539,6 +757,145 @@ mod tests {
         un[9] = 1e-3; // at the threshold: holds
         assert_eq!(c.select(&un, BreakPolicy::MostOverloaded), vec![3]);
         assert_eq!(c.select(&un, BreakPolicy::All), vec![3, 5, 7]);
+    }
+
+    /// A checkpoint of a real state after some breaks (with detachments),
+    /// in a run of 10 steps at step 4, stages due by then: 25 % (step 3).
+    fn checkpoint() -> (Lattice, Crack, Checkpoint) {
+        let mut l = lattice();
+        let fresh = Crack::new(&l, &spec(), Model::Dlsm);
+        let mut c = fresh.clone();
+        // Break every bond of one particle's star, in two steps.
+        let p = (0..l.points.len() as u32)
+            .find(|&p| l.points[p as usize][0] > 4.0 && l.points[p as usize][1] > 2.0)
+            .unwrap();
+        let around: Vec<usize> = (0..l.bonds.len())
+            .filter(|&b| l.bonds[b].i == p || l.bonds[b].j == p)
+            .collect();
+        for (k, &b) in around.iter().enumerate() {
+            if !c.broken[b] {
+                c.break_bond(&mut l, b, 1 + k % 2 * 2);
+            }
+        }
+        assert!(!c.detached.is_empty(), "the test wants detachments");
+        c.held.insert((p, 0), 0.5);
+        c.held.insert((p, 1), -0.5);
+        let cp = Checkpoint {
+            version: 1,
+            case: "t".into(),
+            fingerprint: "f".into(),
+            step: 4,
+            order: c.order.clone(),
+            strength: c.strength.clone(),
+            held: c.held_dofs(),
+            detached: c.detached.clone(),
+            load: (1..=4).map(|s| (s, 0.1 * s as f64, 1.0, 0)).collect(),
+            stages: vec![(25, c.order.iter().map(|&(_, b)| b).collect())],
+        };
+        (lattice(), fresh, cp)
+    }
+
+    const STAGE_STEPS: [(u32, usize); 4] = [(25, 3), (50, 5), (75, 8), (100, 10)];
+
+    #[test]
+    fn a_real_checkpoint_validates_and_replays_like_the_run() {
+        let (l, fresh, cp) = checkpoint();
+        assert_eq!(cp.validate(&fresh, &l, 10, &STAGE_STEPS), Ok(()));
+        // The dry replay on the triangles detaches what the real one does.
+        let (mut broken, mut intact) = (fresh.broken.clone(), fresh.triangle_intact.clone());
+        for &(_, b) in &cp.order {
+            fresh.remove_on_triangles(&l, &mut broken, &mut intact, b as usize);
+        }
+        let mut real = fresh.clone();
+        let mut l2 = l.clone();
+        for &(s, b) in &cp.order {
+            real.break_bond(&mut l2, b as usize, s);
+        }
+        assert_eq!(broken, real.broken);
+        assert_eq!(intact, real.triangle_intact);
+    }
+
+    #[test]
+    fn bad_checkpoint_fields_are_named() {
+        let (l, fresh, good) = checkpoint();
+        let nb = l.bonds.len();
+        let np = l.points.len() as u32;
+        let check = |f: &dyn Fn(&mut Checkpoint), words: &[&str]| {
+            let mut cp = good.clone();
+            f(&mut cp);
+            let e = cp.validate(&fresh, &l, 10, &STAGE_STEPS).unwrap_err();
+            for w in words {
+                assert!(e.contains(w), "'{w}' not in: {e}");
+            }
+        };
+        let far = format!("bond 999999 is out of range (the lattice has {nb} bonds)");
+        check(&|c| c.order[1].1 = 999999, &["field `order` entry 1", &far]);
+        check(&|c| c.detached[0].1 = 999999, &["field `detached` entry 0", &far]);
+        check(&|c| c.stages[0].1.push(999999), &["field `stages` entry 0", &far]);
+        check(
+            &|c| c.order[0].0 = 0,
+            &["`order` entry 0", "step 0 is not a completed load step"],
+        );
+        check(&|c| c.detached[0].0 = 5, &["`detached` entry 0", "step 5"]);
+        check(
+            &|c| c.step = 0,
+            &["field `step`: 0 is not a load step of this run (1 to 10)"],
+        );
+        check(&|c| c.step = 11, &["field `step`: 11"]);
+        check(
+            &|c| c.strength.pop().map(|_| ()).unwrap(),
+            &["`strength`", &format!("{} values for {nb} bonds", nb - 1)],
+        );
+        check(
+            &|c| c.strength.push(1.0),
+            &["`strength`", &format!("{} values", nb + 1)],
+        );
+        check(&|c| c.strength[7] = f64::NAN, &["`strength` entry 7", "NaN"]);
+        check(&|c| c.strength[2] = -1.0, &["`strength` entry 2"]);
+        check(
+            &|c| c.order.push(c.order[0]),
+            &["breaks again (already in `order` entry 0)"],
+        );
+        check(
+            &|c| c.detached.push(c.order[0]),
+            &["`detached`", "detached again (already in `order` entry 0)"],
+        );
+        check(
+            &|c| c.held[0].0 = np,
+            &["field `held` entry 0", &format!("particle {np} is out of range")],
+        );
+        check(
+            &|c| c.held[1].1 = 2,
+            &["field `held` entry 1", "component 2 is neither 0 (x) nor 1 (y)"],
+        );
+        check(
+            &|c| c.held[0].2 = f64::INFINITY,
+            &["`held` entry 0", "inf is not finite"],
+        );
+        check(&|c| c.held.push(c.held[0]), &["held twice"]);
+        check(&|c| c.load[2].2 = f64::NAN, &["`load` entry 2", "not finite"]);
+        check(
+            &|c| c.load[3].0 = 2,
+            &["`load` entry 3", "step 2 does not follow step 3"],
+        );
+        check(&|c| c.stages[0].0 = 30, &["`stages` entry 0", "stage 30 %"]);
+        check(
+            &|c| c.stages.push((50, vec![])),
+            &["`stages` entry 1", "stage 50 %"],
+        );
+        check(
+            &|c| c.stages.clear(),
+            &["0 stages recorded, but 1 are due by step 4"],
+        );
+        // A break that an earlier one already detached (the replay would
+        // panic with "broken twice"): a detached bond moved into `order`.
+        check(
+            &|c| {
+                let d = c.detached.remove(0);
+                c.order.push(d);
+            },
+            &["`order` entry", "an earlier break already detached it"],
+        );
     }
 
     /// Cutting every bond around one particle isolates it: it is frozen;

@@ -141,6 +141,8 @@ pub(crate) fn run(
                 cp.fingerprint
             )));
         }
+        cp.validate(&crack, &setup.lattice, spec.steps, &stage_steps(spec.steps))
+            .map_err(|m| Error::Input(format!("{}: {m}", dir.join("checkpoint.json").display())))?;
         crack.strength = cp.strength.clone();
         for &(step, b) in &cp.order {
             crack.break_bond(&mut setup.lattice, b as usize, step);
