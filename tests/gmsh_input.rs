@@ -108,3 +108,134 @@ fn malformed_mesh_files_name_file_and_line() {
         stderr(&o)
     );
 }
+
+/// A .msh text of nodes (tag, x, y) and triangle elements (tag, nodes).
+fn msh(nodes: &[(i64, f64, f64)], tris: &[(i64, [i64; 3])]) -> String {
+    let mut s = String::from("$MeshFormat\n4.1 0 8\n$EndMeshFormat\n$Nodes\n");
+    s += &format!("1 {0} 1 {0}\n2 1 0 {0}\n", nodes.len());
+    for n in nodes {
+        s += &format!("{}\n", n.0);
+    }
+    for n in nodes {
+        s += &format!("{} {} 0\n", n.1, n.2);
+    }
+    s += "$EndNodes\n";
+    s += &format!("$Elements\n1 {0} 1 {0}\n2 1 2 {0}\n", tris.len());
+    for (tag, v) in tris {
+        s += &format!("{tag} {} {} {}\n", v[0], v[1], v[2]);
+    }
+    s + "$EndElements\n"
+}
+
+/// Meshes that would give a singular system or a silently wrong lattice
+/// are refused before solving: exit code 2, the file and the node or
+/// element tags named, no panic.
+#[test]
+fn unsound_meshes_name_the_nodes_and_elements() {
+    let dir = out_dir("unsound_mesh");
+    std::fs::create_dir_all(&dir).unwrap();
+    let root = env!("CARGO_MANIFEST_DIR");
+    let scene = std::fs::read_to_string(format!("{root}/meshes/plate_tension.toml")).unwrap();
+    std::fs::write(dir.join("s.toml"), &scene).unwrap();
+    let square = [(1, 0.0, 0.0), (2, 1.0, 0.0), (3, 1.0, 1.0), (4, 0.0, 1.0)];
+    let fan = [
+        (10, 0.0, 0.0),
+        (11, 1.0, 0.0),
+        (12, 0.0, 1.0),
+        (13, -1.0, 0.0),
+        (14, 0.0, -1.0),
+        (15, 0.5, 2.0),
+    ];
+    let plate = std::fs::read_to_string(format!("{root}/meshes/plate_tension.msh")).unwrap();
+    let cases = [
+        (
+            "hinge",
+            msh(
+                &fan,
+                &[(100, [10, 11, 12]), (101, [10, 13, 14]), (102, [11, 15, 12])],
+            ),
+            "node 10 joins 2 pieces".to_string(),
+        ),
+        (
+            "non-manifold",
+            msh(
+                &[
+                    (1, 0.0, 0.0),
+                    (2, 1.0, 0.0),
+                    (3, 0.5, 1.0),
+                    (4, 0.5, -1.0),
+                    (5, 0.5, 2.0),
+                ],
+                &[(7, [1, 2, 3]), (8, [1, 2, 4]), (9, [1, 2, 5])],
+            ),
+            "edge between nodes 1 and 2 belongs to 3 triangle elements (7, 8, 9)".into(),
+        ),
+        (
+            "fold",
+            msh(
+                &[(1, 0.0, 0.0), (2, 1.0, 0.0), (3, 0.5, 1.0), (4, 0.5, 0.5)],
+                &[(7, [1, 2, 3]), (9, [2, 1, 4])],
+            ),
+            "triangle elements 7 and 9 lie on the same side of their shared edge (nodes 1, 2)".into(),
+        ),
+        (
+            "duplicate triangle",
+            msh(&square, &[(5, [1, 2, 3]), (6, [1, 3, 4]), (8, [2, 3, 1])]),
+            "triangle elements 5 and 8 have the same nodes 1, 2, 3".into(),
+        ),
+        (
+            "pieces",
+            msh(
+                &[
+                    (1, 0.0, 0.0),
+                    (2, 1.0, 0.0),
+                    (3, 0.0, 1.0),
+                    (4, 3.0, 0.0),
+                    (5, 4.0, 0.0),
+                    (6, 3.0, 1.0),
+                ],
+                &[(7, [1, 2, 3]), (8, [4, 5, 6])],
+            ),
+            "falls into 2 pieces that share no edge (triangle elements 7 and 8".into(),
+        ),
+        (
+            "duplicate node tag",
+            msh(
+                &[(1, 0.0, 0.0), (2, 1.0, 0.0), (3, 1.0, 1.0), (2, 0.0, 1.0)],
+                &[(5, [1, 2, 3])],
+            ),
+            "node tag 2 is defined twice".into(),
+        ),
+        (
+            "huge node count",
+            plate.replacen("\n2 1 0 861\n", "\n2 1 0 4611686018427387904\n", 1),
+            "nodes in block: 4611686018427387904 declared".into(),
+        ),
+        (
+            "huge element count",
+            plate.replacen("$Elements\n", "$Elements\n100000000000000 ", 1),
+            "element blocks: 100000000000000 declared".into(),
+        ),
+    ];
+    for (name, text, words) in cases {
+        assert_ne!(text, plate, "{name}: the edit did not apply");
+        std::fs::write(dir.join("plate_tension.msh"), text).unwrap();
+        let o = run(
+            1,
+            &[
+                "-case",
+                dir.join("s.toml").to_str().unwrap(),
+                "-out",
+                dir.join("o").to_str().unwrap(),
+            ],
+        );
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{name}: {e}");
+        assert!(
+            e.contains("plate_tension.msh") && e.contains(&words),
+            "{name}: {e}"
+        );
+        assert!(!e.contains("panicked"), "{name}: {e}");
+        assert!(!dir.join("o").join("particles.csv").exists());
+    }
+}

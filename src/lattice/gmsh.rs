@@ -29,7 +29,7 @@ impl<'a> Tokens<'a> {
         let left = self.total.saturating_sub(self.line_no);
         if n > left / lines_each {
             return Err(format!(
-                "line {}: {what}: {n} declared, but only {left} lines follow (corrupt count?)",
+                "line {}: {what}: {n} declared, but the end of file comes {left} lines later (truncated, or a corrupt count?)",
                 self.line_no
             ));
         }
@@ -474,7 +474,7 @@ $Elements\n3 4 1 4\n2 1 2 2\n1 1 2 3\n2 1 3 4\n1 1 1 1\n3 4 1\n0 1 15 1\n4 1\n$E
         for huge in ["4611686018427387904", "100000000000000"] {
             let e = parse(&SQUARE.replace("2 1 0 4\n", &format!("2 1 0 {huge}\n"))).unwrap_err();
             assert!(
-                e.contains("line 17") && e.contains(huge) && e.contains("only"),
+                e.contains("line 17") && e.contains(huge) && e.contains("end of file"),
                 "{e}"
             );
             let e = parse(&SQUARE.replace("$Elements\n3 4 1 4", &format!("$Elements\n3 {huge} 1 4")))

@@ -574,11 +574,10 @@ pub fn triangulate(
 ///   besides its own (a folded or pinched node);
 /// - a mesh in several pieces that share no edge.
 ///
-/// O(particles + triangles), no sorting: about 0.1 s at 1e6 particles
-/// (ARCHITECTURE.md). What it does not see: two parts of the mesh
-/// overlapping away from any shared particle (a boundary that crosses
-/// itself), and a boundary particle whose open fan turns by between one
-/// and about two full turns.
+/// O(particles + triangles), no sorting: 0.13-0.17 s for 8.2e5 particles
+/// (1.6e6 triangles) on a loaded 2-core machine. What it does not see: two
+/// parts of the mesh overlapping away from any shared particle (a boundary
+/// that crosses itself).
 pub fn check_topology(
     points: &[[f64; 2]],
     triangles: &[[u32; 3]],
@@ -861,6 +860,19 @@ mod tests {
         let tris: Vec<[u32; 3]> = (0..5).map(|k| [0, 1 + k, 1 + (k + 1) % 5]).collect();
         let e = mesh(&pts, &tris).unwrap_err();
         assert_eq!(e, LatticeError::FoldedNode(0, 2));
+    }
+
+    #[test]
+    fn boundary_node_wound_past_a_full_turn_is_refused() {
+        // An open fan of three 144-degree triangles at node 0: 432 degrees.
+        let mut pts = vec![[0.0, 0.0]];
+        for k in 0..4 {
+            let a = (144.0 * k as f64).to_radians();
+            let r = 1.0 + 0.1 * k as f64;
+            pts.push([r * a.cos(), r * a.sin()]);
+        }
+        let tris: Vec<[u32; 3]> = (0..3).map(|k| [0, 1 + k, 2 + k]).collect();
+        assert_eq!(mesh(&pts, &tris).unwrap_err(), LatticeError::FoldedNode(0, 1));
     }
 
     #[test]
