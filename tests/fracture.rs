@@ -327,8 +327,13 @@ fn corrupt_checkpoint_is_refused_naming_the_field() {
             "50",
         ],
     );
-    let path = dir.join("checkpoint.json");
-    let good: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let good: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("checkpoint.json")).unwrap()).unwrap();
+    // A restart continues a stopped run from DIR.partial (this one finished:
+    // its checkpoint is put there as a stopped run would have left it).
+    let partial = Path::new(&format!("{}.partial", dir.display())).to_path_buf();
+    std::fs::create_dir_all(&partial).unwrap();
+    let path = partial.join("checkpoint.json");
     assert!(!good["order"].as_array().unwrap().is_empty());
     type Edit = fn(&mut serde_json::Value);
     let cases: [(&str, Edit, &str); 4] = [

@@ -271,10 +271,9 @@ fn lattice_in_pieces_is_refused() {
     );
     assert_eq!(o.status.code(), Some(2));
     let e = stderr(&o);
-    assert!(
-        e.contains("insufficient supports") && e.contains("2 pieces") && e.contains("4 particles"),
-        "{e}"
-    );
+    // The lattice's topology check finds the pieces before the supports
+    // are looked at.
+    assert!(e.contains("2 pieces") && e.contains("share no edge"), "{e}");
 }
 
 #[test]
@@ -299,14 +298,15 @@ fn fracture_limit_must_be_positive() {
 fn near_coincident_particles_are_named() {
     let d = scratch("stab_near_dup");
     let mut nodes = SQ.to_vec();
-    nodes.push((5, 1.0 + 1e-9, 1.0 - 1e-9));
+    // Inside the square: just outside, its slivers would fold the mesh.
+    nodes.push((5, 1.0 - 1e-9, 1.0 - 1e-9));
     let o = run_mesh(
         &d,
         &msh(&nodes, &[[1, 2, 5], [2, 3, 5], [1, 5, 4], [5, 3, 4]], &[[4, 1]]),
     );
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(
-        stderr(&o).contains("near-coincident") && stderr(&o).contains("particles 2 and 4"),
+        stderr(&o).contains("near-coincident") && stderr(&o).contains("nodes 3 and 5"),
         "{}",
         stderr(&o)
     );
