@@ -24,7 +24,7 @@ OUT, RES = "out/study", "docs/results"
 os.makedirs(OUT, exist_ok=True)
 os.makedirs(RES, exist_ok=True)
 ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
-PAPER = ["-springs", "paper", "-calibrate", "0"]
+PAPER = ["-springs", "paper", "-calibrate", "0", "-bulk", "0"]
 FITTED = ["-springs", "local", "-calibrate", "1"]
 
 
@@ -91,8 +91,9 @@ md = ["# Accuracy and what it costs", "",
       "|u - u_ref| / max |u_ref| (vector norms); references are P2 FEM solutions refined until the maximum",
       "displacement and the strain energy change by less than 0.1 % (their Richardson error estimate is",
       "given), or the exact Timoshenko-Goodier field for cantilever_exact. \"paper\" springs are Eq. 27 with",
-      "one alpha (Eq. 29); \"fitted\" are local springs (alpha_b = l_b^2 / A_b) calibrated on a patch of the",
-      "same lattice (the default). Times are wall seconds of a whole run (start to summary) on the",
+      "one alpha (Eq. 29), negative shear springs where nu needs them; \"fitted\" are local springs (alpha_b =",
+      "l_b^2 / A_b) calibrated on windows of the solved lattice, with a triangle bulk term instead of k_s < 0 (the",
+      "default). Times are wall seconds of a whole run (start to summary) on the",
       "project's 2-core machine, one run each: compare within a table, not across machines.", ""]
 
 # ---------------------------------------------------------------- references
@@ -141,7 +142,7 @@ print("table2")
 ref = refs[("beam_bending", 0.2)]["file"]
 md += ["## Table 2: lattice structures, beam_bending, h = 4, nu = 0.2", "",
        "Paper's Table 2: Err 6.01 / 6.23 / 1.46 / 3.11 % for a / b / c / d.", "",
-       "| structure | particles | alpha | k_n (paper) | k_s (paper) | Err paper springs | Err fitted springs | calibrated E, nu of the patch |",
+       "| structure | particles | alpha | k_n (paper) | k_s (paper) | Err paper springs | Err fitted springs | calibrated E, nu of the windows |",
        "| --- | --- | --- | --- | --- | --- | --- | --- |"]
 with open(f"{RES}/table2.csv", "w") as fh:
     fh.write("structure,particles,alpha,k_n,k_s,err_paper,err_fitted\n")
@@ -152,7 +153,7 @@ with open(f"{RES}/table2.csv", "w") as fh:
         fh.write(f"{st},{p['n_particles']},{p['alpha']},{p['k_n']},{p['k_s']},{err(p)},{err(f)}\n")
         md.append(f"| {st} | {p['n_particles']} | {p['alpha']:.4f} | {p['k_n']:.2f} | {p['k_s']:.2f} | {fmt(err(p))} | {fmt(err(f))} | "
                   f"{cal.get('e_after', 0) / 1e4:.4f} E, {cal.get('nu_after', 0):.4f} (before: {cal.get('e_before', 0) / 1e4:.4f} E, {cal.get('nu_before', 0):.4f}) |")
-md += ["", "The calibration removes the spring bias of every structure (patch E and nu hit to 4 digits); at h = 4",
+md += ["", "The calibration removes the bulk spring bias of every structure (the windows' E and nu hit to 4 digits); at h = 4",
        "the remaining Err is mostly the discretization error of a 20-row beam, smallest on the regular lattice b.", ""]
 
 # -------------------------------------------------------------- convergence
@@ -218,8 +219,7 @@ if ratios and fine:
     md += [f"At equal error the lattice is at best {x:.1f}x slower than FEM P1: fitted DLSM reaches {100*r[3]:.2f} % at h = {r[1]:g} "
            f"({r[2]} particles, {r[4]:.3f} s), P1 reaches {100*best[3]:.2f} % at h = {best[1]:g} ({best[2]} nodes, {best[4]:.3f} s). "
            "That is the price of a lattice on an elastic problem (its bonds can break; P1's elements cannot); the fitted",
-           f"DLSM error levels off at {100*min(q[3] for q in fine):.2f}-{100*max(q[3] for q in fine):.2f} % for h <= 1, "
-           "the accuracy to which the calibration patch (a 32 h x 16 h lattice of the same structure, the same one at every h) pins E and nu."]
+           f"DLSM error is {100*min(q[3] for q in fine):.2f}-{100*max(q[3] for q in fine):.2f} % for h <= 1."]
 md += ["Orders are left out where an error is within 5x of the reference's own estimated error.", ""]
 
 # ------------------------------------------------------- cantilever (exact)

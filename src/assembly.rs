@@ -7,7 +7,8 @@
 use crate::lattice::{Lattice, StencilKind};
 use crate::partition::DofMap;
 use crate::physics::{
-    bond_stiffness, clsm_operator, cst_gradients, dlsm_operator, mls_gradients, BondOperator, Springs,
+    bond_stiffness, clsm_operator, cst_gradients, dlsm_operator, mls_gradients, volumetric_operator,
+    BondOperator, Springs,
 };
 use crate::scene::Model;
 
@@ -90,6 +91,34 @@ pub fn bond_kernel(lattice: &Lattice, b: usize, model: Model) -> BondKernel {
             }
         }
     }
+}
+
+/// A triangle's bulk term: its vertices and `c = kappa A_t Delta`, the
+/// coefficient of `(tr eps)^2 / 2` (see [`volumetric_operator`]).
+pub type BulkTerm = ([u32; 3], f64);
+
+/// The kernel of a bulk term (its operator on the triangle's vertices).
+pub fn bulk_kernel(points: &[[f64; 2]], t: &[u32; 3]) -> BondKernel {
+    let p = t.map(|k| points[k as usize]);
+    let g = cst_gradients(&p).expect("triangles checked at lattice construction");
+    BondKernel {
+        nodes: [t[0], t[1], t[2], 0],
+        len: 3,
+        op: volumetric_operator(&g),
+    }
+}
+
+/// The energy of a bulk term for displacements `u` (original ids).
+pub fn bulk_energy(points: &[[f64; 2]], term: &BulkTerm, u: &[[f64; 2]]) -> f64 {
+    let k = bulk_kernel(points, &term.0);
+    let us: Vec<[f64; 2]> = term.0.iter().map(|&p| u[p as usize]).collect();
+    k.op.energy(
+        &us,
+        Springs {
+            k_n: term.1,
+            k_s: 0.0,
+        },
+    )
 }
 
 /// Whether `rank` assembles bond `b`: the owner of its first particle does.
@@ -195,6 +224,7 @@ pub fn local_rows<B: BondSprings + ?Sized>(
     model: Model,
     springs: &B,
     broken: Option<&[bool]>,
+    bulk: &[BulkTerm],
 ) -> LocalRows {
     let own = map.owned(rank);
     let n_own = (own.end - own.start) as usize;
@@ -287,6 +317,37 @@ pub fn local_rows<B: BondSprings + ?Sized>(
                 let pos = c
                     .binary_search(&q)
                     .expect("coupled particle in the row's structure");
+                for i in 0..2 {
+                    for j in 0..2 {
+                        rows.vals[base + i * width + 2 * pos + j] += ke[2 * a + i][2 * e + j];
+                    }
+                }
+            }
+        }
+    }
+    // Bulk terms: a triangle's vertices are pairwise joined by its edges'
+    // bonds, so every coupling is already in the structure.
+    for term in bulk {
+        let ids = term.0.map(|p| map.new_of_old[p as usize]);
+        if !ids.iter().any(|&p| mine(p)) {
+            continue;
+        }
+        let k = bulk_kernel(&lattice.points, &term.0);
+        let ke = bond_stiffness(
+            &k.op,
+            Springs {
+                k_n: term.1,
+                k_s: 0.0,
+            },
+        );
+        for (a, &p) in ids.iter().enumerate().filter(|(_, &p)| mine(p)) {
+            let r = (p - own.start) as usize;
+            let c = &flat[bptr[r]..bptr[r + 1]];
+            let (base, width) = (4 * bptr[r], 2 * c.len());
+            for (e, &q) in ids.iter().enumerate() {
+                let pos = c
+                    .binary_search(&q)
+                    .expect("a triangle's vertices are coupled by its edges");
                 for i in 0..2 {
                     for j in 0..2 {
                         rows.vals[base + i * width + 2 * pos + j] += ke[2 * a + i][2 * e + j];
@@ -489,7 +550,7 @@ mod tests {
                     let mut got = TripletMatrix::default();
                     for r in 0..ranks {
                         assemble(&l, &map, r, model, &S, br, &mut want).unwrap();
-                        let rows = local_rows(&l, &map, r, model, &S, br);
+                        let rows = local_rows(&l, &map, r, model, &S, br, &[]);
                         let first = 2 * map.owned(r).start as i32;
                         for k in 0..rows.row_ptr.len() - 1 {
                             for e in rows.row_ptr[k] as usize..rows.row_ptr[k + 1] as usize {
@@ -547,7 +608,7 @@ mod tests {
             .collect();
         let map = DofMap::from_parts(&parts, ranks);
         for r in 0..ranks {
-            let rows = local_rows(&l, &map, r, Model::Dlsm, &S, None);
+            let rows = local_rows(&l, &map, r, Model::Dlsm, &S, None, &[]);
             let own = map.owned(r);
             let (first, n) = (2 * own.start as i32, 2 * (own.end - own.start) as i32);
             let s = rows.clone().split(first, n);

@@ -9,12 +9,17 @@
 //!   a free boundary has one triangle, so about half an interior bond's
 //!   area.
 //!
-//! Calibration then replaces (K_n, K_s) by the pair for which a patch of the
-//! same lattice (same structure, spacing, seed and perturbation) in uniaxial
-//! tension shows the requested E and nu: nu_eff depends only on the ratio
-//! K_s / K_n (the relaxed response is homogeneous of degree one in the
-//! springs), so a secant iteration on that ratio matches nu, and a scaling
-//! matches E.
+//! Calibration then replaces (K_n, K_s) by the pair for which the lattice
+//! that is solved shows the requested E and nu: windows of that lattice
+//! (its own particles, bonds and stencils), each held at an affine
+//! displacement on a frame 2.5 h wide along its edges, are solved for three
+//! strain states; the energy of the bonds in each window's interior (5 h
+//! from its edges), divided by their area, against the interior's measured
+//! strains gives the full 3x3 effective stiffness, of which the isotropic
+//! (rotation-averaged) part is matched. The relaxed response is homogeneous
+//! of degree one in the springs, so a secant iteration on K_s / K_n matches
+//! nu and a scaling matches E. The windows have a fixed size in units of h
+//! (at most 48 h square, four of them), so the cost does not grow with N.
 
 use crate::bc;
 use crate::driver::{mean_diagonal, Setup};
@@ -22,7 +27,7 @@ use crate::error::{Error, Result};
 use crate::lattice::geometry::{Domain, Rect};
 use crate::lattice::Lattice;
 use crate::physics::{spring_constants, Springs};
-use crate::scene::{BoundaryCondition, Geometry, Profile, Scene, Selector};
+use crate::scene::{Geometry, Scene};
 use crate::solver::{self, Strategy};
 use serde::Serialize;
 use std::time::Instant;
@@ -100,10 +105,63 @@ pub fn table(alphas: &[f64], kn: f64, ks: f64) -> Vec<Springs> {
         .collect()
 }
 
+/// The 2D Lame constants (lambda, mu) that E and nu mean in the scene's plane.
+pub fn lame(scene: &Scene) -> (f64, f64) {
+    let (e, nu) = (scene.e, scene.nu);
+    let mu = e / (2.0 * (1.0 + nu));
+    let lambda = match scene.plane {
+        crate::physics::Plane::Stress => e * nu / (1.0 - nu * nu),
+        crate::physics::Plane::Strain => e * nu / ((1.0 + nu) * (1.0 - 2.0 * nu)),
+    };
+    (lambda, mu)
+}
+
+/// The moduli `(K_n, K_s, kappa)` of the shape parameter `t` at normal
+/// modulus `kn`: `t >= 0` (or no bulk term) gives `K_s = t K_n`, no bulk
+/// term; `t < 0` with the bulk term gives `K_s = 0` and `kappa = -t K_n /
+/// 4`. Affinely lambda / mu = (1 - t) / (1 + t) on one side and 1 - 2 t on
+/// the other: continuous with its slope at t = 0.
+pub fn moduli(t: f64, kn: f64, bulk: bool) -> (f64, f64, f64) {
+    if t >= 0.0 || !bulk {
+        (kn, t * kn, 0.0)
+    } else {
+        (kn, 0.0, -0.25 * t * kn)
+    }
+}
+
+/// Uncalibrated moduli: Eq. 27/28 at alpha = 1, or, where that gives
+/// K_s < 0 and the scene asks for the bulk term, K_s = 0 and the bulk
+/// modulus made up by kappa (affinely exact: mu = (K_n + K_s) / 8,
+/// lambda = (K_n - K_s) / 8 + kappa for isotropically spread bonds).
+pub fn affine_split(scene: &Scene) -> (f64, f64, f64) {
+    let base = spring_constants(scene.e, scene.nu, scene.plane, 1.0);
+    if base.k_s >= 0.0 || !scene.bulk {
+        return (base.k_n, base.k_s, 0.0);
+    }
+    let (lambda, mu) = lame(scene);
+    (8.0 * mu, 0.0, lambda - mu)
+}
+
+/// Every triangle's bulk term for `kappa` (none if kappa = 0).
+pub fn bulk_terms(lattice: &Lattice, kappa: f64, thickness: f64) -> Vec<crate::assembly::BulkTerm> {
+    if kappa == 0.0 {
+        return Vec::new();
+    }
+    lattice
+        .triangles
+        .iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|k| lattice.points[k as usize]);
+            let area = 0.5 * ((b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1])).abs();
+            (*t, kappa * area * thickness)
+        })
+        .collect()
+}
+
 /// What calibration measured and chose.
 #[derive(Debug, Clone, Serialize)]
 pub struct Calibration {
-    /// Effective E and nu of the patch with the uncalibrated springs.
+    /// Effective E and nu of the windows with the uncalibrated springs.
     pub e_before: f64,
     /// See `e_before`.
     pub nu_before: f64,
@@ -111,63 +169,482 @@ pub struct Calibration {
     pub e_after: f64,
     /// See `e_after`.
     pub nu_after: f64,
+    /// The effective stiffness with the calibrated springs (Voigt, engineering
+    /// shear: rows and columns xx, yy, xy), MPa.
+    pub stiffness_after: [[f64; 3]; 3],
+    /// Its anisotropy: |C - C_iso| / |C| (Frobenius).
+    pub anisotropy_after: f64,
+    /// The spread of E over the windows (max - min) / mean, calibrated springs.
+    pub window_spread_e: f64,
     /// Calibrated moduli (k_b = K / alpha_b).
     pub kn: f64,
     /// See `kn`.
     pub ks: f64,
-    /// Patch solves.
+    /// Calibrated bulk modulus of the triangle term (0: none).
+    pub kappa: f64,
+    /// Window solves (each of three right-hand sides with one set-up).
     pub solves: usize,
-    /// Patch particles.
-    pub patch_particles: usize,
+    /// The windows `[x0, y0, x1, y1]`.
+    pub windows: Vec<[f64; 4]>,
+    /// Particles in all windows.
+    pub window_particles: usize,
+    /// Whether the windows are of the solved lattice (else of a generated
+    /// patch: no window fits in the scene's material).
+    pub windows_of_solved_lattice: bool,
     /// Wall seconds.
     pub seconds: f64,
 }
 
-/// Effective (E, nu) of `setup`'s patch with the springs `springs`: the
-/// patch [0, 32h] x [0, 16h] pulled by sigma_xx = s on its right edge
-/// (rollers on the left, the origin pinned); strains from least-squares
-/// slopes of u_x(x) and u_y(y) over the particles at least 4h inside.
-fn effective(setup: &mut Setup, springs: Vec<Springs>, sigma: f64) -> Result<(f64, f64)> {
-    setup.springs = springs;
-    let k = setup.stiffness(None)?;
-    let a = k.duplicate()?;
-    let b = setup.vector()?;
-    let coords = setup.coordinates()?;
-    let diag = mean_diagonal(&k, &b)?;
-    setup.system(&k, &a, &b, 1.0, &[], diag)?;
-    let x = b.duplicate()?;
-    let strategy = Strategy::for_springs(setup.weakest_springs());
-    let info = solver::solve(&a, &b, &x, &coords, strategy, 1e-12)?;
-    solver::check_definite(&info, &format!("(calibration patch) {}", material(&setup.scene)))?;
-    let u = setup.to_particles(&x.gather_to_all()?);
-    let h = setup.scene.h;
-    let (mut xs, mut ux, mut ys, mut uy) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    for (p, d) in setup.lattice.points.iter().zip(&u) {
-        if p[0] > 4.0 * h && p[0] < 28.0 * h && p[1] > 4.0 * h && p[1] < 12.0 * h {
-            xs.push(p[0]);
-            ux.push(d[0]);
-            ys.push(p[1]);
-            uy.push(d[1]);
+/// Width of the frame held at the affine displacement, and the margin of
+/// the measured interior, in units of h.
+const FRAME: f64 = 2.5;
+const MARGIN: f64 = 5.0;
+/// Largest window side and most windows.
+const WINDOW_MAX: f64 = 48.0;
+const WINDOWS: usize = 4;
+
+/// Rectangles of material (inside the plate, clear of every cut-out) where
+/// the windows go: the largest that fit (each side at most 48 h, at least
+/// 2 (FRAME + MARGIN) + 4 h), up to four, spread over the plate.
+pub fn windows(d: &Domain, h: f64) -> Vec<Rect> {
+    let o = d.outer;
+    let min_side = (2.0 * (FRAME + MARGIN) + 4.0) * h;
+    let cuts: Vec<Rect> = d.holes.iter().chain(&d.notches).map(|c| c.rect).collect();
+    let clear = |r: &Rect| {
+        r.x0 >= o.x0
+            && r.y0 >= o.y0
+            && r.x1 <= o.x1
+            && r.y1 <= o.y1
+            && cuts
+                .iter()
+                .all(|c| r.x1 <= c.x0 || r.x0 >= c.x1 || r.y1 <= c.y0 || r.y0 >= c.y1)
+    };
+    let sizes = |extent: f64| -> Vec<f64> {
+        let mut v = Vec::new();
+        let mut l = (WINDOW_MAX * h).min(0.98 * extent);
+        while l >= min_side {
+            v.push(l);
+            l *= 0.85;
+        }
+        v
+    };
+    let mut best: Vec<Rect> = Vec::new();
+    let mut best_area = 0.0;
+    for lx in sizes(o.x1 - o.x0) {
+        for ly in sizes(o.y1 - o.y0) {
+            // Candidate positions on a grid of a quarter window.
+            let mut found = Vec::new();
+            let (sx, sy) = (0.25 * lx, 0.25 * ly);
+            let mut y = o.y0 + 0.01 * h;
+            while y + ly <= o.y1 {
+                let mut x = o.x0 + 0.01 * h;
+                while x + lx <= o.x1 {
+                    let r = Rect::from_array([x, y, x + lx, y + ly]);
+                    if clear(&r)
+                        && found
+                            .iter()
+                            .all(|f: &Rect| r.x1 <= f.x0 || r.x0 >= f.x1 || r.y1 <= f.y0 || r.y0 >= f.y1)
+                    {
+                        found.push(r);
+                    }
+                    x += sx;
+                }
+                y += sy;
+            }
+            found.truncate(WINDOWS);
+            let area = found.len() as f64 * lx * ly;
+            if area > best_area * 1.0001 {
+                best_area = area;
+                best = found;
+            }
         }
     }
-    let slope = |t: &[f64], v: &[f64]| {
-        let n = t.len() as f64;
-        let (mt, mv) = (t.iter().sum::<f64>() / n, v.iter().sum::<f64>() / n);
-        let num: f64 = t.iter().zip(v).map(|(a, b)| (a - mt) * (b - mv)).sum();
-        let den: f64 = t.iter().map(|a| (a - mt).powi(2)).sum();
-        num / den
-    };
-    let (exx, eyy) = (slope(&xs, &ux), slope(&ys, &uy));
-    // Uniaxial stress: plane stress E = s / exx, nu = -eyy / exx. In plane
-    // strain these are E / (1 - nu^2) and nu / (1 - nu); invert.
-    let (e1, n1) = (sigma / exx, -eyy / exx);
-    Ok(match setup.scene.plane {
-        crate::physics::Plane::Stress => (e1, n1),
-        crate::physics::Plane::Strain => {
-            let nu = n1 / (1.0 + n1);
-            (e1 * (1.0 - nu * nu), nu)
+    best
+}
+
+/// The part of `lattice` inside `r`: its triangles with all three vertices
+/// in `r` (so every interior bond keeps its stencil), renumbered; returns
+/// the sub-lattice and the original id of each of its particles.
+pub fn sub_lattice(lattice: &Lattice, r: &Rect) -> Result<(Lattice, Vec<u32>)> {
+    let inside = |p: [f64; 2]| p[0] >= r.x0 && p[0] <= r.x1 && p[1] >= r.y0 && p[1] <= r.y1;
+    let mut new_id = vec![u32::MAX; lattice.points.len()];
+    let mut old = Vec::new();
+    let mut tris = Vec::new();
+    for t in &lattice.triangles {
+        if t.iter().all(|&k| inside(lattice.points[k as usize])) {
+            tris.push(t.map(|k| {
+                if new_id[k as usize] == u32::MAX {
+                    new_id[k as usize] = old.len() as u32;
+                    old.push(k);
+                }
+                new_id[k as usize]
+            }));
         }
-    })
+    }
+    let points: Vec<[f64; 2]> = old.iter().map(|&k| lattice.points[k as usize]).collect();
+    let l = Lattice::from_triangles(points, tris, Default::default())
+        .map_err(|e| Error::Numerical(format!("calibration window {r:?}: {e}")))?;
+    Ok((l, old))
+}
+
+/// The measurements of one window for three strain states at given
+/// springs: the interior's energy as a bilinear form W[a][b] per unit
+/// volume, and its measured strains (Voigt, engineering shear).
+struct WindowResponse {
+    w: [[f64; 3]; 3],
+    strains: [[f64; 3]; 3],
+    volume: f64,
+}
+
+/// Applied strain states (Voigt, engineering shear).
+const STATES: [[f64; 3]; 3] = [[1e-3, 0.0, 0.0], [0.0, 1e-3, 0.0], [0.0, 0.0, 1e-3]];
+
+/// One window of the solved lattice, ready to solve.
+struct Window {
+    setup: Setup,
+    rect: Rect,
+    /// Bonds measured (midpoint in the interior), and their volume share.
+    inner_bonds: Vec<usize>,
+    inner_particles: Vec<u32>,
+    volume: f64,
+    /// Triangles measured (centroid in the interior), and their volume.
+    inner_triangles: Vec<usize>,
+    triangle_volume: f64,
+}
+
+impl Window {
+    fn new(
+        world: &mpi::topology::SimpleCommunicator,
+        scene: &Scene,
+        lattice: &Lattice,
+        r: Rect,
+        rank: usize,
+        ranks: usize,
+    ) -> Result<Window> {
+        let h = scene.h;
+        let (sub, _) = sub_lattice(lattice, &r)?;
+        let frame = FRAME * h;
+        let near_edge = |p: [f64; 2]| {
+            p[0] - r.x0 < frame || r.x1 - p[0] < frame || p[1] - r.y0 < frame || r.y1 - p[1] < frame
+        };
+        let mut constraints = Vec::new();
+        for (k, &p) in sub.points.iter().enumerate() {
+            if near_edge(p) {
+                for component in 0..2 {
+                    constraints.push(bc::Constraint {
+                        particle: k as u32,
+                        component,
+                        value: 0.0,
+                    });
+                }
+            }
+        }
+        let m = MARGIN * h;
+        let interior = |p: [f64; 2]| p[0] > r.x0 + m && p[0] < r.x1 - m && p[1] > r.y0 + m && p[1] < r.y1 - m;
+        let shares = bond_areas(&sub);
+        let mut inner_bonds = Vec::new();
+        let mut volume = 0.0;
+        for (b, bond) in sub.bonds.iter().enumerate() {
+            let (p, q) = (sub.points[bond.i as usize], sub.points[bond.j as usize]);
+            if interior([0.5 * (p[0] + q[0]), 0.5 * (p[1] + q[1])]) {
+                inner_bonds.push(b);
+                volume += shares[b] * scene.thickness;
+            }
+        }
+        let mut inner_triangles = Vec::new();
+        let mut triangle_volume = 0.0;
+        for (t, tri) in sub.triangles.iter().enumerate() {
+            let [a, b, c] = tri.map(|k| sub.points[k as usize]);
+            if interior([(a[0] + b[0] + c[0]) / 3.0, (a[1] + b[1] + c[1]) / 3.0]) {
+                inner_triangles.push(t);
+                triangle_volume += 0.5
+                    * ((b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1])).abs()
+                    * scene.thickness;
+            }
+        }
+        let inner_particles: Vec<u32> = (0..sub.points.len() as u32)
+            .filter(|&k| interior(sub.points[k as usize]))
+            .collect();
+        if inner_bonds.is_empty() || inner_particles.len() < 3 {
+            return Err(Error::Numerical(format!(
+                "calibration window {r:?} has no interior"
+            )));
+        }
+        let loading = bc::Loading {
+            forces: vec![[0.0; 2]; sub.points.len()],
+            constraints,
+        };
+        let map = crate::driver::distribute(world, &sub, rank, ranks)?;
+        let own = map.owned(rank);
+        let owned_old: Vec<u32> = own.clone().map(|p| map.old_of_new[p as usize]).collect();
+        let mut win_scene = scene.clone();
+        win_scene.lines.clear();
+        win_scene.fracture = None;
+        win_scene.effects.clear();
+        let setup = Setup {
+            scene: win_scene,
+            lattice: sub,
+            loading,
+            map,
+            sp: spring_constants(scene.e, scene.nu, scene.plane, 1.0),
+            springs: Vec::new(),
+            bulk: Vec::new(),
+            springs_info: serde_json::Value::Null,
+            alpha: 1.0,
+            rank,
+            ranks,
+            own,
+            owned_old,
+            out_dir: std::path::PathBuf::new(),
+            restart: None,
+            times: crate::stages::Stages::new(),
+            t_total: Instant::now(),
+            reference: None,
+        };
+        Ok(Window {
+            setup,
+            rect: r,
+            inner_bonds,
+            inner_particles,
+            volume,
+            inner_triangles,
+            triangle_volume,
+        })
+    }
+
+    /// Solves the three strain states with `springs` and the bulk modulus
+    /// `kappa` (one solver set-up).
+    fn respond(&mut self, springs: Vec<Springs>, kappa: f64) -> Result<WindowResponse> {
+        let setup = &mut self.setup;
+        setup.springs = springs;
+        setup.bulk = bulk_terms(&setup.lattice, kappa, setup.scene.thickness);
+        let k = setup.stiffness(None)?;
+        let a = k.duplicate()?;
+        let b = setup.vector()?;
+        let x = setup.vector()?;
+        let coords = setup.coordinates()?;
+        let diag = mean_diagonal(&k, &b)?;
+        let c = [
+            0.5 * (self.rect.x0 + self.rect.x1),
+            0.5 * (self.rect.y0 + self.rect.y1),
+        ];
+        let mut fields: Vec<Vec<[f64; 2]>> = Vec::new();
+        let mut solver: Option<solver::LinearSolver> = None;
+        for e in STATES {
+            let pts = setup.lattice.points.clone();
+            for con in setup.loading.constraints.iter_mut() {
+                let p = pts[con.particle as usize];
+                let (dx, dy) = (p[0] - c[0], p[1] - c[1]);
+                con.value = if con.component == 0 {
+                    e[0] * dx + 0.5 * e[2] * dy
+                } else {
+                    0.5 * e[2] * dx + e[1] * dy
+                };
+            }
+            setup.system(&k, &a, &b, 1.0, &[], diag)?;
+            let s = match solver.take() {
+                Some(s) => {
+                    s.reuse_preconditioner(true)?;
+                    s
+                }
+                // A window is small (at most a few thousand particles): one
+                // LDL^T factorization serves its three right-hand sides, and
+                // reports the inertia.
+                None => solver::LinearSolver::with_prefix(
+                    &a,
+                    &coords,
+                    Strategy::MumpsCholesky,
+                    1e-10,
+                    "calibration_",
+                )?,
+            };
+            let info = s.solve(&a, &b, &x)?;
+            solver::check_definite(&info, &format!("(calibration window) {}", material(&setup.scene)))?;
+            solver = Some(s);
+            fields.push(setup.to_particles(&x.gather_to_all()?));
+        }
+        // Interior energy as a bilinear form, and the interior's strains.
+        let model = setup.scene.model;
+        let mut w = [[0.0; 3]; 3];
+        for &bd in &self.inner_bonds {
+            let kern = crate::assembly::bond_kernel(&setup.lattice, bd, model);
+            let sp = setup.springs[bd];
+            let d: Vec<[f64; 2]> = fields
+                .iter()
+                .map(|u| {
+                    let us: Vec<[f64; 2]> = kern.nodes[..kern.len].iter().map(|&p| u[p as usize]).collect();
+                    kern.op.deformation(&us)
+                })
+                .collect();
+            for i in 0..d.len() {
+                for j in 0..d.len() {
+                    w[i][j] += sp.k_n * d[i][0] * d[j][0] + sp.k_s * d[i][1] * d[j][1];
+                }
+            }
+        }
+        for row in w.iter_mut() {
+            for v in row.iter_mut() {
+                *v /= self.volume;
+            }
+        }
+        if !setup.bulk.is_empty() {
+            for &t in &self.inner_triangles {
+                let term = setup.bulk[t];
+                let kern = crate::assembly::bulk_kernel(&setup.lattice.points, &term.0);
+                let d: Vec<f64> = fields
+                    .iter()
+                    .map(|u| {
+                        let us: Vec<[f64; 2]> = term.0.iter().map(|&p| u[p as usize]).collect();
+                        kern.op.deformation(&us)[0]
+                    })
+                    .collect();
+                for i in 0..d.len() {
+                    for j in 0..d.len() {
+                        w[i][j] += term.1 * d[i] * d[j] / self.triangle_volume;
+                    }
+                }
+            }
+        }
+        let mut strains = [[0.0; 3]; 3];
+        for (a, u) in fields.iter().enumerate() {
+            let g = gradient_fit(&setup.lattice.points, u, &self.inner_particles);
+            strains[a] = [g[0][0], g[1][1], g[0][1] + g[1][0]];
+        }
+        Ok(WindowResponse {
+            w,
+            strains,
+            volume: self.volume,
+        })
+    }
+}
+
+/// Each bond's share of the area: a third of each of its triangles.
+fn bond_areas(l: &Lattice) -> Vec<f64> {
+    let tri_area: Vec<f64> = l
+        .triangles
+        .iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|k| l.points[k as usize]);
+            0.5 * ((b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1])).abs()
+        })
+        .collect();
+    l.bonds
+        .iter()
+        .map(|b| {
+            b.triangles
+                .iter()
+                .filter(|&&t| t != crate::lattice::NONE)
+                .map(|&t| tri_area[t as usize] / 3.0)
+                .sum()
+        })
+        .collect()
+}
+
+/// Least-squares displacement gradient G[i][j] = du_i/dx_j over `nodes`.
+fn gradient_fit(points: &[[f64; 2]], u: &[[f64; 2]], nodes: &[u32]) -> [[f64; 2]; 2] {
+    let n = nodes.len() as f64;
+    let mean = |f: &dyn Fn(u32) -> f64| nodes.iter().map(|&k| f(k)).sum::<f64>() / n;
+    let (mx, my) = (mean(&|k| points[k as usize][0]), mean(&|k| points[k as usize][1]));
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    let mut rhs = [[0.0; 2]; 2];
+    for &k in nodes {
+        let (dx, dy) = (points[k as usize][0] - mx, points[k as usize][1] - my);
+        sxx += dx * dx;
+        sxy += dx * dy;
+        syy += dy * dy;
+        for i in 0..2 {
+            rhs[i][0] += u[k as usize][i] * dx;
+            rhs[i][1] += u[k as usize][i] * dy;
+        }
+    }
+    let det = sxx * syy - sxy * sxy;
+    let mut g = [[0.0; 2]; 2];
+    for i in 0..2 {
+        g[i][0] = (rhs[i][0] * syy - rhs[i][1] * sxy) / det;
+        g[i][1] = (rhs[i][1] * sxx - rhs[i][0] * sxy) / det;
+    }
+    g
+}
+
+/// The inverse of a 3x3 matrix (cofactors; zeros if singular).
+fn inv3(m: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    let c = |i: usize, j: usize| {
+        let (r0, r1) = ((i + 1) % 3, (i + 2) % 3);
+        let (c0, c1) = ((j + 1) % 3, (j + 2) % 3);
+        m[r0][c0] * m[r1][c1] - m[r0][c1] * m[r1][c0]
+    };
+    let det = m[0][0] * c(0, 0) + m[0][1] * c(0, 1) + m[0][2] * c(0, 2);
+    let mut out = [[0.0; 3]; 3];
+    if det != 0.0 {
+        for i in 0..3 {
+            for j in 0..3 {
+                out[j][i] = c(i, j) / det;
+            }
+        }
+    }
+    out
+}
+
+/// The effective stiffness of a window: C = E^-T W E^-1, E the measured
+/// strains as columns.
+fn stiffness(r: &WindowResponse) -> [[f64; 3]; 3] {
+    let mut e = [[0.0; 3]; 3];
+    for a in 0..3 {
+        for i in 0..3 {
+            e[i][a] = r.strains[a][i];
+        }
+    }
+    let ei = inv3(&e);
+    let mut c = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            let mut s = 0.0;
+            for a in 0..3 {
+                for b in 0..3 {
+                    s += ei[a][i] * r.w[a][b] * ei[b][j];
+                }
+            }
+            c[i][j] = s;
+        }
+    }
+    c
+}
+
+/// The isotropic (rotation-averaged) part of C: 2D Lame constants
+/// (lambda, mu), and the relative size of the rest.
+pub fn isotropic_part(c: &[[f64; 3]; 3]) -> (f64, f64, f64) {
+    let cs = |i: usize, j: usize| 0.5 * (c[i][j] + c[j][i]);
+    let a = cs(0, 0) + cs(1, 1) + 2.0 * cs(0, 1);
+    let b = cs(0, 0) + cs(1, 1) + 2.0 * cs(2, 2);
+    let mu = (b - 0.5 * a) / 4.0;
+    let lambda = a / 4.0 - mu;
+    let iso = [
+        [lambda + 2.0 * mu, lambda, 0.0],
+        [lambda, lambda + 2.0 * mu, 0.0],
+        [0.0, 0.0, mu],
+    ];
+    let (mut num, mut den) = (0.0, 0.0);
+    for i in 0..3 {
+        for j in 0..3 {
+            num += (cs(i, j) - iso[i][j]).powi(2);
+            den += cs(i, j).powi(2);
+        }
+    }
+    (lambda, mu, (num / den).sqrt())
+}
+
+/// E and nu from the 2D Lame constants in the scene's plane.
+fn e_nu(lambda: f64, mu: f64, plane: crate::physics::Plane) -> (f64, f64) {
+    match plane {
+        crate::physics::Plane::Stress => {
+            let nu = lambda / (lambda + 2.0 * mu);
+            (2.0 * mu * (1.0 + nu), nu)
+        }
+        crate::physics::Plane::Strain => {
+            let nu = lambda / (2.0 * (lambda + mu));
+            (2.0 * mu * (1.0 + nu), nu)
+        }
+    }
 }
 
 fn material(s: &Scene) -> String {
@@ -180,123 +657,184 @@ fn material(s: &Scene) -> String {
     )
 }
 
-/// Calibrates (K_n, K_s) for `scene` with bond rule `rule` (every rank
-/// takes part; the result is the same on all).
+/// The area-weighted effective stiffness over the windows, and the spread
+/// of E among them.
+fn measure(
+    wins: &mut [Window],
+    alphas: &[Vec<f64>],
+    (kn, ks, kappa): (f64, f64, f64),
+    plane: crate::physics::Plane,
+) -> Result<([[f64; 3]; 3], f64)> {
+    let mut c = [[0.0; 3]; 3];
+    let mut vol = 0.0;
+    let mut es = Vec::new();
+    for (w, al) in wins.iter_mut().zip(alphas) {
+        let r = w.respond(table(al, kn, ks), kappa)?;
+        let cw = stiffness(&r);
+        let (l, m, _) = isotropic_part(&cw);
+        es.push(e_nu(l, m, plane).0);
+        for i in 0..3 {
+            for j in 0..3 {
+                c[i][j] += r.volume * cw[i][j];
+            }
+        }
+        vol += r.volume;
+    }
+    for row in c.iter_mut() {
+        for v in row.iter_mut() {
+            *v /= vol;
+        }
+    }
+    let mean = es.iter().sum::<f64>() / es.len() as f64;
+    let spread = (es.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
+        - es.iter().cloned().fold(f64::INFINITY, f64::min))
+        / mean;
+    Ok((c, spread))
+}
+
+/// Calibrates (K_n, K_s) for `scene` on its own lattice with bond rule
+/// `rule` (every rank takes part; the result is the same on all).
 pub(crate) fn calibrate(
     world: &mpi::topology::SimpleCommunicator,
     scene: &Scene,
+    lattice: &Lattice,
     rule: SpringRule,
     rank: usize,
     ranks: usize,
 ) -> Result<Calibration> {
     let t0 = Instant::now();
     let h = scene.h;
-    let dom = Domain {
-        outer: Rect::from_array([0.0, 0.0, 32.0 * h, 16.0 * h]),
-        holes: vec![],
-        notches: vec![],
+    let Geometry::Generated(dom) = &scene.geometry else {
+        return Err(Error::Input(
+            "calibration needs a generated lattice (-calibrate false for mesh files)".into(),
+        ));
     };
-    let lattice = Lattice::generate_with(&dom, h, scene.structure, scene.seed, scene.perturbation)
-        .map_err(|e| Error::Input(format!("calibration patch: {e}")))?;
-    let sigma = 1e-3 * scene.e;
-    let bcs = vec![
-        BoundaryCondition {
-            on: Selector::Part("left".into()),
-            ux: Some(Profile::Const(0.0)),
-            uy: None,
-            tx: None,
-            ty: None,
-        },
-        BoundaryCondition {
-            on: Selector::Point([0.0, 0.0]),
-            ux: None,
-            uy: Some(Profile::Const(0.0)),
-            tx: None,
-            ty: None,
-        },
-        BoundaryCondition {
-            on: Selector::Part("right".into()),
-            ux: None,
-            uy: None,
-            tx: Some(Profile::Const(sigma)),
-            ty: None,
-        },
-    ];
-    let loading = bc::loading(&lattice, &bcs, h)?;
-    let map = crate::driver::distribute(world, &lattice, rank, ranks)?;
-    let alphas = bond_alphas(&lattice, rule, scene.thickness);
-    let base = spring_constants(scene.e, scene.nu, scene.plane, 1.0);
-    let mut patch_scene = scene.clone();
-    patch_scene.geometry = Geometry::Generated(dom);
-    patch_scene.bcs = bcs;
-    patch_scene.lines.clear();
-    patch_scene.fracture = None;
-    patch_scene.effects.clear();
-    let own = map.owned(rank);
-    let owned_old: Vec<u32> = own.clone().map(|p| map.old_of_new[p as usize]).collect();
-    let n = lattice.points.len();
-    let mut setup = Setup {
-        scene: patch_scene,
-        lattice,
-        loading,
-        map,
-        sp: base,
-        springs: Vec::new(),
-        springs_info: serde_json::Value::Null,
-        alpha: 1.0,
-        rank,
-        ranks,
-        own,
-        owned_old,
-        out_dir: std::path::PathBuf::new(),
-        restart: None,
-        times: crate::stages::Stages::new(),
-        t_total: t0,
-        reference: None,
+    // Windows of the solved lattice; where none fits (a plate thinner than
+    // 19 h, or cut-outs everywhere), one window of a patch 48 h square of
+    // the same structure, spacing, seed and perturbation.
+    let mut rects = windows(dom, h);
+
+    let patch;
+    let source: &Lattice = if rects.is_empty() {
+        let side = WINDOW_MAX * h;
+        let pd = Domain {
+            outer: Rect::from_array([0.0, 0.0, side, side]),
+            holes: vec![],
+            notches: vec![],
+        };
+        patch = Lattice::generate_with(&pd, h, scene.structure, scene.seed, scene.perturbation)
+            .map_err(|e| Error::Input(format!("calibration patch: {e}")))?;
+        rects = vec![Rect::from_array([
+            -1e-9 * side,
+            -1e-9 * side,
+            side * (1.0 + 1e-9),
+            side * (1.0 + 1e-9),
+        ])];
+        &patch
+    } else {
+        lattice
     };
+    let own_lattice = std::ptr::eq(source, lattice);
+    // A window whose cut leaves a lattice that is not sound (a hinge at its
+    // edge, say) is skipped; the choice is the same on every rank.
+    let mut wins = Vec::new();
+    let mut kept = Vec::new();
+    for r in &rects {
+        if let Ok(w) = Window::new(world, scene, source, *r, rank, ranks) {
+            wins.push(w);
+            kept.push(*r);
+        }
+    }
+    if wins.is_empty() {
+        return Err(Error::Numerical(format!(
+            "{}: calibration: no window of the lattice could be cut out soundly",
+            scene.source.display()
+        )));
+    }
+    let rects = kept;
+    let alphas: Vec<Vec<f64>> = wins
+        .iter()
+        .map(|w| {
+            // Paper springs keep the solved lattice's own alpha.
+            match rule {
+                SpringRule::Paper => {
+                    vec![
+                        crate::physics::springs::alpha(source.sum_l2(), source.area, scene.thickness);
+                        w.setup.lattice.bonds.len()
+                    ]
+                }
+                SpringRule::Local => bond_alphas(&w.setup.lattice, rule, scene.thickness),
+            }
+        })
+        .collect();
+    let window_particles = wins.iter().map(|w| w.setup.lattice.points.len()).sum();
+    let (lambda_t, mu_t) = lame(scene);
+    let target = lambda_t / mu_t;
+    let bulk = scene.bulk;
     let mut solves = 0;
-    let mut eval = |setup: &mut Setup, kn: f64, ks: f64| -> Result<(f64, f64)> {
-        solves += 1;
-        effective(setup, table(&alphas, kn, ks), sigma)
+    let mut eval = |wins: &mut [Window], t: f64, kn: f64| -> Result<([[f64; 3]; 3], f64)> {
+        solves += wins.len();
+        measure(wins, &alphas, moduli(t, kn, bulk), scene.plane)
     };
-    let (e0, nu0) = eval(&mut setup, base.k_n, base.k_s)?;
-    // Secant on rho = K_s / K_n for nu (K_n fixed), then scale for E.
-    let kn = base.k_n;
-    let target = scene.nu;
-    let (mut r0, mut f0) = (base.k_s / base.k_n, nu0 - target);
-    let mut r1 = r0 + if f0 < 0.0 { -0.1 } else { 0.1 };
-    let (mut e1, nu1) = eval(&mut setup, kn, r1 * kn)?;
-    let mut f1 = nu1 - target;
+    let ratio = |c: &[[f64; 3]; 3]| {
+        let (l, m, _) = isotropic_part(c);
+        l / m
+    };
+    // Start from the affine split (Eq. 27/28, or K_s = 0 and the bulk term).
+    let (kn, ks0, kappa0) = affine_split(scene);
+    let t_start = if kappa0 > 0.0 {
+        -4.0 * kappa0 / kn
+    } else {
+        ks0 / kn
+    };
+    let (c0, _) = eval(&mut wins, t_start, kn)?;
+    let (l0, m0, _) = isotropic_part(&c0);
+    let (e0, nu0) = e_nu(l0, m0, scene.plane);
+    // Secant on the shape parameter t for lambda / mu.
+    let (mut r0, mut f0) = (t_start, ratio(&c0) - target);
+    let mut r1 = r0 + if f0 > 0.0 { 0.05 } else { -0.05 };
+    let (mut c1, _) = eval(&mut wins, r1, kn)?;
+    let mut f1 = ratio(&c1) - target;
     for _ in 0..12 {
-        if f1.abs() < 1e-4 || (f1 - f0).abs() < 1e-14 {
+        if f1.abs() < 2e-4 * target.max(0.05) || (f1 - f0).abs() < 1e-14 {
             break;
         }
         let r2 = r1 - f1 * (r1 - r0) / (f1 - f0);
         r0 = r1;
         f0 = f1;
         r1 = r2;
-        let (e, nu) = eval(&mut setup, kn, r1 * kn)?;
-        e1 = e;
-        f1 = nu - target;
+        c1 = eval(&mut wins, r1, kn)?.0;
+        f1 = ratio(&c1) - target;
     }
-    if f1.abs() >= 1e-3 {
+    let (l1, m1, _) = isotropic_part(&c1);
+    if (l1 / m1 - target).abs() > 1e-3 * target.max(0.05) {
         return Err(Error::Numerical(format!(
-            "calibration did not reach nu = {target}: the lattice gives nu = {} at best",
-            f1 + target
+            "calibration did not reach nu = {}: the lattice gives nu = {} at best",
+            scene.nu,
+            e_nu(l1, m1, scene.plane).1
         )));
     }
-    let s = scene.e / e1;
-    let (kn, ks) = (s * kn, s * r1 * kn);
-    let (e_after, nu_after) = eval(&mut setup, kn, ks)?;
+    // The response is linear in the moduli: scale for mu.
+    let kn = mu_t / m1 * kn;
+    let (c, spread) = eval(&mut wins, r1, kn)?;
+    let (kn, ks, kappa) = moduli(r1, kn, bulk);
+    let (l, m, aniso) = isotropic_part(&c);
+    let (e_after, nu_after) = e_nu(l, m, scene.plane);
     Ok(Calibration {
         e_before: e0,
         nu_before: nu0,
         e_after,
         nu_after,
+        stiffness_after: c,
+        anisotropy_after: aniso,
+        window_spread_e: spread,
         kn,
         ks,
+        kappa,
         solves,
-        patch_particles: n,
+        windows: rects.iter().map(|r| [r.x0, r.y0, r.x1, r.y1]).collect(),
+        window_particles,
+        windows_of_solved_lattice: own_lattice,
         seconds: t0.elapsed().as_secs_f64(),
     })
 }

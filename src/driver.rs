@@ -79,6 +79,9 @@ pub(crate) struct Setup {
     pub sp: Springs,
     /// The springs of every bond.
     pub springs: Vec<Springs>,
+    /// The triangle bulk terms (empty unless `scene.bulk` and nu needs
+    /// them); after assembly in an elastic run, this rank's own.
+    pub bulk: Vec<assembly::BulkTerm>,
     /// How the springs were chosen, and what calibration measured.
     pub springs_info: serde_json::Value,
     pub alpha: f64,
@@ -118,6 +121,7 @@ impl Setup {
             self.scene.model,
             &self.springs,
             broken,
+            &self.bulk,
         );
         let n = (self.own.end - self.own.start) as i32;
         let s = rows.split(2 * self.own.start as i32, 2 * n);
@@ -144,6 +148,9 @@ impl Setup {
             .collect();
         crate::lattice::retain_marked(&mut self.springs, &keep);
         self.lattice.retain_bonds(&keep);
+        let (map, rank) = (&self.map, self.rank);
+        self.bulk
+            .retain(|t| map.owner(map.new_of_old[t.0[0] as usize]) == rank);
     }
 
     /// The springs with the smallest k_s (the solver strategy follows it).
@@ -349,21 +356,29 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
     let alpha = springs::alpha(lattice.sum_l2(), lattice.area, scene.thickness);
     let mut sp = springs::spring_constants(scene.e, scene.nu, scene.plane, alpha);
     let alphas = crate::calibrate::bond_alphas(&lattice, scene.springs, scene.thickness);
-    let base = springs::spring_constants(scene.e, scene.nu, scene.plane, 1.0);
-    let (bond_springs, springs_info) = if scene.calibrate {
+    let (bond_springs, springs_info, kappa) = if scene.calibrate {
         let t = Instant::now();
-        let c = crate::calibrate::calibrate(world, &scene, scene.springs, rank, ranks)?;
+        let c = crate::calibrate::calibrate(world, &scene, &lattice, scene.springs, rank, ranks)?;
         times.push(("calibration", t.elapsed().as_secs_f64()));
         sp = Springs {
             k_n: c.kn / alpha,
             k_s: c.ks / alpha,
         };
-        let info = serde_json::json!({"rule": scene.springs.name(), "calibrated": true, "calibration": c});
-        (crate::calibrate::table(&alphas, c.kn, c.ks), info)
+        let info = serde_json::json!({"rule": scene.springs.name(), "calibrated": true, "bulk": scene.bulk, "kappa": c.kappa, "calibration": c});
+        (crate::calibrate::table(&alphas, c.kn, c.ks), info, c.kappa)
     } else {
-        let info = serde_json::json!({"rule": scene.springs.name(), "calibrated": false});
-        (crate::calibrate::table(&alphas, base.k_n, base.k_s), info)
+        let (kn, ks, kappa) = crate::calibrate::affine_split(&scene);
+        let info = serde_json::json!({"rule": scene.springs.name(), "calibrated": false, "bulk": scene.bulk, "kappa": kappa});
+        (crate::calibrate::table(&alphas, kn, ks), info, kappa)
     };
+    let bulk = crate::calibrate::bulk_terms(&lattice, kappa, scene.thickness);
+    // The local condition (ARCHITECTURE.md, "Springs"): every bond's and
+    // every triangle's form positive semi-definite, so K is, whatever the
+    // lattice. O(N), recorded; without it the LDL^T inertia decides.
+    let mut springs_info = springs_info;
+    springs_info["psd_by_construction"] = serde_json::json!(
+        bond_springs.iter().all(|s| s.k_n >= 0.0 && s.k_s >= 0.0) && bulk.iter().all(|t| t.1 >= 0.0)
+    );
     let own = map.owned(rank);
     let owned_old: Vec<u32> = own.clone().map(|p| map.old_of_new[p as usize]).collect();
     let setup = Setup {
@@ -373,6 +388,7 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
         map,
         sp,
         springs: bond_springs,
+        bulk,
         springs_info,
         alpha,
         rank,
@@ -1000,6 +1016,11 @@ fn write_piece(staged: &mut Staged, setup: &Setup, u: &[[f64; 2]]) -> Result<f64
         pairs.push([end(bond.i), end(bond.j)]);
         types.push(if bond.is_type2() { 2u8 } else { 1 });
     }
+    energy += setup
+        .bulk
+        .iter()
+        .map(|t| assembly::bulk_energy(&lattice.points, t, u))
+        .sum::<f64>();
     let points: Vec<[f64; 2]> = ids.iter().map(|&p| lattice.points[p as usize]).collect();
     let disp: Vec<[f64; 2]> = ids.iter().map(|&p| u[p as usize]).collect();
     let ghost: Vec<u8> = (0..ids.len()).map(|k| u8::from(k >= n_owned)).collect();

@@ -54,6 +54,11 @@ pub const OPTIONS: &[(&str, &str, &str)] = &[
         "output directory (not ., .. or /), replaced whole by the run's result",
     ),
     (
+        "-bulk",
+        "true for DLSM elastic runs",
+        "where nu needs k_s < 0, keep k_s >= 0 and add a triangle bulk term kappa (tr eps)^2 / 2 instead (positive semi-definite by construction)",
+    ),
+    (
         "-memory_check",
         "true",
         "refuse a run whose estimated memory exceeds what the node or ulimit -v allows",
@@ -315,6 +320,7 @@ pub fn read() -> Result<Settings> {
         perturbation: number::<f64>("-perturbation")?,
         springs: opt("-springs", Options::string("-springs"))?,
         calibrate: flag("-calibrate")?,
+        bulk: flag("-bulk")?,
         supports: opt("-supports", Options::string("-supports"))?,
         fracture: FractureOverrides {
             gamma_t: number::<f64>("-gamma_t")?,

@@ -287,6 +287,9 @@ pub struct Scene {
     pub springs: crate::calibrate::SpringRule,
     /// Calibrate the springs on a patch of the lattice.
     pub calibrate: bool,
+    /// Where nu needs it, a triangle bulk term instead of k_s < 0 (the
+    /// shear springs stay >= 0): `-bulk`, `lattice.bulk`.
+    pub bulk: bool,
     /// The geometry.
     pub geometry: Geometry,
     /// The support variant in use, if the scene has several.
@@ -328,6 +331,8 @@ pub struct Overrides {
     pub springs: Option<String>,
     /// `-calibrate`.
     pub calibrate: Option<bool>,
+    /// `-bulk`.
+    pub bulk: Option<bool>,
     /// `-supports`.
     pub supports: Option<String>,
     /// Options of the fracture effect.
@@ -423,6 +428,8 @@ struct RawLattice {
     springs: Option<String>,
     #[serde(default)]
     calibrate: Option<bool>,
+    #[serde(default)]
+    bulk: Option<bool>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -658,6 +665,20 @@ pub fn parse(text: &str, path: &Path, ov: &Overrides) -> Result<Scene> {
         return Err(bad(
             "lattice.calibrate",
             "calibration needs a generated lattice (structure a-d); a lattice read from a mesh file cannot be calibrated".into(),
+        ));
+    }
+    // The bulk term replaces negative shear springs for DLSM; fracture keeps
+    // the paper's bond-only model (a break would have to remove triangle
+    // terms too).
+    let fracture_scene = raw.effects.iter().any(|e| e == "fracture");
+    let bulk = ov
+        .bulk
+        .or(raw.lattice.bulk)
+        .unwrap_or(model == Model::Dlsm && !fracture_scene);
+    if bulk && (model != Model::Dlsm || fracture_scene) {
+        return Err(bad(
+            "lattice.bulk",
+            "the triangle bulk term (option -bulk) is for DLSM elastic runs; fracture and CLSM runs use negative shear springs where nu needs them".into(),
         ));
     }
     let perturbation = ov
@@ -982,6 +1003,7 @@ pub fn parse(text: &str, path: &Path, ov: &Overrides) -> Result<Scene> {
         perturbation,
         springs,
         calibrate,
+        bulk,
         geometry,
         supports,
         bcs,

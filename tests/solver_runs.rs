@@ -87,9 +87,21 @@ fn gamg_and_mumps_agree() {
     assert!(diff < 1e-6, "GAMG vs MUMPS: {diff:e}");
 }
 
+/// The default at nu = 0.4 (plane stress, beyond 1/3): no negative spring,
+/// a triangle bulk term instead, and CG + GAMG solves it.
+#[test]
+fn bulk_term_keeps_shear_springs_positive() {
+    let d = solve("square_hole", 2, "nu04_bulk", &["-nu", "0.4"]);
+    let s = summary(&d);
+    assert!(s["k_s"].as_f64().unwrap() >= 0.0, "{}", s["k_s"]);
+    assert!(s["springs"]["kappa"].as_f64().unwrap() > 0.0);
+    assert_eq!(s["strategy"], "cg_gamg");
+    assert_eq!(s["converged_reason"], "CONVERGED_RTOL");
+}
+
 #[test]
 fn negative_shear_spring_selects_direct_solver() {
-    let d = solve("square_hole", 2, "nu04", &["-nu", "0.4"]);
+    let d = solve("square_hole", 2, "nu04", &["-nu", "0.4", "-bulk", "false"]);
     let s = summary(&d);
     assert!(s["k_s"].as_f64().unwrap() < 0.0);
     assert_eq!(s["strategy"], "mumps_cholesky");

@@ -17,7 +17,16 @@ fn negative_shear_spring_definite_case_solves() {
     let d = out_dir("stab_nu04_stress");
     run_ok(
         2,
-        &["-case", "square_hole", "-nu", "0.4", "-out", d.to_str().unwrap()],
+        &[
+            "-case",
+            "square_hole",
+            "-nu",
+            "0.4",
+            "-bulk",
+            "false",
+            "-out",
+            d.to_str().unwrap(),
+        ],
     );
     let s = summary(&d);
     assert!(s["k_s"].as_f64().unwrap() < 0.0);
@@ -39,6 +48,8 @@ fn indefinite_lattice_is_refused_with_a_diagnosis() {
             "0.4",
             "-plane",
             "strain",
+            "-bulk",
+            "false",
             "-out",
             d.to_str().unwrap(),
         ],
@@ -55,6 +66,50 @@ fn indefinite_lattice_is_refused_with_a_diagnosis() {
         assert!(e.contains(w), "message lacks '{w}': {e}");
     }
     assert!(!d.join("particles.csv").exists() && !d.join("summary.json").exists());
+}
+
+/// The default springs hold nu = 0.49 in plane stress and in plane strain
+/// on every structure (no negative spring: a triangle bulk term), and the
+/// certificate is independent of the springs' construction: MUMPS LDL^T
+/// finds no negative or zero eigenvalue after the boundary conditions.
+#[test]
+fn default_springs_hold_nu_049_in_both_planes() {
+    for plane in ["stress", "strain"] {
+        for st in ["a", "b", "c", "d"] {
+            let d = out_dir(&format!("stab_049_{plane}_{st}"));
+            run_ok(
+                1,
+                &[
+                    "-case",
+                    "square_hole",
+                    "-nu",
+                    "0.49",
+                    "-plane",
+                    plane,
+                    "-structure",
+                    st,
+                    "-ksp_type",
+                    "preonly",
+                    "-pc_type",
+                    "cholesky",
+                    "-pc_factor_mat_solver_type",
+                    "mumps",
+                    "-out",
+                    d.to_str().unwrap(),
+                ],
+            );
+            let s = summary(&d);
+            assert!(
+                s["k_s"].as_f64().unwrap() >= 0.0,
+                "{plane} {st}: k_s = {}",
+                s["k_s"]
+            );
+            assert_eq!(s["negative_eigenvalues"], 0, "{plane} {st}");
+            assert_eq!(s["zero_eigenvalues"], 0, "{plane} {st}");
+            let nu = s["springs"]["calibration"]["nu_after"].as_f64().unwrap();
+            assert!((nu - 0.49).abs() < 1e-3, "{plane} {st}: calibrated nu = {nu}");
+        }
+    }
 }
 
 /// When CG + GAMG fails (here: capped at 2 iterations), the solve is
@@ -114,6 +169,8 @@ fn fallback_that_fails_too_stops() {
             "cg",
             "-pc_type",
             "gamg",
+            "-bulk",
+            "false",
             "-out",
             d.to_str().unwrap(),
         ],

@@ -80,16 +80,84 @@ fn perturbed_and_irregular_lattices_report_their_bias() {
     }
 }
 
-/// Local, calibrated springs (the default): the calibration patch is
-/// 32h x 16h; this 40 x 20 rectangle at h = 1 is another piece of lattice, so
-/// the check is independent of the calibration's own measurement. Tolerance:
-/// E within 1.5 %, nu within 0.01.
+/// Least-squares displacement gradient G[i][j] = du_i/dx_j of the
+/// particles in [20, 40]^2 (20 h from every edge of the 60 x 60 plates).
+fn interior_gradient(dir: &std::path::Path) -> [[f64; 2]; 2] {
+    let x = coordinates(dir);
+    let u = displacements(dir);
+    let keep: Vec<usize> = (0..x.len())
+        .filter(|&k| (20.0..40.0).contains(&x[k][0]) && (20.0..40.0).contains(&x[k][1]))
+        .collect();
+    let n = keep.len() as f64;
+    let (mx, my) = (
+        keep.iter().map(|&k| x[k][0]).sum::<f64>() / n,
+        keep.iter().map(|&k| x[k][1]).sum::<f64>() / n,
+    );
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    let mut r = [[0.0; 2]; 2];
+    for &k in &keep {
+        let (dx, dy) = (x[k][0] - mx, x[k][1] - my);
+        sxx += dx * dx;
+        sxy += dx * dy;
+        syy += dy * dy;
+        for i in 0..2 {
+            r[i][0] += u[k][i] * dx;
+            r[i][1] += u[k][i] * dy;
+        }
+    }
+    let det = sxx * syy - sxy * sxy;
+    let mut g = [[0.0; 2]; 2];
+    for i in 0..2 {
+        g[i][0] = (r[i][0] * syy - r[i][1] * sxy) / det;
+        g[i][1] = (r[i][1] * sxx - r[i][0] * sxy) / det;
+    }
+    g
+}
+
+/// Local, calibrated springs (the default) recover E, nu and G in all three
+/// strain states. The calibration holds windows of the solved lattice at
+/// affine displacements and measures their energy; here the same lattice
+/// is loaded by tractions (uniaxial in x, uniaxial in y, pure shear) and the
+/// strains are read off the displacements, so the check is independent of
+/// the calibration's own measurement (and bounds the stiffness from the
+/// other side). Tolerance: E and G within 1.5 %, nu within 0.01: the
+/// realization's own anisotropy is about 1 % (the calibration reports it;
+/// measured here: structure c at E_x / E = 1.009, E_y / E = 0.997,
+/// G / G_0 = 0.997, nu 0.305 and 0.296).
 #[test]
-fn calibrated_lattices_recover_e_and_nu() {
+fn calibrated_lattices_recover_e_nu_and_g_in_three_states() {
+    let (e, nu) = (1000.0, 0.3);
+    let g0 = e / (2.0 * (1.0 + nu));
     for s in ["a", "c", "d"] {
-        let (e, nu) = effective(s, &[]);
-        println!("structure {s}, local calibrated springs: E_eff / E = {e:.4}, nu_eff = {nu:.4}");
-        assert!((e - 1.0).abs() < 0.015, "structure {s}: E_eff / E = {e}");
-        assert!((nu - 0.2).abs() < 0.01, "structure {s}: nu_eff = {nu}");
+        let solve = |scene: &str| {
+            let dir = out_dir(&format!("plate_{scene}_{s}"));
+            run_ok(
+                1,
+                &[
+                    "-case",
+                    &format!("tests/scenes/{scene}.toml"),
+                    "-structure",
+                    s,
+                    "-ksp_rtol",
+                    "1e-12",
+                    "-out",
+                    dir.to_str().unwrap(),
+                ],
+            );
+            interior_gradient(&dir)
+        };
+        let gx = solve("plate_x");
+        let gy = solve("plate_y");
+        let gs = solve("plate_shear");
+        let (ex, nux) = (1.0 / gx[0][0] / e, -gx[1][1] / gx[0][0]);
+        let (ey, nuy) = (1.0 / gy[1][1] / e, -gy[0][0] / gy[1][1]);
+        let g = 1.0 / (gs[0][1] + gs[1][0]) / g0;
+        println!("structure {s}: E_x / E = {ex:.4}, nu_x = {nux:.4}, E_y / E = {ey:.4}, nu_y = {nuy:.4}, G / G0 = {g:.4}");
+        for (what, v) in [("E_x / E", ex), ("E_y / E", ey), ("G / G0", g)] {
+            assert!((v - 1.0).abs() < 0.015, "structure {s}: {what} = {v}");
+        }
+        for (what, v) in [("nu_x", nux), ("nu_y", nuy)] {
+            assert!((v - nu).abs() < 0.01, "structure {s}: {what} = {v}");
+        }
     }
 }

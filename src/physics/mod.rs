@@ -12,5 +12,5 @@ pub mod stiffness;
 pub mod strain;
 
 pub use springs::{spring_constants, Plane, Springs};
-pub use stiffness::{bond_stiffness, clsm_operator, dlsm_operator, BondOperator};
+pub use stiffness::{bond_stiffness, clsm_operator, dlsm_operator, volumetric_operator, BondOperator};
 pub use strain::{cst_gradients, mls_gradients, strain_from_gradients, t_matrix, Strain};

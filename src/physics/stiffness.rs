@@ -101,6 +101,20 @@ pub fn bond_stiffness(op: &BondOperator, s: Springs) -> [[f64; MAX_DOFS]; MAX_DO
     k
 }
 
+/// The volumetric operator of a triangle with CST gradients `grads`: row 0
+/// is the trace of its constant strain, `tr eps = sum_k (N_k,x u_k + N_k,y
+/// v_k)`, row 1 is zero. With springs `(c, 0)` its energy is
+/// `c (tr eps)^2 / 2`, positive semi-definite for `c >= 0`: a bulk term that
+/// raises the bulk modulus without a negative spring.
+pub fn volumetric_operator(grads: &[[f64; 2]; 3]) -> BondOperator {
+    let mut d = [[0.0; MAX_DOFS]; 2];
+    for (k, g) in grads.iter().enumerate() {
+        d[0][2 * k] = g[0];
+        d[0][2 * k + 1] = g[1];
+    }
+    BondOperator { nodes: 3, d }
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::strain::{cst_gradients, mls_gradients};
@@ -110,6 +124,20 @@ mod tests {
         k_n: 6859.2398,
         k_s: 2286.4133,
     };
+
+    /// The volumetric operator gives the trace of the strain of a linear
+    /// field (exact on a triangle), zero for a rigid rotation.
+    #[test]
+    fn volumetric_operator_is_the_trace() {
+        let p = [[0.0, 0.0], [2.0, 0.1], [0.4, 1.7]];
+        let g = cst_gradients(&p).unwrap();
+        let op = volumetric_operator(&g);
+        let lin = |x: [f64; 2]| [0.3 * x[0] + 0.2 * x[1], -0.1 * x[0] + 0.7 * x[1]];
+        let u: Vec<[f64; 2]> = p.iter().map(|&x| lin(x)).collect();
+        assert!((op.deformation(&u)[0] - 1.0).abs() < 1e-12);
+        let rot: Vec<[f64; 2]> = p.iter().map(|&x| [-0.01 * x[1], 0.01 * x[0]]).collect();
+        assert!(op.deformation(&rot)[0].abs() < 1e-14);
+    }
 
     fn stencils() -> Vec<(Vec<[f64; 2]>, BondOperator)> {
         let tri = [[0.0, 0.0], [1.1, 0.2], [0.4, 0.9]];
