@@ -205,8 +205,9 @@ fit = [r for r in conv if r[0] == "DLSM fitted"]
 pap = [r for r in conv if r[0] == "DLSM paper"]
 md += ["", f"With the paper's springs DLSM stops converging on the perturbed lattice (Err {100*pap[-2][3]:.1f} % at h = {pap[-2][1]:g}, "
        f"{100*pap[-1][3]:.1f} % at h = {pap[-1][1]:g}): the bias of Eq. 27 on a perturbed lattice does not shrink with h.",
-       f"The fitted springs are far closer (Err {100*fit[-1][3]:.2f} % at h = {fit[-1][1]:g}) but level off too (see below). "
-       "CLSM never converges (rotation dependence)."]
+       "The fitted springs: Err " + ", ".join(f"{100*r[3]:.2f} %" for r in fit) + " at h = " + ", ".join(f"{r[1]:g}" for r in fit) + " ("
+       + ("falling from each h to the next" if all(b[3] < a[3] for a, b in zip(fit, fit[1:])) else "not falling at every step")
+       + "). CLSM never converges (rotation dependence)."]
 ratios = []
 for r in fit:
     p1 = [q for q in conv if q[0] == "FEM P1" and q[3] is not None and q[3] <= r[3]]
