@@ -56,7 +56,9 @@ pub fn main_with_args(args: Vec<String>) -> i32 {
                         .map(|s| s.to_string())
                         .or_else(|| p.downcast_ref::<String>().cloned())
                         .unwrap_or_else(|| "a panic".into());
-                    Err(Error::Internal(what))
+                    Err(Error::Internal(format!(
+                        "internal error (a bug, please report it): {what}"
+                    )))
                 });
             let code = exit.finish(r);
             drop(petsc);
@@ -293,6 +295,15 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
     let settings: Settings = options::read()?;
     let path = scene::resolve_case(&settings.case)?;
     let scene = scene::load(&path, &settings.overrides)?;
+    if let (Some(o), Some(r)) = (&settings.out, &settings.restart) {
+        if o != r {
+            return Err(Error::Input(format!(
+                "-restart {} continues that run in its own directory: -out {} must be the same or left out",
+                r.display(),
+                o.display()
+            )));
+        }
+    }
     let out_dir = settings
         .out
         .clone()
@@ -652,16 +663,15 @@ fn check_memory(
     let Geometry::Generated(d) = &scene.geometry else {
         return Ok(());
     };
-    let limit = match scene.plane {
-        crate::physics::springs::Plane::Stress => 1.0 / 3.0,
-        crate::physics::springs::Plane::Strain => 0.25,
-    };
+    // The direct solver where the springs it will use have k_s < 0 (the
+    // bulk term keeps k_s >= 0); solver options are not looked at.
+    let direct = crate::calibrate::affine_split(scene).1 < 0.0;
     let need = crate::resources::need(
         d.area(),
         scene.h,
         scene.structure,
         ranks,
-        scene.nu > limit,
+        direct,
         scene.effects.contains(&Effect::Fracture),
     );
     match crate::resources::available(on_node) {
@@ -678,11 +688,14 @@ pub(crate) fn distribute(
     rank: usize,
     ranks: usize,
 ) -> Result<DofMap> {
-    let mut parts = if rank == 0 {
-        partition::partition(lattice.points.len(), &lattice.bonds, ranks)?
-    } else {
-        vec![0i32; lattice.points.len()]
-    };
+    let mut parts = agree(
+        world,
+        if rank == 0 {
+            partition::partition(lattice.points.len(), &lattice.bonds, ranks)
+        } else {
+            Ok(vec![0i32; lattice.points.len()])
+        },
+    )?;
     world.process_at_rank(0).broadcast_into(&mut parts[..]);
     Ok(DofMap::from_parts(&parts, ranks))
 }

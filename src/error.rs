@@ -24,7 +24,7 @@ pub enum Error {
     #[error("{0}")]
     Output(String),
     /// A bug: a panic caught at the top of the run. Exit code 6.
-    #[error("internal error (a bug, please report it): {0}")]
+    #[error("{0}")]
     Internal(String),
 }
 

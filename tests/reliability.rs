@@ -365,3 +365,67 @@ fn restart_refuses_a_different_problem() {
     );
     assert_eq!(summary(&d)["fracture"]["first_step"], 3);
 }
+
+/// A stopped run's checkpoint is never thrown away by a run that forgot
+/// -restart, and -restart continues a run only in its own directory.
+#[test]
+fn a_stopped_run_is_not_discarded_by_accident() {
+    let d = out_dir("stopped_kept");
+    let ds = d.to_str().unwrap();
+    let args = [
+        "-case",
+        "notched_tension",
+        "-fracture_steps",
+        "20",
+        "-checkpoint_every",
+        "2",
+        "-out",
+        ds,
+    ];
+    let o = run_env(1, &args, &[("DLSM_FAIL_WRITE", "0:4")]);
+    assert_eq!(o.status.code(), Some(5), "{}", text(&o));
+    let cp = partial(&d).join("checkpoint.json");
+    let before = std::fs::read(&cp).unwrap();
+    let o = run(1, &args);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("-restart"),
+        "{}",
+        text(&o)
+    );
+    assert_eq!(std::fs::read(&cp).unwrap(), before, "the checkpoint changed");
+    let other = out_dir("stopped_other");
+    let o = run(
+        1,
+        &[
+            "-case",
+            "notched_tension",
+            "-fracture_steps",
+            "20",
+            "-restart",
+            ds,
+            "-out",
+            other.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("must be the same"),
+        "{}",
+        text(&o)
+    );
+    run_ok(
+        1,
+        &[
+            "-case",
+            "notched_tension",
+            "-fracture_steps",
+            "20",
+            "-checkpoint_every",
+            "2",
+            "-restart",
+            ds,
+        ],
+    );
+    assert!(!partial(&d).exists());
+}

@@ -56,9 +56,6 @@ fn fingerprint(setup: &Setup, spec: &FractureSpec) -> String {
         f.full_reassembly = false;
     }
     let mut text = format!("{resolved:?}");
-    if let crate::scene::Geometry::Mesh(p) = &s.geometry {
-        text.push_str(&format!("{:?}", std::fs::read(p).ok()));
-    }
     for name in [
         "-ksp_type",
         "-pc_type",
@@ -84,16 +81,22 @@ fn fingerprint(setup: &Setup, spec: &FractureSpec) -> String {
         s.seed,
         spec.gamma_t,
         spec.steps,
-        fnv1a(text.as_bytes())
+        {
+            let h = fnv1a(0xcbf2_9ce4_8422_2325, text.as_bytes());
+            match &s.geometry {
+                crate::scene::Geometry::Mesh(p) => fnv1a(h, &std::fs::read(p).unwrap_or_default()),
+                _ => h,
+            }
+        }
     )
 }
 
-/// The 64-bit FNV-1a hash (stable across builds and platforms, unlike
-/// std's hasher).
-fn fnv1a(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
-        (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
-    })
+/// The 64-bit FNV-1a hash of `bytes` continued from `h` (stable across
+/// builds and platforms, unlike std's hasher).
+fn fnv1a(h: u64, bytes: &[u8]) -> u64 {
+    bytes
+        .iter()
+        .fold(h, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3))
 }
 
 fn read_checkpoint(dir: &Path) -> Result<Checkpoint> {
@@ -143,7 +146,7 @@ pub(crate) fn run(
     let mut stages: Vec<(u32, Vec<u32>)> = Vec::new();
     let mut first = 1;
     if let Some(dir) = setup.restart.clone() {
-        let cp = read_checkpoint(staged.work_dir())?;
+        let cp = crate::comm::agree(world, read_checkpoint(staged.work_dir()))?;
         if cp.fingerprint != fp {
             return Err(Error::Input(format!(
                 "{}: the checkpoint was written by a different run:\n  checkpoint: {}\n  this run:   {fp}",

@@ -279,7 +279,34 @@ impl Staged {
         check_out_path(&self.dir)?;
         let (dir, work) = (&self.dir, &self.work);
         let input = |m: String| Error::Input(format!("-out {}: {m}", dir.display()));
+        if std::fs::symlink_metadata(work).is_ok_and(|m| !m.is_dir()) {
+            return Err(input(format!(
+                "{} exists and is not a directory (the work directory must be a run's own)",
+                work.display()
+            )));
+        }
+        // A commit cut off between its two renames (the machine went down):
+        // the complete new result is in the work directory, the old one
+        // aside. Finish it before anything else.
+        if !dir.exists() && work.join(MARKER).is_file() {
+            std::fs::rename(work, dir).map_err(|e| {
+                input(format!(
+                    "a complete result waits in {} but cannot be moved into place: {e}",
+                    work.display()
+                ))
+            })?;
+            let _ = std::fs::remove_file(dir.join(".lock"));
+            let _ = std::fs::remove_dir_all(replaced_name(dir));
+        }
         replaceable(dir).map_err(input)?;
+        if !restart && work.join(CHECKPOINT).is_file() {
+            return Err(input(format!(
+                "a stopped run's checkpoint is in {}: continue it with -restart {}, or remove {} to start afresh",
+                work.join(CHECKPOINT).display(),
+                dir.display(),
+                work.display()
+            )));
+        }
         if restart && !work.join(CHECKPOINT).is_file() {
             return Err(Error::Input(if dir.join(CHECKPOINT).is_file() {
                 format!(
@@ -317,7 +344,6 @@ impl Staged {
         // this run continues it).
         abandon(work, true);
         if !restart {
-            let _ = std::fs::remove_file(work.join(CHECKPOINT));
             let _ = std::fs::remove_dir_all(work.join("frames"));
         }
         set_active(Some((work.clone(), true, restart)));
@@ -401,29 +427,42 @@ impl Staged {
             )
         })
         .map_err(|e| out(e.to_string()))?;
-        let _ = std::fs::remove_file(self.work.join(".lock"));
-        let _ = std::fs::remove_file(self.work.join(CHECKPOINT).with_extension("json.tmp"));
-        let old = self.dir.with_file_name(format!(
-            "{}.replaced-{}",
-            self.dir
-                .file_name()
-                .map(|n| n.to_string_lossy())
-                .unwrap_or_default(),
-            std::process::id()
-        ));
+        let _ = std::fs::remove_file(self.work.join(format!(".{CHECKPOINT}.tmp")));
+        let old = replaced_name(&self.dir);
+        // The signal handler waits on ACTIVE while the result moves: the
+        // swap is not cut in half by Ctrl-C, and once done there is nothing
+        // left for the handler to clean. The lock file moves with the
+        // directory (and stays locked), so no other run can take the work
+        // directory over in between.
+        let _ = std::fs::remove_dir_all(&old);
+        let mut active = ACTIVE.lock().unwrap_or_else(|e| e.into_inner());
         let had_old = self.dir.exists();
-        if had_old {
-            std::fs::rename(&self.dir, &old)
-                .map_err(|e| out(format!("cannot move the old result aside: {e}")))?;
+        let swapped = if had_old {
+            std::fs::rename(&self.dir, &old).map_err(|e| format!("cannot move the old result aside ({e})"))
+        } else {
+            Ok(())
         }
-        if let Err(e) = std::fs::rename(&self.work, &self.dir) {
-            if had_old {
-                let _ = std::fs::rename(&old, &self.dir);
-            }
-            return Err(out(format!("cannot move the new result into place: {e}")));
+        .and_then(|()| {
+            std::fs::rename(&self.work, &self.dir).map_err(|e| {
+                if had_old {
+                    let _ = std::fs::rename(&old, &self.dir);
+                }
+                format!("cannot move the new result into place ({e})")
+            })
+        });
+        if let Err(why) = swapped {
+            // The result is complete: keep it where it is, and say so.
+            *active = None;
+            self.committed = true;
+            return Err(out(format!(
+                "{why}; the complete result is kept in {}",
+                self.work.display()
+            )));
         }
+        *active = None;
+        drop(active);
         self.committed = true;
-        set_active(None);
+        let _ = std::fs::remove_file(self.dir.join(".lock"));
         if had_old {
             let _ = std::fs::remove_dir_all(&old);
         }
@@ -432,6 +471,14 @@ impl Staged {
         files.retain(|f| f.file_name().is_some_and(|n| n != MARKER));
         Ok(files)
     }
+}
+
+/// Where the commit moves the old result while the new one moves in.
+fn replaced_name(dir: &Path) -> PathBuf {
+    dir.with_file_name(format!(
+        "{}.replaced",
+        dir.file_name().map(|n| n.to_string_lossy()).unwrap_or_default()
+    ))
 }
 
 /// Every regular file under `dir`, recursively.
