@@ -429,3 +429,31 @@ fn a_stopped_run_is_not_discarded_by_accident() {
     );
     assert!(!partial(&d).exists());
 }
+
+/// A run too big for the machine (square_hole at h = 0.005: about 3.5e8
+/// particles, some 800 GB per rank by the estimate; a node with that much
+/// free memory would run it) is refused before anything is built, on every
+/// rank count, with the estimate and the largest h that fits; nothing is
+/// written.
+#[test]
+fn a_run_that_cannot_fit_is_refused_up_front() {
+    let d = out_dir("too_big");
+    for np in [1, 2, 3] {
+        let t0 = std::time::Instant::now();
+        let o = run(
+            np,
+            &["-case", "square_hole", "-h", "0.005", "-out", d.to_str().unwrap()],
+        );
+        assert_eq!(o.status.code(), Some(2), "np {np}: {}", text(&o));
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            e.contains("not enough memory") && e.contains("largest h that fits"),
+            "np {np}: {e}"
+        );
+        assert!(t0.elapsed().as_secs() < 60, "np {np}: the refusal took too long");
+        assert!(
+            !d.exists() && !partial(&d).exists(),
+            "np {np}: something was written"
+        );
+    }
+}
