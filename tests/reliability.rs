@@ -274,10 +274,27 @@ fn a_signal_removes_the_work_directory() {
             .unwrap();
         let o = child.wait_with_output().unwrap();
         assert_ne!(o.status.code(), Some(0), "np {np}: {}", text(&o));
+        // mpirun may return while its ranks still clean up: allow them 10 s.
+        let settled = |ok: &dyn Fn() -> bool| {
+            let t = std::time::Instant::now();
+            while !ok() && t.elapsed().as_secs() < 10 {
+                std::thread::sleep(std::time::Duration::from_millis(20));
+            }
+            ok()
+        };
         assert!(snapshot(&d) == before, "np {np}: the previous result changed");
         if every == "0" {
-            assert!(!w.exists(), "np {np}: the work directory was left behind");
+            assert!(
+                settled(&|| !w.exists()),
+                "np {np}: the work directory was left behind"
+            );
         } else {
+            settled(&|| {
+                snapshot(&w).keys().all(|f| {
+                    let s = f.to_string_lossy();
+                    s == "checkpoint.json" || s == ".lock" || s.starts_with("frames/step_")
+                })
+            });
             assert!(
                 w.join("checkpoint.json").is_file(),
                 "np {np}: the checkpoint was lost"

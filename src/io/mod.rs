@@ -179,6 +179,12 @@ pub fn install_signal_cleanup(rank: usize) {
                     }
                 }
             }
+            // mpirun kills the other ranks as soon as one exits: rank 0,
+            // which owns the work directory, should be the one that exits
+            // first, after its clean-up.
+            if rank != 0 {
+                std::thread::sleep(std::time::Duration::from_secs(2));
+            }
             signal_hook::low_level::exit(128 + sig);
         }
     });
@@ -189,7 +195,25 @@ pub fn install_signal_cleanup(rank: usize) {
 /// checkpoint, the frames and the lock, and any temporary file.
 fn abandon(work: &Path, keep: bool) {
     if !keep {
-        let _ = std::fs::remove_dir_all(work);
+        // Moved aside first, so that a file this process is still creating
+        // under the old path (a signal arrived mid-write) cannot keep the
+        // directory alive; removal retried for a file opened just before.
+        let trash = work.with_file_name(format!(
+            ".{}.removing-{}",
+            work.file_name().map(|n| n.to_string_lossy()).unwrap_or_default(),
+            std::process::id()
+        ));
+        let target = if std::fs::rename(work, &trash).is_ok() {
+            trash
+        } else {
+            work.to_path_buf()
+        };
+        for _ in 0..5 {
+            if std::fs::remove_dir_all(&target).is_ok() || !target.exists() {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
         return;
     }
     let Ok(entries) = std::fs::read_dir(work) else {
@@ -341,8 +365,22 @@ impl Staged {
         }
         self.lock = Some(lock);
         // What a stopped run left behind (its checkpoint and frames only if
-        // this run continues it).
+        // this run continues it), and work directories a killed clean-up
+        // had moved aside.
         abandon(work, true);
+        if let (Some(parent), Some(name)) = (work.parent(), work.file_name()) {
+            let prefix = format!(".{}.removing-", name.to_string_lossy());
+            let parent = if parent.as_os_str().is_empty() {
+                Path::new(".")
+            } else {
+                parent
+            };
+            for e in std::fs::read_dir(parent).into_iter().flatten().flatten() {
+                if e.file_name().to_string_lossy().starts_with(&prefix) {
+                    let _ = std::fs::remove_dir_all(e.path());
+                }
+            }
+        }
         if !restart {
             let _ = std::fs::remove_dir_all(work.join("frames"));
         }
