@@ -430,6 +430,7 @@ impl Window {
         ];
         let mut fields: Vec<Vec<[f64; 2]>> = Vec::new();
         let mut solver: Option<solver::LinearSolver> = None;
+        let mut iterative = false;
         for e in STATES {
             let pts = setup.lattice.points.clone();
             for con in setup.loading.constraints.iter_mut() {
@@ -442,24 +443,51 @@ impl Window {
                 };
             }
             setup.system(&k, &a, &b, 1.0, &[], diag)?;
-            let s = match solver.take() {
+            // A window is small (at most a few thousand particles): one
+            // LDL^T factorization serves its three right-hand sides, and
+            // reports the inertia. Should MUMPS fail on it (seen on 2 ranks
+            // for some windows of the regular lattices), CG + GAMG solves
+            // it instead, from then on for this window's states.
+            let mut fresh = false;
+            let mut s = match solver.take() {
                 Some(s) => {
                     s.reuse_preconditioner(true)?;
                     s
                 }
-                // A window is small (at most a few thousand particles): one
-                // LDL^T factorization serves its three right-hand sides, and
-                // reports the inertia.
-                None => solver::LinearSolver::with_prefix(
-                    &a,
-                    &coords,
-                    Strategy::MumpsCholesky,
-                    1e-10,
-                    "calibration_",
-                )?,
+                None => {
+                    fresh = true;
+                    let strategy = if iterative {
+                        Strategy::CgGamg
+                    } else {
+                        Strategy::MumpsCholesky
+                    };
+                    solver::LinearSolver::with_prefix(&a, &coords, strategy, 1e-10, "calibration_")?
+                }
             };
-            let info = s.solve(&a, &b, &x)?;
-            solver::check_definite(&info, &format!("(calibration window) {}", material(&setup.scene)))?;
+            let info = match s.solve(&a, &b, &x) {
+                Ok(i) => i,
+                Err(Error::Numerical(_)) if fresh && !iterative && setup.weakest_springs().k_s >= 0.0 => {
+                    iterative = true;
+                    x.set(0.0)?;
+                    s = solver::LinearSolver::with_prefix(
+                        &a,
+                        &coords,
+                        Strategy::CgGamg,
+                        1e-10,
+                        "calibration_",
+                    )?;
+                    s.solve(&a, &b, &x)?
+                }
+                Err(e) => return Err(e),
+            };
+            if let Some((neg, zero, _)) = info.inertia {
+                if neg > 0 || zero > 0 {
+                    return Err(Error::Numerical(format!(
+                        "calibration window: the stiffness matrix is not positive definite ({neg} negative and {zero} zero eigenvalues): this lattice cannot represent {} stably",
+                        material(&setup.scene)
+                    )));
+                }
+            }
             solver = Some(s);
             fields.push(setup.to_particles(&x.gather_to_all()?));
         }

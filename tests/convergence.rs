@@ -46,3 +46,28 @@ fn cantilever_error_falls_with_h_on_every_structure() {
         assert!(fine <= 5e-3, "structure {st}: Err {fine} at D/64 above 0.5 %");
     }
 }
+
+/// On 2 ranks MUMPS failed to factor some calibration windows of the
+/// regular lattices (b, d at D/64, DIVERGED_PC_FAILED); those windows are
+/// solved with CG + GAMG instead and the run gives the 1-rank accuracy.
+#[test]
+fn calibration_windows_solve_on_two_ranks() {
+    for st in ["b", "d"] {
+        let dir = out_dir(&format!("conv_two_ranks_{st}"));
+        run_ok(
+            2,
+            &[
+                "-case",
+                "cantilever_exact",
+                "-structure",
+                st,
+                "-h",
+                "0.1875",
+                "-out",
+                dir.to_str().unwrap(),
+            ],
+        );
+        let err = summary(&dir)["err_vs_reference"].as_f64().unwrap();
+        assert!(err <= 5e-3, "structure {st} on 2 ranks: Err {err}");
+    }
+}
