@@ -301,19 +301,15 @@ pub fn local_rows<B: BondSprings + ?Sized>(
         }
     }
     rows.vals = vec![0.0; rows.cols.len()];
-    for &b in &bonds {
-        let b = b as usize;
-        if broken.is_some_and(|br| br[b]) {
-            continue;
-        }
-        let k = bond_kernel(lattice, b, model);
-        let ke = bond_stiffness(&k.op, springs.of(b));
-        let (ids, len) = new_ids(b);
-        for (a, &p) in ids[..len].iter().enumerate().filter(|(_, &p)| mine(p)) {
+    // Adds a stencil's block to the rows this rank owns.
+    let mut scatter = |ids: &[u32],
+                       ke: &[[f64; crate::physics::stiffness::MAX_DOFS];
+                            crate::physics::stiffness::MAX_DOFS]| {
+        for (a, &p) in ids.iter().enumerate().filter(|(_, &p)| mine(p)) {
             let r = (p - own.start) as usize;
             let c = &flat[bptr[r]..bptr[r + 1]];
             let (base, width) = (4 * bptr[r], 2 * c.len());
-            for (e, &q) in ids[..len].iter().enumerate() {
+            for (e, &q) in ids.iter().enumerate() {
                 let pos = c
                     .binary_search(&q)
                     .expect("coupled particle in the row's structure");
@@ -324,36 +320,32 @@ pub fn local_rows<B: BondSprings + ?Sized>(
                 }
             }
         }
+    };
+    for &b in &bonds {
+        let b = b as usize;
+        if broken.is_some_and(|br| br[b]) {
+            continue;
+        }
+        let k = bond_kernel(lattice, b, model);
+        let (ids, len) = new_ids(b);
+        scatter(&ids[..len], &bond_stiffness(&k.op, springs.of(b)));
     }
     // Bulk terms: a triangle's vertices are pairwise joined by its edges'
     // bonds, so every coupling is already in the structure.
     for term in bulk {
         let ids = term.0.map(|p| map.new_of_old[p as usize]);
-        if !ids.iter().any(|&p| mine(p)) {
-            continue;
-        }
-        let k = bulk_kernel(&lattice.points, &term.0);
-        let ke = bond_stiffness(
-            &k.op,
-            Springs {
-                k_n: term.1,
-                k_s: 0.0,
-            },
-        );
-        for (a, &p) in ids.iter().enumerate().filter(|(_, &p)| mine(p)) {
-            let r = (p - own.start) as usize;
-            let c = &flat[bptr[r]..bptr[r + 1]];
-            let (base, width) = (4 * bptr[r], 2 * c.len());
-            for (e, &q) in ids.iter().enumerate() {
-                let pos = c
-                    .binary_search(&q)
-                    .expect("a triangle's vertices are coupled by its edges");
-                for i in 0..2 {
-                    for j in 0..2 {
-                        rows.vals[base + i * width + 2 * pos + j] += ke[2 * a + i][2 * e + j];
-                    }
-                }
-            }
+        if ids.iter().any(|&p| mine(p)) {
+            let k = bulk_kernel(&lattice.points, &term.0);
+            scatter(
+                &ids,
+                &bond_stiffness(
+                    &k.op,
+                    Springs {
+                        k_n: term.1,
+                        k_s: 0.0,
+                    },
+                ),
+            );
         }
     }
     rows

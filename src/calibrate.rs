@@ -67,30 +67,15 @@ pub fn bond_alphas(lattice: &Lattice, rule: SpringRule, thickness: f64) -> Vec<f
             let a = crate::physics::springs::alpha(lattice.sum_l2(), lattice.area, thickness);
             vec![a; lattice.bonds.len()]
         }
-        SpringRule::Local => {
-            let tri_area: Vec<f64> = lattice
-                .triangles
-                .iter()
-                .map(|t| {
-                    let [a, b, c] = t.map(|k| lattice.points[k as usize]);
-                    0.5 * ((b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1])).abs()
-                })
-                .collect();
-            lattice
-                .bonds
-                .iter()
-                .map(|b| {
-                    let share: f64 = b
-                        .triangles
-                        .iter()
-                        .filter(|&&t| t != crate::lattice::NONE)
-                        .map(|&t| tri_area[t as usize] / 3.0)
-                        .sum();
-                    let (p, q) = (lattice.points[b.i as usize], lattice.points[b.j as usize]);
-                    ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)) / (share * thickness)
-                })
-                .collect()
-        }
+        SpringRule::Local => lattice
+            .bonds
+            .iter()
+            .zip(lattice.bond_areas())
+            .map(|(b, share)| {
+                let (p, q) = (lattice.points[b.i as usize], lattice.points[b.j as usize]);
+                ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)) / (share * thickness)
+            })
+            .collect(),
     }
 }
 
@@ -150,11 +135,8 @@ pub fn bulk_terms(lattice: &Lattice, kappa: f64, thickness: f64) -> Vec<crate::a
     lattice
         .triangles
         .iter()
-        .map(|t| {
-            let [a, b, c] = t.map(|k| lattice.points[k as usize]);
-            let area = 0.5 * ((b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1])).abs();
-            (*t, kappa * area * thickness)
-        })
+        .enumerate()
+        .map(|(k, t)| (*t, kappa * lattice.triangle_area(k) * thickness))
         .collect()
 }
 
@@ -341,7 +323,7 @@ impl Window {
         }
         let m = MARGIN * h;
         let interior = |p: [f64; 2]| p[0] > r.x0 + m && p[0] < r.x1 - m && p[1] > r.y0 + m && p[1] < r.y1 - m;
-        let shares = bond_areas(&sub);
+        let shares = sub.bond_areas();
         let mut inner_bonds = Vec::new();
         let mut volume = 0.0;
         for (b, bond) in sub.bonds.iter().enumerate() {
@@ -357,9 +339,7 @@ impl Window {
             let [a, b, c] = tri.map(|k| sub.points[k as usize]);
             if interior([(a[0] + b[0] + c[0]) / 3.0, (a[1] + b[1] + c[1]) / 3.0]) {
                 inner_triangles.push(t);
-                triangle_volume += 0.5
-                    * ((b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1])).abs()
-                    * scene.thickness;
+                triangle_volume += sub.triangle_area(t) * scene.thickness;
             }
         }
         let inner_particles: Vec<u32> = (0..sub.points.len() as u32)
@@ -432,7 +412,7 @@ impl Window {
         let mut solver: Option<solver::LinearSolver> = None;
         let mut iterative = false;
         for e in STATES {
-            let pts = setup.lattice.points.clone();
+            let pts = &setup.lattice.points;
             for con in setup.loading.constraints.iter_mut() {
                 let p = pts[con.particle as usize];
                 let (dx, dy) = (p[0] - c[0], p[1] - c[1]);
@@ -544,28 +524,6 @@ impl Window {
             volume: self.volume,
         })
     }
-}
-
-/// Each bond's share of the area: a third of each of its triangles.
-fn bond_areas(l: &Lattice) -> Vec<f64> {
-    let tri_area: Vec<f64> = l
-        .triangles
-        .iter()
-        .map(|t| {
-            let [a, b, c] = t.map(|k| l.points[k as usize]);
-            0.5 * ((b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1])).abs()
-        })
-        .collect();
-    l.bonds
-        .iter()
-        .map(|b| {
-            b.triangles
-                .iter()
-                .filter(|&&t| t != crate::lattice::NONE)
-                .map(|&t| tri_area[t as usize] / 3.0)
-                .sum()
-        })
-        .collect()
 }
 
 /// Least-squares displacement gradient G[i][j] = du_i/dx_j over `nodes`.

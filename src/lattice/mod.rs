@@ -355,6 +355,28 @@ impl Lattice {
         })
     }
 
+    /// The area of triangle `t`.
+    pub fn triangle_area(&self, t: usize) -> f64 {
+        let [a, b, c] = self.triangles[t].map(|k| self.points[k as usize]);
+        0.5 * ((b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1])).abs()
+    }
+
+    /// Each bond's share of the area: a third of each of its triangles (the
+    /// shares sum to the lattice's area).
+    pub fn bond_areas(&self) -> Vec<f64> {
+        let tri: Vec<f64> = (0..self.triangles.len()).map(|t| self.triangle_area(t)).collect();
+        self.bonds
+            .iter()
+            .map(|b| {
+                b.triangles
+                    .iter()
+                    .filter(|&&t| t != NONE)
+                    .map(|&t| tri[t as usize] / 3.0)
+                    .sum()
+            })
+            .collect()
+    }
+
     /// The lattice's counts and quality figures (for summary.json).
     pub fn stats(&self) -> LatticeStats {
         let (n_type1, n_type2) = self.bond_type_counts();
