@@ -285,8 +285,9 @@ const STATES: [[f64; 3]; 3] = [[1e-3, 0.0, 0.0], [0.0, 1e-3, 0.0], [0.0, 0.0, 1e
 struct Window {
     setup: Setup,
     rect: Rect,
-    /// Bonds measured (midpoint in the interior), and their volume share.
-    inner_bonds: Vec<usize>,
+    /// Bonds measured (on a measured triangle), and the part of their energy
+    /// that falls in the measured triangles.
+    inner_bonds: Vec<(usize, f64)>,
     inner_particles: Vec<u32>,
     volume: f64,
     /// Triangles measured (centroid in the interior), and their volume.
@@ -323,25 +324,36 @@ impl Window {
         }
         let m = MARGIN * h;
         let interior = |p: [f64; 2]| p[0] > r.x0 + m && p[0] < r.x1 - m && p[1] > r.y0 + m && p[1] < r.y1 - m;
+        // The measured region is a set of whole triangles (centroid in the
+        // interior); each bond's energy is split among its triangles by
+        // area, as its area share is. A triangle holds a third of each of
+        // its bonds' area whatever their directions, so a straight cut
+        // through a regular lattice takes no direction more than another
+        // (a cut by bond midpoints does: on structure b it showed 1.6 %
+        // anisotropy that is not in the lattice).
+        let inner = |t: usize| {
+            let [a, b, c] = sub.triangles[t].map(|k| sub.points[k as usize]);
+            interior([(a[0] + b[0] + c[0]) / 3.0, (a[1] + b[1] + c[1]) / 3.0])
+        };
+        let inner_triangles: Vec<usize> = (0..sub.triangles.len()).filter(|&t| inner(t)).collect();
+        let triangle_volume: f64 =
+            inner_triangles.iter().map(|&t| sub.triangle_area(t)).sum::<f64>() * scene.thickness;
+        let volume = triangle_volume;
         let shares = sub.bond_areas();
-        let mut inner_bonds = Vec::new();
-        let mut volume = 0.0;
-        for (b, bond) in sub.bonds.iter().enumerate() {
-            let (p, q) = (sub.points[bond.i as usize], sub.points[bond.j as usize]);
-            if interior([0.5 * (p[0] + q[0]), 0.5 * (p[1] + q[1])]) {
-                inner_bonds.push(b);
-                volume += shares[b] * scene.thickness;
-            }
-        }
-        let mut inner_triangles = Vec::new();
-        let mut triangle_volume = 0.0;
-        for (t, tri) in sub.triangles.iter().enumerate() {
-            let [a, b, c] = tri.map(|k| sub.points[k as usize]);
-            if interior([(a[0] + b[0] + c[0]) / 3.0, (a[1] + b[1] + c[1]) / 3.0]) {
-                inner_triangles.push(t);
-                triangle_volume += sub.triangle_area(t) * scene.thickness;
-            }
-        }
+        let inner_bonds: Vec<(usize, f64)> = sub
+            .bonds
+            .iter()
+            .enumerate()
+            .filter_map(|(b, bond)| {
+                let part: f64 = bond
+                    .triangles
+                    .iter()
+                    .filter(|&&t| t != crate::lattice::NONE && inner(t as usize))
+                    .map(|&t| sub.triangle_area(t as usize) / 3.0)
+                    .sum();
+                (part > 0.0).then(|| (b, part / shares[b]))
+            })
+            .collect();
         let inner_particles: Vec<u32> = (0..sub.points.len() as u32)
             .filter(|&k| interior(sub.points[k as usize]))
             .collect();
@@ -474,7 +486,7 @@ impl Window {
         // Interior energy as a bilinear form, and the interior's strains.
         let model = setup.scene.model;
         let mut w = [[0.0; 3]; 3];
-        for &bd in &self.inner_bonds {
+        for &(bd, part) in &self.inner_bonds {
             let kern = crate::assembly::bond_kernel(&setup.lattice, bd, model);
             let sp = setup.springs[bd];
             let d: Vec<[f64; 2]> = fields
@@ -486,7 +498,7 @@ impl Window {
                 .collect();
             for i in 0..d.len() {
                 for j in 0..d.len() {
-                    w[i][j] += sp.k_n * d[i][0] * d[j][0] + sp.k_s * d[i][1] * d[j][1];
+                    w[i][j] += part * (sp.k_n * d[i][0] * d[j][0] + sp.k_s * d[i][1] * d[j][1]);
                 }
             }
         }
