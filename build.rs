@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 const FUNCTIONS: &[&str] = &[
     "PetscInitialize",
     "PetscFinalize",
+    "PetscGetVersion",
     "PetscErrorMessage",
     "PetscPushErrorHandler",
     "PetscPopErrorHandler",
@@ -45,6 +46,7 @@ const FUNCTIONS: &[&str] = &[
     "VecNorm",
     "VecDot",
     "VecAXPY",
+    "VecScale",
     "VecAYPX",
     "VecScatterCreateToZero",
     "VecScatterCreateToAll",
@@ -70,6 +72,7 @@ const FUNCTIONS: &[&str] = &[
     "MatAssemblyBegin",
     "MatAssemblyEnd",
     "MatMult",
+    "MatGetOwnershipRange",
     "MatGetInfo",
     "MatZeroRowsColumns",
     "MatGetDiagonal",
@@ -92,6 +95,7 @@ const FUNCTIONS: &[&str] = &[
     "KSPSetOptionsPrefix",
     "KSPSetUp",
     "KSPSetReusePreconditioner",
+    "KSPSetInitialGuessNonzero",
     "KSPSetComputeSingularValues",
     "KSPComputeExtremeSingularValues",
     "KSPSolve",
@@ -191,6 +195,19 @@ fn check_petsc_configuration(include_dirs: &[PathBuf]) {
 fn main() {
     println!("cargo:rerun-if-changed=build.rs");
     println!("cargo:rerun-if-env-changed=PKG_CONFIG_PATH");
+
+    // The source revision, for -version and the summaries (none outside a
+    // git checkout, e.g. from a source tarball).
+    let rev = std::process::Command::new("git")
+        .args(["describe", "--always", "--dirty", "--abbrev=12"])
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .unwrap_or_else(|| "unknown".into());
+    println!("cargo:rustc-env=DLSM_GIT_REVISION={rev}");
+    println!("cargo:rerun-if-changed=.git/HEAD");
+    println!("cargo:rerun-if-changed=.git/index");
 
     let petsc = pkg_config::Config::new()
         .atleast_version("3.18")

@@ -362,37 +362,7 @@ impl Window {
                 "calibration window {r:?} has no interior"
             )));
         }
-        let loading = bc::Loading {
-            forces: vec![[0.0; 2]; sub.points.len()],
-            constraints,
-        };
-        let map = crate::driver::distribute(world, &sub, rank, ranks)?;
-        let own = map.owned(rank);
-        let owned_old: Vec<u32> = own.clone().map(|p| map.old_of_new[p as usize]).collect();
-        let mut win_scene = scene.clone();
-        win_scene.lines.clear();
-        win_scene.fracture = None;
-        win_scene.effects.clear();
-        let setup = Setup {
-            scene: win_scene,
-            lattice: sub,
-            loading,
-            map,
-            sp: spring_constants(scene.e, scene.nu, scene.plane, 1.0),
-            springs: Vec::new(),
-            bulk: Vec::new(),
-            springs_info: serde_json::Value::Null,
-            alpha: 1.0,
-            rank,
-            ranks,
-            own,
-            owned_old,
-            out_dir: std::path::PathBuf::new(),
-            restart: None,
-            times: crate::stages::Stages::new(),
-            t_total: Instant::now(),
-            reference: None,
-        };
+        let setup = window_setup(world, scene, sub, constraints, rank, ranks)?;
         Ok(Window {
             setup,
             rect: r,
@@ -536,6 +506,51 @@ impl Window {
             volume: self.volume,
         })
     }
+}
+
+/// The set-up of a small auxiliary problem on `sub` (a calibration
+/// window): its own partition over all ranks, no loads but `constraints`,
+/// the scene's material and model without its lines or effects; springs
+/// are set by the caller.
+pub(crate) fn window_setup(
+    world: &mpi::topology::SimpleCommunicator,
+    scene: &Scene,
+    sub: Lattice,
+    constraints: Vec<bc::Constraint>,
+    rank: usize,
+    ranks: usize,
+) -> Result<Setup> {
+    let loading = bc::Loading {
+        forces: vec![[0.0; 2]; sub.points.len()],
+        constraints,
+    };
+    let map = crate::driver::distribute(world, &sub, rank, ranks)?;
+    let own = map.owned(rank);
+    let owned_old: Vec<u32> = own.clone().map(|p| map.old_of_new[p as usize]).collect();
+    let mut win_scene = scene.clone();
+    win_scene.lines.clear();
+    win_scene.fracture = None;
+    win_scene.effects.clear();
+    Ok(Setup {
+        scene: win_scene,
+        lattice: sub,
+        loading,
+        map,
+        sp: spring_constants(scene.e, scene.nu, scene.plane, 1.0),
+        springs: Vec::new(),
+        bulk: Vec::new(),
+        springs_info: serde_json::Value::Null,
+        alpha: 1.0,
+        rank,
+        ranks,
+        own,
+        owned_old,
+        out_dir: std::path::PathBuf::new(),
+        restart: None,
+        times: crate::stages::Stages::new(),
+        t_total: Instant::now(),
+        reference: None,
+    })
 }
 
 /// Least-squares displacement gradient G[i][j] = du_i/dx_j over `nodes`.

@@ -42,10 +42,33 @@ pub fn main_with_args(args: Vec<String>) -> i32 {
     // up); PETSc's handler would abort the job first.
     crate::io::install_signal_cleanup(rank);
     let mut args = args;
+    // -version and -help print and end the run: nothing is read or written.
+    let version = args.iter().skip(1).any(|a| a == "-version" || a == "--version");
+    let help = args.iter().skip(1).any(|a| a == "-help" || a == "--help");
+    args.retain(|a| a != "-version" && a != "--version" && a != "--help");
+    if help && !args.iter().any(|a| a == "-help") {
+        args.push("-help".into());
+    }
     args.push("-no_signal_handler".into());
     let exit = Exit::new(&world);
     let code = match Petsc::init(&args, &options::help_text()) {
         Err(e) => exit.finish(Err(options::init_error(e))),
+        Ok(petsc) if version || help => {
+            let r = if version {
+                if rank == 0 {
+                    println!("{}", version_text());
+                }
+                Ok(())
+            } else {
+                // PETSc printed our table and its own options at
+                // initialisation; a solver on a tiny matrix lists the
+                // solver's (KSP, PC, GAMG) as a run would set them up.
+                crate::solver::describe_options(rank)
+            };
+            let code = exit.finish(r);
+            drop(petsc);
+            code
+        }
         Ok(petsc) => {
             // A panic is a bug; caught here so that it ends the job on every
             // rank (through the exit agreement) instead of hanging the others.
@@ -68,6 +91,75 @@ pub fn main_with_args(args: Vec<String>) -> i32 {
     drop(exit);
     drop(universe);
     code
+}
+
+/// `dlsm-petsc -version`: the program, its source revision, and the
+/// libraries it runs on.
+pub fn version_text() -> String {
+    format!(
+        "dlsm-petsc {} (revision {}), PETSc {}, {}",
+        env!("CARGO_PKG_VERSION"),
+        env!("DLSM_GIT_REVISION"),
+        crate::petsc::version().unwrap_or_else(|_| "unknown".into()),
+        mpi::environment::library_version()
+            .unwrap_or_else(|_| "MPI unknown".into())
+            .lines()
+            .next()
+            .unwrap_or("MPI")
+            .trim()
+    )
+}
+
+/// How a result was made, for every summary.json: the program and its
+/// source revision, the command line (and PETSC_OPTIONS, which PETSc also
+/// reads), the date, the host and rank count, the libraries, the scene
+/// file's FNV-1a hash and the scene as resolved (after every option).
+pub(crate) fn provenance(scene: &Scene, ranks: usize) -> serde_json::Value {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let scene_hash = std::fs::read(&scene.source).ok().map(|bytes| {
+        let h = bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| {
+            (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
+        });
+        format!("{h:016x}")
+    });
+    serde_json::json!({
+        "program": "dlsm-petsc",
+        "version": env!("CARGO_PKG_VERSION"),
+        "revision": env!("DLSM_GIT_REVISION"),
+        "argv": std::env::args().collect::<Vec<_>>(),
+        "petsc_options_env": std::env::var("PETSC_OPTIONS").ok(),
+        "date_utc": utc_date(secs),
+        "host": mpi::environment::processor_name().ok(),
+        "ranks": ranks,
+        "petsc": crate::petsc::version().ok(),
+        "mpi": mpi::environment::library_version().ok().and_then(|v| v.lines().next().map(|l| l.trim().to_string())),
+        "scene_file_fnv1a64": scene_hash,
+        "resolved_scene": format!("{scene:?}"),
+    })
+}
+
+/// `secs` after the Unix epoch as `YYYY-MM-DDTHH:MM:SSZ` (proleptic
+/// Gregorian calendar, days to civil date after Howard Hinnant's algorithm).
+pub fn utc_date(secs: u64) -> String {
+    let days = (secs / 86_400) as i64;
+    let rem = secs % 86_400;
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z",
+        rem / 3600,
+        rem / 60 % 60,
+        rem % 60
+    )
 }
 
 /// What every effect's run shares: the scene, its lattice and loading, the
@@ -1070,6 +1162,7 @@ pub(crate) fn summary_json(
     let umax = u.iter().map(|d| d[0].hypot(d[1])).fold(0.0, f64::max);
     let times = setup.times.seconds_json();
     serde_json::json!({
+        "provenance": provenance(scene, setup.ranks),
         "case": scene.name,
         "scene_file": scene.source.display().to_string(),
         "model": scene.model.name(),
@@ -1102,7 +1195,8 @@ pub(crate) fn summary_json(
         "ksp_type": info.ksp_type,
         "pc_type": info.pc_type,
         "factor_solver": info.factor_solver,
-        "rtol": scene.rtol,
+        // What the solver ran with: -ksp_rtol over the scene's solver.rtol.
+        "rtol": crate::petsc::Options::real("-ksp_rtol").ok().flatten().unwrap_or(scene.rtol),
         "iterations": info.iterations,
         "residual_norm": info.residual_norm,
         "true_relative_residual": info.true_relative_residual,
@@ -1113,8 +1207,20 @@ pub(crate) fn summary_json(
         "fallback": info.fallback,
         "strain_energy": energy,
         "max_displacement": umax,
-        "assembly_mallocs": mallocs,
-        "matrix_nonzeros": nonzeros,
+        "assembly_mallocs": mallocs as u64,
+        "matrix_nonzeros": nonzeros as u64,
         "wall_seconds": times,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    /// Dates from Python's datetime (an independent calendar).
+    #[test]
+    fn utc_dates() {
+        assert_eq!(super::utc_date(0), "1970-01-01T00:00:00Z");
+        assert_eq!(super::utc_date(951_868_799), "2000-02-29T23:59:59Z");
+        assert_eq!(super::utc_date(946_641_600), "1999-12-31T12:00:00Z");
+        assert_eq!(super::utc_date(1_797_402_907), "2026-12-16T06:35:07Z");
+    }
 }

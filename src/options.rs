@@ -66,7 +66,17 @@ pub const OPTIONS: &[(&str, &str, &str)] = &[
     (
         "-gamma_t",
         "scene's",
-        "fracture: limit normal deformation of a bond (m), > 0",
+        "fracture: limit normal deformation of a bond (m), > 0 (the paper's criterion)",
+    ),
+    (
+        "-fracture_energy",
+        "scene's",
+        "fracture: fracture energy G_f (MPa m), > 0: each bond's limit from its length, area and spring, so that a unit of crack costs G_f at any h",
+    ),
+    (
+        "-fracture_calibrate",
+        "true",
+        "fracture, with -fracture_energy: scale every bond's limit so that the lattice's toughness, measured on a cracked patch, is sqrt(G_f E')",
     ),
     (
         "-fracture_steps",
@@ -86,7 +96,7 @@ pub const OPTIONS: &[(&str, &str, &str)] = &[
     (
         "-weibull_modulus",
         "none",
-        "fracture: Weibull modulus of per-bond strength (mean gamma_t)",
+        "fracture: Weibull modulus of per-bond strength (mean: the bond's limit)",
     ),
     ("-weibull_seed", "1", "fracture: seed of the strength draw"),
     (
@@ -324,6 +334,8 @@ pub fn read() -> Result<Settings> {
         supports: opt("-supports", Options::string("-supports"))?,
         fracture: FractureOverrides {
             gamma_t: number::<f64>("-gamma_t")?,
+            fracture_energy: number::<f64>("-fracture_energy")?,
+            calibrate: flag("-fracture_calibrate")?,
             steps: number::<i64>("-fracture_steps")?,
             policy: opt("-fracture_policy", Options::string("-fracture_policy"))?,
             stencils: opt("-fracture_stencils", Options::string("-fracture_stencils"))?,
@@ -339,6 +351,8 @@ pub fn read() -> Result<Settings> {
     let mut overrides = overrides;
     for name in [
         "-gamma_t",
+        "-fracture_energy",
+        "-fracture_calibrate",
         "-fracture_steps",
         "-fracture_policy",
         "-fracture_stencils",

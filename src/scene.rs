@@ -130,18 +130,35 @@ pub struct Weibull {
     pub seed: u64,
 }
 
+/// What sets each bond's limit normal deformation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Criterion {
+    /// The paper's: one limit gamma_t (m) for every bond, u_n > gamma_t
+    /// breaks it (`fracture.gamma_t`, `-gamma_t`).
+    Stretch(f64),
+    /// From the fracture energy G_f (MPa m = MN/m): each bond's limit
+    /// follows from G_f, its length, area share and normal spring, so that
+    /// a unit of straight crack costs G_f whatever h (docs/FRACTURE.md;
+    /// `fracture.fracture_energy`, `-fracture_energy`).
+    Energy(f64),
+}
+
 /// Settings of the fracture effect.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FractureSpec {
-    /// Limit normal deformation gamma_t (m): a bond breaks when u_n > gamma_t.
-    pub gamma_t: f64,
+    /// What sets each bond's limit normal deformation.
+    pub criterion: Criterion,
+    /// With the energy criterion: scale the limits so that the lattice's
+    /// measured toughness is sqrt(G_f E') (`fracture.calibrate`,
+    /// `-fracture_calibrate`; default on).
+    pub calibrate: bool,
     /// Number of equal load steps from 0 to the full prescribed values.
     pub steps: usize,
     /// Breaking policy.
     pub policy: BreakPolicy,
     /// Stencil update after a break.
     pub stencils: StencilUpdate,
-    /// Heterogeneous strength, if any (mean gamma_t).
+    /// Heterogeneous strength, if any (mean: the bond's limit).
     pub weibull: Option<Weibull>,
     /// Checkpoint every N steps (0: never).
     pub checkpoint_every: usize,
@@ -159,6 +176,10 @@ pub struct FractureSpec {
 pub struct FractureOverrides {
     /// `-gamma_t`.
     pub gamma_t: Option<f64>,
+    /// `-fracture_energy`.
+    pub fracture_energy: Option<f64>,
+    /// `-fracture_calibrate`.
+    pub calibrate: Option<bool>,
     /// `-fracture_steps`.
     pub steps: Option<i64>,
     /// `-fracture_policy`.
@@ -383,7 +404,12 @@ struct RawExact {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawFracture {
-    gamma_t: f64,
+    #[serde(default)]
+    gamma_t: Option<f64>,
+    #[serde(default)]
+    fracture_energy: Option<f64>,
+    #[serde(default)]
+    calibrate: Option<bool>,
     #[serde(default)]
     steps: Option<i64>,
     #[serde(default)]
@@ -941,7 +967,7 @@ pub fn parse(text: &str, path: &Path, ov: &Overrides) -> Result<Scene> {
         let rf = raw.fracture.as_ref().ok_or_else(|| {
             bad(
                 "fracture",
-                "the scene lists the effect 'fracture' but has no [fracture] table (gamma_t is required)"
+                "the scene lists the effect 'fracture' but has no [fracture] table (gamma_t or fracture_energy is required)"
                     .into(),
             )
         })?;
@@ -1021,13 +1047,56 @@ fn fracture_spec(
     bad: &dyn Fn(&str, String) -> Error,
     part_names: Option<&[String]>,
 ) -> Result<FractureSpec> {
-    let gamma_t = ov.gamma_t.unwrap_or(rf.gamma_t);
-    if !(gamma_t.is_finite() && gamma_t > 0.0) {
-        return Err(bad(
-            "fracture.gamma_t",
-            format!("the limit stretch must be > 0, got {gamma_t}"),
+    // The criterion: the command line's choice wins over the scene's; each
+    // of them names one.
+    if ov.gamma_t.is_some() && ov.fracture_energy.is_some() {
+        return Err(Error::Input(
+            "options -gamma_t and -fracture_energy name two fracture criteria: give one".into(),
         ));
     }
+    if ov.gamma_t.is_none() && ov.fracture_energy.is_none() {
+        match (rf.gamma_t, rf.fracture_energy) {
+            (Some(_), Some(_)) => {
+                return Err(bad(
+                    "fracture.fracture_energy",
+                    "given with fracture.gamma_t: they are two criteria, give one".into(),
+                ))
+            }
+            (None, None) => {
+                return Err(bad(
+                    "fracture",
+                    "needs gamma_t (limit normal deformation, m) or fracture_energy (G_f, MPa m)".into(),
+                ))
+            }
+            _ => {}
+        }
+    }
+    let fracture_energy = if ov.gamma_t.is_some() {
+        None
+    } else {
+        ov.fracture_energy.or(rf.fracture_energy)
+    };
+    if let Some(g) = fracture_energy {
+        if !(g.is_finite() && g > 0.0) {
+            return Err(bad(
+                "fracture.fracture_energy",
+                format!("the fracture energy must be > 0 (MPa m), got {g}"),
+            ));
+        }
+    }
+    let criterion = match fracture_energy {
+        Some(g) => Criterion::Energy(g),
+        None => {
+            let gamma_t = ov.gamma_t.or(rf.gamma_t).unwrap_or(f64::NAN);
+            if !(gamma_t.is_finite() && gamma_t > 0.0) {
+                return Err(bad(
+                    "fracture.gamma_t",
+                    format!("the limit stretch must be > 0, got {gamma_t}"),
+                ));
+            }
+            Criterion::Stretch(gamma_t)
+        }
+    };
     let steps = ov.steps.or(rf.steps).unwrap_or(100);
     if !(1..=1_000_000).contains(&steps) {
         return Err(bad(
@@ -1110,7 +1179,8 @@ fn fracture_spec(
         }
     }
     Ok(FractureSpec {
-        gamma_t,
+        criterion,
+        calibrate: ov.calibrate.or(rf.calibrate).unwrap_or(true),
         steps: steps as usize,
         policy,
         stencils,

@@ -175,6 +175,12 @@ impl LinearSolver {
         Ok(self.ksp.set_reuse_preconditioner(reuse)?)
     }
 
+    /// Starts each solve from the `x` it is given instead of zero (a
+    /// direct solve ignores it).
+    pub fn initial_guess_nonzero(&self, on: bool) -> Result<()> {
+        Ok(self.ksp.set_initial_guess_nonzero(on)?)
+    }
+
     /// Solves `A x = b` for the matrix given at construction (whose values
     /// may have changed). A diverged solve or a NaN is an error.
     pub fn solve(&self, a: &Mat, b: &PVec, x: &PVec) -> Result<SolveInfo> {
@@ -320,4 +326,21 @@ fn say_once(line: &str) {
         said.push(line.to_string());
     }
     println!("{line}");
+}
+
+/// Lists the solver's options as PETSc prints them under `-help`: a CG +
+/// GAMG solver is set up on a tiny matrix (three particles per rank) and
+/// reads the options database, as a run's would.
+pub fn describe_options(_rank: usize) -> Result<()> {
+    let n = 6;
+    let a = Mat::aij_preallocated(n, 2, &[3, 3, 3], &[0, 0, 0])?;
+    let (lo, _) = a.ownership_range()?;
+    for r in lo..lo + n as i32 {
+        a.add_values(&[r], &[r], &[1.0])?;
+    }
+    a.assemble()?;
+    let coords = PVec::mpi(n, 2)?;
+    coords.write(|c| c.copy_from_slice(&[0.0, 0.0, 1.0, 0.0, 0.0, 1.0]))?;
+    let _ = LinearSolver::new(&a, &coords, Strategy::CgGamg, 1e-8)?;
+    Ok(())
 }

@@ -484,3 +484,29 @@ fn output_paths_are_checked() {
     assert!(!root.join("escaped_scene").exists());
     assert!(!std::path::Path::new("/tmp/dlsm_abs_scene").exists());
 }
+
+/// `-help` and `-version` print and end the run on 1-3 ranks: exit 0,
+/// nothing read or written (no out/ in the working directory), and
+/// `-version` names the program, its revision and PETSc.
+#[test]
+fn help_and_version_print_and_exit() {
+    for np in [1, 2, 3] {
+        for (flag, want) in [("-help", "-fracture_energy"), ("-version", "revision")] {
+            let dir = out_dir(&format!("help_{np}{flag}"));
+            let _ = std::fs::remove_dir_all(&dir);
+            std::fs::create_dir_all(&dir).unwrap();
+            let o = command(np, &[]).arg(flag).current_dir(&dir).output().unwrap();
+            let text = String::from_utf8_lossy(&o.stdout).to_string() + &stderr(&o);
+            assert_eq!(o.status.code(), Some(0), "{flag} on {np}: {text}");
+            assert!(text.contains(want), "{flag} on {np}: {text}");
+            if flag == "-version" {
+                assert!(
+                    text.contains("PETSc") && text.matches("dlsm-petsc ").count() == 1,
+                    "{text}"
+                );
+            }
+            let left: Vec<_> = std::fs::read_dir(&dir).unwrap().collect();
+            assert!(left.is_empty(), "{flag} on {np} wrote {left:?}");
+        }
+    }
+}

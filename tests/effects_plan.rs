@@ -16,5 +16,8 @@ fn plans_follow_effects() {
     }
     let s = load(&dir.join("notched_tension.toml"), &Overrides::default()).unwrap();
     assert_eq!(plan(&s), Plan::Fracture);
-    assert_eq!(s.fracture.as_ref().unwrap().gamma_t, 3e-4);
+    assert_eq!(
+        s.fracture.as_ref().unwrap().criterion,
+        dlsm_petsc::scene::Criterion::Stretch(3e-4)
+    );
 }

@@ -238,3 +238,25 @@ fn one_rank_writes_one_piece() {
         assert!(m["max_rank"].as_u64().unwrap() > 0, "{stage}");
     }
 }
+
+/// summary.json says how it was made: program, revision, argv, date, host,
+/// ranks, libraries, the scene file's hash and the resolved scene; the rtol
+/// the solver ran with (-ksp_rtol over the scene's); counts as integers.
+#[test]
+fn summary_records_provenance_and_what_was_used() {
+    let d = out_dir("provenance");
+    run_ok(2, &["-case", "square_hole", "-ksp_rtol", "1e-3", "-out", d.to_str().unwrap()]);
+    let s = summary(&d);
+    let p = &s["provenance"];
+    assert_eq!(p["program"], "dlsm-petsc");
+    assert_eq!(p["version"], env!("CARGO_PKG_VERSION"));
+    assert!(p["revision"].as_str().is_some_and(|r| !r.is_empty()), "{p}");
+    assert!(p["argv"].as_array().unwrap().iter().any(|a| a == "-ksp_rtol"), "{p}");
+    assert!(p["date_utc"].as_str().unwrap().ends_with('Z'), "{p}");
+    assert_eq!(p["ranks"], 2);
+    assert!(p["petsc"].as_str().unwrap().contains("3.18"), "{p}");
+    assert_eq!(p["scene_file_fnv1a64"].as_str().unwrap().len(), 16);
+    assert!(p["resolved_scene"].as_str().unwrap().contains("square_hole"));
+    assert_eq!(s["rtol"], 1e-3);
+    assert!(s["matrix_nonzeros"].is_u64() && s["assembly_mallocs"].is_u64(), "{s}");
+}

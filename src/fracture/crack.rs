@@ -7,8 +7,9 @@ use crate::assembly::{bond_kernel, BondKernel};
 use crate::bc::{free_rigid_mode, Constraint};
 use crate::lattice::rng::Rng;
 use crate::lattice::{stencil_with_intact, Lattice, NONE};
-use crate::physics::fracture::{breaks, overload, weibull_strength};
-use crate::scene::{BreakPolicy, FractureSpec, Model, StencilUpdate};
+use crate::physics::fracture::{breaks, energy_limit, overload, weibull_strength};
+use crate::physics::Springs;
+use crate::scene::{BreakPolicy, Criterion, FractureSpec, Model, StencilUpdate};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -45,17 +46,69 @@ pub struct Crack {
     model: Model,
 }
 
+/// Every bond's limit normal deformation under `criterion`: gamma_t for
+/// all, or from the fracture energy, the bond's length, area share and
+/// normal spring ([`energy_limit`]).
+pub fn limits(lattice: &Lattice, criterion: Criterion, springs: &[Springs], thickness: f64) -> Vec<f64> {
+    match criterion {
+        Criterion::Stretch(g) => vec![g; lattice.bonds.len()],
+        Criterion::Energy(g_f) => {
+            let shares = lattice.bond_areas();
+            lattice
+                .bonds
+                .iter()
+                .zip(shares)
+                .zip(springs)
+                .map(|((b, share), s)| {
+                    let (p, q) = (lattice.points[b.i as usize], lattice.points[b.j as usize]);
+                    let l = ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt();
+                    energy_limit(g_f, thickness, share, l, s.k_n)
+                })
+                .collect()
+        }
+    }
+}
+
+/// The work done by the load part and the energy dissipated, from the
+/// load steps `(step, displacement, reaction, broken)`: between two steps
+/// the lattice is linear with the damage of the earlier one and the load is
+/// proportional, so the reaction grows along the secant F_{k-1} / u_{k-1};
+/// the breaks at a step then drop it at fixed displacement. Dissipated:
+/// the work less the energy still stored at the last step, F u / 2.
+pub fn energy_balance(rows: &[(usize, f64, f64, usize)]) -> (f64, f64) {
+    let mut work = 0.0;
+    let mut prev: Option<(f64, f64)> = None;
+    for &(_, u, f, _) in rows {
+        work += match prev {
+            None => 0.5 * f * u,
+            Some((u0, f0)) if u0 != 0.0 => 0.5 * f0 / u0 * (u * u - u0 * u0),
+            Some(_) => 0.5 * f * u,
+        };
+        prev = Some((u, f));
+    }
+    let stored = prev.map_or(0.0, |(u, f)| 0.5 * f * u);
+    (work, work - stored)
+}
+
 impl Crack {
-    /// Nothing broken; strengths gamma_t or Weibull draws (one per bond in
-    /// bond order, so the same on any number of ranks).
-    pub fn new(lattice: &Lattice, spec: &FractureSpec, model: Model) -> Crack {
+    /// Nothing broken; strengths from the criterion ([`limits`]), or
+    /// Weibull draws with those means (one per bond in bond order, so the
+    /// same on any number of ranks).
+    pub fn new(
+        lattice: &Lattice,
+        spec: &FractureSpec,
+        model: Model,
+        springs: &[Springs],
+        thickness: f64,
+    ) -> Crack {
         let nb = lattice.bonds.len();
+        let base = limits(lattice, spec.criterion, springs, thickness);
         let strength = match spec.weibull {
-            None => vec![spec.gamma_t; nb],
+            None => base,
             Some(w) => {
                 let mut r = Rng::new(w.seed ^ 0xB0_4D5);
-                (0..nb)
-                    .map(|_| weibull_strength(spec.gamma_t, w.modulus, r.uniform()))
+                base.iter()
+                    .map(|&g| weibull_strength(g, w.modulus, r.uniform()))
                     .collect()
             }
         };
@@ -680,9 +733,28 @@ mod tests {
     use crate::lattice::geometry::{Domain, Rect};
     use crate::lattice::{StencilKind, Structure};
 
+    /// Loaded in proportion without damage nothing is dissipated; a break
+    /// at fixed displacement dissipates the drop of stored energy (by hand:
+    /// K = 2 to u = 2, then K = 1: 1/2 (2 - 1) 2^2 = 2).
+    #[test]
+    fn energy_balance_of_a_saw_tooth() {
+        let rows: Vec<(usize, f64, f64, usize)> =
+            (1..=10).map(|k| (k, 0.1 * k as f64, 0.2 * k as f64, 0)).collect();
+        let (w, d) = energy_balance(&rows);
+        assert!((w - 1.0).abs() < 1e-12 && d.abs() < 1e-12, "{w} {d}");
+        let rows = [(1, 1.0, 2.0, 0), (2, 2.0, 2.0, 1), (3, 3.0, 3.0, 1)];
+        let (w, d) = energy_balance(&rows);
+        assert!((w - 6.5).abs() < 1e-12 && (d - 2.0).abs() < 1e-12, "{w} {d}");
+    }
+
+    fn unit_springs(l: &Lattice) -> Vec<Springs> {
+        vec![Springs { k_n: 1.0, k_s: 0.5 }; l.bonds.len()]
+    }
+
     fn spec() -> FractureSpec {
         FractureSpec {
-            gamma_t: 1e-3,
+            criterion: Criterion::Stretch(1e-3),
+            calibrate: false,
             steps: 10,
             policy: BreakPolicy::All,
             stencils: StencilUpdate::Crack,
@@ -708,7 +780,7 @@ mod tests {
     #[test]
     fn crack_stencils_do_not_reach_across() {
         let mut l = lattice();
-        let mut c = Crack::new(&l, &spec(), Model::Dlsm);
+        let mut c = Crack::new(&l, &spec(), Model::Dlsm, &unit_springs(&l), 1.0);
         let b = (0..l.bonds.len()).find(|&b| l.bonds[b].is_type2()).unwrap();
         let changes = c.break_bond(&mut l, b, 1);
         assert!(
@@ -741,7 +813,7 @@ mod tests {
         let mut l = lattice();
         let mut sp = spec();
         sp.stencils = StencilUpdate::Delete;
-        let mut c = Crack::new(&l, &sp, Model::Dlsm);
+        let mut c = Crack::new(&l, &sp, Model::Dlsm, &unit_springs(&l), 1.0);
         let b = (0..l.bonds.len()).find(|&b| l.bonds[b].is_type2()).unwrap();
         assert_eq!(c.break_bond(&mut l, b, 1).len(), 1);
     }
@@ -749,7 +821,7 @@ mod tests {
     #[test]
     fn most_overloaded_first_ties_by_id() {
         let l = lattice();
-        let c = Crack::new(&l, &spec(), Model::Dlsm);
+        let c = Crack::new(&l, &spec(), Model::Dlsm, &unit_springs(&l), 1.0);
         let mut un = vec![0.0; l.bonds.len()];
         un[7] = 2e-3;
         un[3] = 2e-3;
@@ -763,7 +835,7 @@ mod tests {
     /// in a run of 10 steps at step 4, stages due by then: 25 % (step 3).
     fn checkpoint() -> (Lattice, Crack, Checkpoint) {
         let mut l = lattice();
-        let fresh = Crack::new(&l, &spec(), Model::Dlsm);
+        let fresh = Crack::new(&l, &spec(), Model::Dlsm, &unit_springs(&l), 1.0);
         let mut c = fresh.clone();
         // Break every bond of one particle's star, in two steps.
         let p = (0..l.points.len() as u32)
@@ -903,7 +975,7 @@ mod tests {
     #[test]
     fn isolated_particle_is_frozen() {
         let mut l = lattice();
-        let mut c = Crack::new(&l, &spec(), Model::Dlsm);
+        let mut c = Crack::new(&l, &spec(), Model::Dlsm, &unit_springs(&l), 1.0);
         let p = (0..l.points.len() as u32)
             .find(|&p| l.points[p as usize][0] > 4.0 && l.points[p as usize][1] > 2.0)
             .unwrap();

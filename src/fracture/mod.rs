@@ -3,5 +3,6 @@
 
 pub mod crack;
 pub mod run;
+pub mod toughness;
 
 pub use crack::{Change, Checkpoint, Crack, Event, EventKind};

@@ -13,14 +13,14 @@ use crate::io::plot::{crack_picture, line_plot, Series};
 use crate::io::vtk::{write_pvd, write_vtu, VtuData};
 use crate::io::Staged;
 use crate::petsc::Mat;
-use crate::scene::{BreakPolicy, FractureSpec, StencilUpdate};
+use crate::scene::{BreakPolicy, Criterion, FractureSpec, StencilUpdate};
 use crate::solver::{LinearSolver, SolveInfo, Strategy};
 use std::io::{IsTerminal, Write};
 use std::path::Path;
 use std::time::Instant;
 
 /// Checkpoint format version.
-const CHECKPOINT_VERSION: u32 = 2;
+const CHECKPOINT_VERSION: u32 = 3;
 /// Loading stages (percent of the final displacement) with crack pictures.
 const STAGES: [u32; 4] = [25, 50, 75, 100];
 /// At most this many ParaView frames per run.
@@ -68,7 +68,7 @@ fn fingerprint(setup: &Setup, spec: &FractureSpec) -> String {
         }
     }
     format!(
-        "case={} model={} particles={} bonds={} E={:e} nu={} plane={} h={} structure={} seed={} gamma_t={:e} steps={} scene-hash={:016x}",
+        "case={} model={} particles={} bonds={} E={:e} nu={} plane={} h={} structure={} seed={} criterion={:?} steps={} scene-hash={:016x}",
         s.name,
         s.model.name(),
         setup.lattice.points.len(),
@@ -79,7 +79,7 @@ fn fingerprint(setup: &Setup, spec: &FractureSpec) -> String {
         s.h,
         s.structure.name(),
         s.seed,
-        spec.gamma_t,
+        spec.criterion,
         spec.steps,
         {
             let h = fnv1a(0xcbf2_9ce4_8422_2325, text.as_bytes());
@@ -141,7 +141,25 @@ pub(crate) fn run(
         .expect("the plan runs fracture only when the scene lists it");
     let model = setup.scene.model;
     let fp = fingerprint(&setup, &spec);
-    let mut crack = Crack::new(&setup.lattice, &spec, model);
+    let mut crack = Crack::new(
+        &setup.lattice,
+        &spec,
+        model,
+        &setup.springs,
+        setup.scene.thickness,
+    );
+    let toughness = match spec.criterion {
+        Criterion::Energy(_) if spec.calibrate => {
+            let t = Instant::now();
+            let tough = super::toughness::measure(world, &setup, &spec)?;
+            for s in crack.strength.iter_mut() {
+                *s /= tough.factor;
+            }
+            setup.times.push(("toughness", t.elapsed().as_secs_f64()));
+            Some(tough)
+        }
+        _ => None,
+    };
     let mut load_rows: Vec<(usize, f64, f64, usize)> = Vec::new();
     let mut stages: Vec<(u32, Vec<u32>)> = Vec::new();
     let mut first = 1;
@@ -197,6 +215,13 @@ pub(crate) fn run(
     let strategy = Strategy::for_springs(setup.weakest_springs());
     let mut solver = LinearSolver::new(&a, &coords, strategy, setup.scene.rtol)?;
     let iterative = solver.is_iterative()?;
+    // Each solve starts from the last one: after a break the field changes
+    // near the crack only, and at a new step, loaded in proportion, the
+    // last field scaled to the new load (below) already solves it unless
+    // fragments are held.
+    if iterative {
+        solver.initial_guess_nonzero(true)?;
+    }
     let part = setup.lattice.parts[&spec.load_part].nodes.clone();
     let frame_every = spec.steps.div_ceil(MAX_FRAMES).max(1);
     let stage_at = stage_steps(spec.steps);
@@ -216,6 +241,9 @@ pub(crate) fn run(
 
     for step in first..=spec.steps {
         let lambda = step as f64 / spec.steps as f64;
+        if step > first {
+            x.scale(step as f64 / (step - 1) as f64)?;
+        }
         loop {
             let held = crack.held_dofs();
             let t = Instant::now();
@@ -276,6 +304,9 @@ pub(crate) fn run(
                 k = setup.stiffness(Some(&crack.broken))?;
                 a = k.duplicate()?;
                 solver = LinearSolver::new(&a, &coords, strategy, setup.scene.rtol)?;
+                if iterative {
+                    solver.initial_guess_nonzero(true)?;
+                }
                 since_build = usize::MAX;
             } else {
                 update_in_place(&setup, &k, &changes)?;
@@ -372,8 +403,32 @@ pub(crate) fn run(
         .fold((0, f64::NEG_INFINITY), |m, v| if v.1 > m.1 { v } else { m });
     let steps_run = spec.steps + 1 - first;
     let resolves = costs.solves.saturating_sub(steps_run);
+    let (criterion, gamma_t, g_f) = match spec.criterion {
+        Criterion::Stretch(g) => ("stretch", Some(g), None),
+        Criterion::Energy(g) => ("energy", None, Some(g)),
+    };
+    let (work, dissipated) = super::crack::energy_balance(&load_rows);
+    let broken_energy: f64 = crack
+        .order
+        .iter()
+        .map(|&(_, b)| 0.5 * setup.springs[b as usize].k_n * crack.strength[b as usize].powi(2))
+        .sum();
+    let (lim_min, lim_max) = crack
+        .strength
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |m, &g| {
+            (m.0.min(g), m.1.max(g))
+        });
     summary["fracture"] = serde_json::json!({
-        "gamma_t": spec.gamma_t,
+        "criterion": criterion,
+        "gamma_t": gamma_t,
+        "fracture_energy": g_f,
+        "toughness": toughness,
+        "limit_min": lim_min,
+        "limit_max": lim_max,
+        "external_work": work,
+        "dissipated_energy": dissipated,
+        "broken_bond_energy": broken_energy,
         "steps": spec.steps,
         "first_step": first,
         "policy": match spec.policy { BreakPolicy::MostOverloaded => "most_overloaded", BreakPolicy::All => "all" },

@@ -51,6 +51,16 @@ impl Ksp {
         )
     }
 
+    /// Starts each solve from the contents of `x` (`true`) instead of zero.
+    pub fn set_initial_guess_nonzero(&self, on: bool) -> Result<()> {
+        let flag = if on { sys::PETSC_TRUE } else { sys::PETSC_FALSE };
+        // SAFETY: valid KSP.
+        check(
+            unsafe { sys::KSPSetInitialGuessNonzero(self.raw, flag) },
+            "KSPSetInitialGuessNonzero",
+        )
+    }
+
     /// Asks the Krylov method to estimate the extreme singular values (CG
     /// and GMRES do, from their Lanczos/Arnoldi coefficients).
     pub fn set_compute_singular_values(&self, on: bool) -> Result<()> {

@@ -239,6 +239,17 @@ impl Mat {
         check(unsafe { sys::MatMult(self.raw, x.raw, y.raw) }, "MatMult")
     }
 
+    /// The global rows `[first, end)` this rank owns.
+    pub fn ownership_range(&self) -> Result<(i32, i32)> {
+        let (mut lo, mut hi) = (0, 0);
+        // SAFETY: valid Mat; out-pointers to locals.
+        check(
+            unsafe { sys::MatGetOwnershipRange(self.raw, &mut lo, &mut hi) },
+            "MatGetOwnershipRange",
+        )?;
+        Ok((lo, hi))
+    }
+
     /// Mallocs during assembly, summed over ranks (0 with exact preallocation),
     /// and the global number of stored nonzeros.
     pub fn assembly_info(&self) -> Result<(f64, f64)> {

@@ -173,6 +173,24 @@ pub(crate) fn from_cstr(p: *const c_char) -> String {
     unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned()
 }
 
+/// PETSc's version string (e.g. "Release Version 3.18.5, Feb 27, 2023").
+pub fn version() -> Result<String> {
+    let mut buf = vec![0 as c_char; 256];
+    // SAFETY: the buffer is 256 chars long, as told.
+    check(
+        unsafe { sys::PetscGetVersion(buf.as_mut_ptr(), buf.len()) },
+        "PetscGetVersion",
+    )?;
+    // SAFETY: PETSc wrote a NUL-terminated string into the buffer.
+    let s = unsafe { CStr::from_ptr(buf.as_ptr()) }
+        .to_string_lossy()
+        .into_owned();
+    Ok(s.trim_start_matches("PETSc ")
+        .trim_start_matches("Petsc ")
+        .trim()
+        .to_string())
+}
+
 /// Converts a `usize` count or index to `PetscInt`, failing loudly when the
 /// problem outgrows 32-bit indices instead of wrapping.
 pub fn to_petsc_int(n: usize) -> Result<sys::PetscInt> {

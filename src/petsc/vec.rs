@@ -44,6 +44,12 @@ impl PVec {
         check(unsafe { sys::VecCopy(other.raw, self.raw) }, "VecCopy")
     }
 
+    /// `self *= a`.
+    pub fn scale(&self, a: f64) -> Result<()> {
+        // SAFETY: valid Vec.
+        check(unsafe { sys::VecScale(self.raw, a) }, "VecScale")
+    }
+
     /// `self += a * x`.
     pub fn axpy(&self, a: f64, x: &PVec) -> Result<()> {
         // SAFETY: both valid.
