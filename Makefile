@@ -11,7 +11,8 @@ NP    ?= 2
 CASE  ?= square_hole
 ARGS  ?=
 BIN   := target/release/dlsm-petsc
-# Debian packages the build and the runs need (TOOLCHAIN.md). OpenBLAS takes
+# Debian packages the build and the runs need (build.rs checks that the PETSc
+# they give is the 32-bit-index, real, double build it binds to). OpenBLAS takes
 # over libblas/liblapack through Debian's alternatives (MUMPS 3-5x faster).
 APT_PACKAGES := petsc-dev libmetis-dev libclang-dev pkg-config openmpi-bin libopenblas0-serial gcc python3
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)

@@ -686,7 +686,7 @@ mod tests {
     }
 
     /// The global DLSM matrix is symmetric and annihilates the three rigid
-    /// modes; the CLSM matrix resists the rotation (SCENES.md rigid_rotation).
+    /// modes; the CLSM matrix resists the rotation (docs/SCENES.md rigid_rotation).
     #[test]
     fn global_matrix_symmetric_with_rigid_null_space() {
         for s in [Structure::A, Structure::B, Structure::C, Structure::D] {

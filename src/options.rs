@@ -36,7 +36,7 @@ pub const OPTIONS: &[(&str, &str, &str)] = &[
     (
         "-structure",
         "scene's (c)",
-        "lattice structure: a | b | c | d (SCENES.md)",
+        "lattice structure: a | b | c | d (docs/SCENES.md)",
     ),
     (
         "-seed",

@@ -64,7 +64,7 @@ impl Effect {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Exact {
     /// Timoshenko and Goodier's cantilever: length `l`, depth `d`, end load
-    /// `p` (SCENES.md cantilever_exact), with the scene's E and nu (plane stress).
+    /// `p` (docs/SCENES.md cantilever_exact), with the scene's E and nu (plane stress).
     TimoshenkoCantilever {
         /// End load (resultant of the parabolic shear traction).
         p: f64,

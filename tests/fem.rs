@@ -43,7 +43,7 @@ fn p1_and_p2_pass_the_patch_test() {
 }
 
 /// Convergence on the Timoshenko-Goodier cantilever (cantilever_exact,
-/// exact field from SCENES.md): Err at the nodes for h = 3 and 1.5. The
+/// exact field from docs/SCENES.md): Err at the nodes for h = 3 and 1.5. The
 /// exact field is cubic, so P2 is not exact; expected orders: 2 for P1 and
 /// at least 3 for P2 in the max norm at nodes (measured: P1 ratio 4.07,
 /// P2 ratio 13.0). Bands: P1 ratio in [3.2, 5], P2 ratio > 6.
@@ -140,7 +140,7 @@ fn lattice_error_against_fem_reference() {
 }
 
 /// The P2 tip deflection of the cantilever against the closed form
-/// u_y(L, 0) = P L (D^2 (4 + 5 nu) + 8 L^2) / (2 D^3 E) = -0.0089 (SCENES.md);
+/// u_y(L, 0) = P L (D^2 (4 + 5 nu) + 8 L^2) / (2 D^3 E) = -0.0089 (docs/SCENES.md);
 /// tolerance 1e-4 relative (P2 at h = 1.5 is at 5e-6 in the max norm).
 #[test]
 fn p2_tip_deflection_matches_closed_form() {

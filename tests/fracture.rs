@@ -1,6 +1,6 @@
 //! The fracture effect end to end (issue "Quasi-static fracture").
 //!
-//! Scenes: meshes/notched_tension.toml (SCENES.md: h = 0.02, structure c,
+//! Scenes: meshes/notched_tension.toml (docs/SCENES.md: h = 0.02, structure c,
 //! gamma_t = 3e-4, 100 steps to 0.01 m) and tests/scenes/bar_fracture.toml.
 mod common;
 use common::*;

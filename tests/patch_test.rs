@@ -1,4 +1,4 @@
-//! Patch test (SCENES.md "patch"): every particle displaced by a linear
+//! Patch test (docs/SCENES.md "patch"): every particle displaced by a linear
 //! field u = A x + b; every bond's local strain must equal sym(A) to 1e-12
 //! relative, for type-I (CST) and type-II (4-node MLS) bonds alike, on the
 //! four structures of the beam and of the notched plate. Also: the DLSM bond

@@ -1,4 +1,4 @@
-//! Rigid rotation (SCENES.md rigid_rotation, paper Appendix A): under the
+//! Rigid rotation (docs/SCENES.md rigid_rotation, paper Appendix A): under the
 //! infinitesimal rotation u = theta (-(y - y0), x - x0) the DLSM strain
 //! energy is zero to round-off for theta = 1e-3, 0.1 and 1 on every
 //! structure; the CLSM energy is not (its shear springs see theta * l).

@@ -1,4 +1,4 @@
-//! End-to-end runs of the binary on the scenes of SCENES.md.
+//! End-to-end runs of the binary on the scenes of docs/SCENES.md.
 //!
 //! - np = 1 and np = 2 agree to solver tolerance (rank-count invariance);
 //! - CG + GAMG and MUMPS agree;
@@ -245,18 +245,34 @@ fn one_rank_writes_one_piece() {
 #[test]
 fn summary_records_provenance_and_what_was_used() {
     let d = out_dir("provenance");
-    run_ok(2, &["-case", "square_hole", "-ksp_rtol", "1e-3", "-out", d.to_str().unwrap()]);
+    run_ok(
+        2,
+        &[
+            "-case",
+            "square_hole",
+            "-ksp_rtol",
+            "1e-3",
+            "-out",
+            d.to_str().unwrap(),
+        ],
+    );
     let s = summary(&d);
     let p = &s["provenance"];
     assert_eq!(p["program"], "dlsm-petsc");
     assert_eq!(p["version"], env!("CARGO_PKG_VERSION"));
     assert!(p["revision"].as_str().is_some_and(|r| !r.is_empty()), "{p}");
-    assert!(p["argv"].as_array().unwrap().iter().any(|a| a == "-ksp_rtol"), "{p}");
+    assert!(
+        p["argv"].as_array().unwrap().iter().any(|a| a == "-ksp_rtol"),
+        "{p}"
+    );
     assert!(p["date_utc"].as_str().unwrap().ends_with('Z'), "{p}");
     assert_eq!(p["ranks"], 2);
     assert!(p["petsc"].as_str().unwrap().contains("3.18"), "{p}");
     assert_eq!(p["scene_file_fnv1a64"].as_str().unwrap().len(), 16);
     assert!(p["resolved_scene"].as_str().unwrap().contains("square_hole"));
     assert_eq!(s["rtol"], 1e-3);
-    assert!(s["matrix_nonzeros"].is_u64() && s["assembly_mallocs"].is_u64(), "{s}");
+    assert!(
+        s["matrix_nonzeros"].is_u64() && s["assembly_mallocs"].is_u64(),
+        "{s}"
+    );
 }

@@ -1,4 +1,4 @@
-//! Particle generators for the four lattice structures of SCENES.md:
+//! Particle generators for the four lattice structures of docs/SCENES.md:
 //! a (unstructured Poisson-disc point set), b (regular triangular lattice),
 //! c (a perturbed), d (b perturbed). Boundary particles are placed on the
 //! boundary edges at spacing close to h and never move.
@@ -47,14 +47,14 @@ impl Structure {
 pub const PERTURBATION: f64 = 0.2;
 /// Poisson-disc radius of structure a in units of h. With 0.8 the particle
 /// count matches the regular lattice of spacing h to within ~10 % (the beam
-/// at h = 4 has 1000-1250 particles, as SCENES.md says); the mean
+/// at h = 4 has 1000-1250 particles, as docs/SCENES.md says); the mean
 /// nearest-neighbour distance then comes out near 0.9 h (reported as
 /// `h_mean_nn` in summary.json).
 pub const POISSON_RADIUS: f64 = 0.8;
 
 /// Laplacian smoothing sweeps applied to structure a, as a mesh generator
 /// does to its nodes: raw Poisson-disc sets make a lattice about 14 % too
-/// soft, smoothed ones behave like the mesh-generator point sets SCENES.md
+/// soft, smoothed ones behave like the mesh-generator point sets docs/SCENES.md
 /// has in mind.
 pub const SMOOTHING_SWEEPS: usize = 4;
 

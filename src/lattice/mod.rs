@@ -471,7 +471,7 @@ impl Lattice {
     }
 
     /// Mean nearest-neighbour distance (the Delaunay graph contains each
-    /// particle's nearest neighbour): the lattice spacing h as SCENES.md
+    /// particle's nearest neighbour): the lattice spacing h as docs/SCENES.md
     /// defines it, measured.
     pub fn mean_nearest_neighbour(&self) -> f64 {
         let mut nn = vec![f64::INFINITY; self.points.len()];
@@ -736,7 +736,7 @@ mod tests {
         for s in [Structure::A, Structure::B, Structure::C, Structure::D] {
             let l = Lattice::generate(&beam(), 4.0, s, 1).unwrap();
             let n = l.points.len();
-            // SCENES.md: about 1000-1250 particles at h = 4.
+            // docs/SCENES.md: about 1000-1250 particles at h = 4.
             assert!((1000..=1300).contains(&n), "structure {s:?}: {n} particles");
             // Irregular sets and perturbation shorten the nearest neighbour:
             // measured 3.3-3.9 for a nominal 4.

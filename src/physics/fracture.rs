@@ -1,4 +1,4 @@
-//! Bond failure: the tension criterion (paper Eq. 30, with SCENES.md's sign
+//! Bond failure: the tension criterion (paper Eq. 30, with docs/SCENES.md's sign
 //! convention) and heterogeneous strength.
 
 /// A bond breaks when its normal deformation exceeds its limit stretch:
