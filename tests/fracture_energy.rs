@@ -269,3 +269,32 @@ fn two_criteria_are_refused() {
     );
     assert_eq!(summary(&out)["fracture"]["criterion"], "stretch");
 }
+
+/// The energy criterion's run (toughness patch included) breaks the same
+/// bonds in the same order on 1 and 3 ranks; the peak agrees to solver
+/// tolerance (the patch's solves stop at rtol 1e-10, the run's at 1e-10).
+#[test]
+fn same_cracks_on_one_and_three_ranks() {
+    let mut runs = Vec::new();
+    for np in [1, 3] {
+        let d = out_dir(&format!("gf_ranks_{np}"));
+        run_ok(
+            np,
+            &[
+                "-case",
+                "notched_tension",
+                "-fracture_energy",
+                "0.002",
+                "-out",
+                d.to_str().unwrap(),
+            ],
+        );
+        runs.push(summary(&d)["fracture"].clone());
+    }
+    assert_eq!(runs[0]["broken_order"], runs[1]["broken_order"]);
+    let (a, b) = (
+        runs[0]["peak_reaction"].as_f64().unwrap(),
+        runs[1]["peak_reaction"].as_f64().unwrap(),
+    );
+    assert!((a / b - 1.0).abs() < 1e-6, "peak {a} on 1 rank, {b} on 3");
+}
