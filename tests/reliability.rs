@@ -248,6 +248,26 @@ fn fracture_failures_leave_nothing_behind() {
 /// stays as it was.
 #[test]
 fn a_signal_removes_the_work_directory() {
+    /// The files under `dir` (relative), ignoring entries that disappear
+    /// while it looks.
+    fn names(dir: &Path) -> Vec<PathBuf> {
+        fn walk(root: &Path, dir: &Path, out: &mut Vec<PathBuf>) {
+            let Ok(entries) = std::fs::read_dir(dir) else {
+                return;
+            };
+            for e in entries.flatten() {
+                let p = e.path();
+                if p.is_dir() {
+                    walk(root, &p, out);
+                } else if let Ok(r) = p.strip_prefix(root) {
+                    out.push(r.to_path_buf());
+                }
+            }
+        }
+        let mut out = Vec::new();
+        walk(dir, dir, &mut out);
+        out
+    }
     let d = out_dir("signal");
     let ds = d.to_str().unwrap();
     run_ok(1, &["-case", "square_hole", "-out", ds]);
@@ -289,8 +309,10 @@ fn a_signal_removes_the_work_directory() {
                 "np {np}: the work directory was left behind"
             );
         } else {
+            // The ranks may still be removing files: list names only, and
+            // skip what vanished between listing and looking.
             settled(&|| {
-                snapshot(&w).keys().all(|f| {
+                names(&w).iter().all(|f| {
                     let s = f.to_string_lossy();
                     s == "checkpoint.json" || s == ".lock" || s.starts_with("frames/step_")
                 })
@@ -307,6 +329,19 @@ fn a_signal_removes_the_work_directory() {
                 "np {np}: {:?}",
                 snapshot(&w).keys().collect::<Vec<_>>()
             );
+            // A rank that mpirun no longer waits for may still be closing a
+            // frame it was writing when the signal came (seen: a file created
+            // during the removal): wait until the listing holds still.
+            let mut last = names(&w);
+            let t = std::time::Instant::now();
+            loop {
+                std::thread::sleep(std::time::Duration::from_millis(500));
+                let now = names(&w);
+                if now == last || t.elapsed().as_secs() > 10 {
+                    break;
+                }
+                last = now;
+            }
             std::fs::remove_dir_all(&w).unwrap();
         }
     }
