@@ -101,13 +101,14 @@ pub fn version_text() -> String {
         env!("CARGO_PKG_VERSION"),
         env!("DLSM_GIT_REVISION"),
         crate::petsc::version().unwrap_or_else(|_| "unknown".into()),
-        mpi::environment::library_version()
-            .unwrap_or_else(|_| "MPI unknown".into())
-            .lines()
-            .next()
-            .unwrap_or("MPI")
-            .trim()
+        mpi_version().unwrap_or_else(|| "MPI unknown".into())
     )
+}
+
+/// The first line of the MPI library's version string.
+fn mpi_version() -> Option<String> {
+    let v = mpi::environment::library_version().ok()?;
+    v.lines().next().map(|l| l.trim().to_string())
 }
 
 /// How a result was made, for every summary.json: the program and its
@@ -118,12 +119,9 @@ pub(crate) fn provenance(scene: &Scene, ranks: usize) -> serde_json::Value {
     let secs = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.as_secs());
-    let scene_hash = std::fs::read(&scene.source).ok().map(|bytes| {
-        let h = bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| {
-            (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
-        });
-        format!("{h:016x}")
-    });
+    let scene_hash = std::fs::read(&scene.source)
+        .ok()
+        .map(|bytes| format!("{:016x}", crate::io::fnv1a(crate::io::FNV1A_START, &bytes)));
     serde_json::json!({
         "program": "dlsm-petsc",
         "version": env!("CARGO_PKG_VERSION"),
@@ -134,7 +132,7 @@ pub(crate) fn provenance(scene: &Scene, ranks: usize) -> serde_json::Value {
         "host": mpi::environment::processor_name().ok(),
         "ranks": ranks,
         "petsc": crate::petsc::version().ok(),
-        "mpi": mpi::environment::library_version().ok().and_then(|v| v.lines().next().map(|l| l.trim().to_string())),
+        "mpi": mpi_version(),
         "scene_file_fnv1a64": scene_hash,
         "resolved_scene": format!("{scene:?}"),
     })

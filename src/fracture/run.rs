@@ -11,7 +11,7 @@ use crate::driver::{material_text, mean_diagonal, solve_line, summary_json, Pets
 use crate::error::{Error, Result};
 use crate::io::plot::{crack_picture, line_plot, Series};
 use crate::io::vtk::{write_pvd, write_vtu, VtuData};
-use crate::io::Staged;
+use crate::io::{fnv1a, Staged, FNV1A_START};
 use crate::petsc::Mat;
 use crate::scene::{BreakPolicy, Criterion, FractureSpec, StencilUpdate};
 use crate::solver::{LinearSolver, SolveInfo, Strategy};
@@ -82,21 +82,13 @@ fn fingerprint(setup: &Setup, spec: &FractureSpec) -> String {
         spec.criterion,
         spec.steps,
         {
-            let h = fnv1a(0xcbf2_9ce4_8422_2325, text.as_bytes());
+            let h = fnv1a(FNV1A_START, text.as_bytes());
             match &s.geometry {
                 crate::scene::Geometry::Mesh(p) => fnv1a(h, &std::fs::read(p).unwrap_or_default()),
                 _ => h,
             }
         }
     )
-}
-
-/// The 64-bit FNV-1a hash of `bytes` continued from `h` (stable across
-/// builds and platforms, unlike std's hasher).
-fn fnv1a(h: u64, bytes: &[u8]) -> u64 {
-    bytes
-        .iter()
-        .fold(h, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3))
 }
 
 fn read_checkpoint(dir: &Path) -> Result<Checkpoint> {

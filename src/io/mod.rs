@@ -15,6 +15,18 @@ use mpi::traits::*;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
+
+/// The FNV-1a offset basis: the hash of no bytes.
+pub const FNV1A_START: u64 = 0xcbf2_9ce4_8422_2325;
+
+/// The 64-bit FNV-1a hash of `bytes` continued from `h` (stable across
+/// builds and platforms, unlike std's hasher): the checkpoint fingerprint
+/// and the scene file's hash in summary.json.
+pub fn fnv1a(h: u64, bytes: &[u8]) -> u64 {
+    bytes
+        .iter()
+        .fold(h, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3))
+}
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
