@@ -12,6 +12,10 @@ const FUNCTIONS: &[&str] = &[
     "PetscInitialize",
     "PetscFinalize",
     "PetscGetVersion",
+    "PetscLogStageRegister",
+    "PetscLogStageGetId",
+    "PetscLogStagePush",
+    "PetscLogStagePop",
     "PetscErrorMessage",
     "PetscPushErrorHandler",
     "PetscPopErrorHandler",
@@ -128,6 +132,7 @@ const TYPES: &[&str] = &[
     "KSPConvergedReason",
     "KSPNormType",
     "PetscErrorType",
+    "PetscLogStage",
 ];
 
 const VARS: &[&str] = &[

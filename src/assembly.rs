@@ -6,11 +6,11 @@
 
 use crate::lattice::{Lattice, StencilKind};
 use crate::partition::DofMap;
+use crate::physics::Model;
 use crate::physics::{
     bond_stiffness, clsm_operator, cst_gradients, dlsm_operator, mls_gradients, volumetric_operator,
     BondOperator, Springs,
 };
-use crate::scene::Model;
 
 /// The springs of each bond: one pair for all (the paper's Eq. 27), or one
 /// per bond (local springs, calibration).
@@ -54,6 +54,52 @@ pub struct BondKernel {
     pub len: usize,
     /// `(u_n, u_s) = op * u_stencil`.
     pub op: BondOperator,
+}
+
+/// What a bond carries under a displacement field.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BondState {
+    /// Normal deformation u_n (positive in tension).
+    pub u_n: f64,
+    /// Shear deformation u_s.
+    pub u_s: f64,
+    /// Normal spring force k_n u_n.
+    pub normal_force: f64,
+    /// Shear spring force k_s u_s.
+    pub shear_force: f64,
+    /// Strain energy (k_n u_n^2 + k_s u_s^2) / 2.
+    pub energy: f64,
+}
+
+impl BondKernel {
+    /// `(u_n, u_s)` under `u` (displacements per original particle id);
+    /// no allocation.
+    pub fn deformation(&self, u: &[[f64; 2]]) -> [f64; 2] {
+        let mut us = [[0.0; 2]; 4];
+        for (a, &p) in self.nodes[..self.len].iter().enumerate() {
+            us[a] = u[p as usize];
+        }
+        self.op.deformation(&us[..self.len])
+    }
+
+    /// The bond's deformation, forces and energy under `u` with springs `s`.
+    pub fn state(&self, u: &[[f64; 2]], s: Springs) -> BondState {
+        let [u_n, u_s] = self.deformation(u);
+        BondState {
+            u_n,
+            u_s,
+            normal_force: s.k_n * u_n,
+            shear_force: s.k_s * u_s,
+            energy: 0.5 * (s.k_n * u_n * u_n + s.k_s * u_s * u_s),
+        }
+    }
+}
+
+/// The state of bond `b` of `lattice` under `u` (the one evaluator that the
+/// energy sums, the output pieces, the fracture checks and the calibration
+/// use).
+pub fn bond_state(lattice: &Lattice, b: usize, model: Model, s: Springs, u: &[[f64; 2]]) -> BondState {
+    bond_kernel(lattice, b, model).state(u, s)
 }
 
 /// The operator of bond `b` for `model`.
@@ -384,11 +430,7 @@ pub fn strain_energy<B: BondSprings + ?Sized>(
     u: &[[f64; 2]],
 ) -> f64 {
     (0..lattice.bonds.len())
-        .map(|b| {
-            let k = bond_kernel(lattice, b, model);
-            let us: Vec<[f64; 2]> = k.nodes[..k.len].iter().map(|&p| u[p as usize]).collect();
-            k.op.energy(&us, springs.of(b))
-        })
+        .map(|b| bond_state(lattice, b, model, springs.of(b), u).energy)
         .sum()
 }
 

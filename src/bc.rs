@@ -4,7 +4,65 @@
 
 use crate::error::{Error, Result};
 use crate::lattice::Lattice;
-use crate::scene::{BoundaryCondition, Profile, Selector};
+use serde::Deserialize;
+
+/// A value that may vary along a boundary part: a constant, or a polynomial
+/// `sum c x^px y^py` given as `{ poly = [[c, px, py], ...] }`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum Profile {
+    /// The same value everywhere.
+    Const(f64),
+    /// A polynomial in x and y.
+    Poly {
+        /// Terms `[coefficient, power of x, power of y]`.
+        poly: Vec<[f64; 3]>,
+    },
+}
+
+impl Profile {
+    /// The value at `p`.
+    pub fn eval(&self, p: [f64; 2]) -> f64 {
+        match self {
+            Profile::Const(v) => *v,
+            Profile::Poly { poly } => poly
+                .iter()
+                .map(|t| t[0] * p[0].powi(t[1] as i32) * p[1].powi(t[2] as i32))
+                .sum(),
+        }
+    }
+    /// Highest total degree (0 for a constant).
+    pub fn degree(&self) -> u32 {
+        match self {
+            Profile::Const(_) => 0,
+            Profile::Poly { poly } => poly.iter().map(|t| (t[1] + t[2]) as u32).max().unwrap_or(0),
+        }
+    }
+}
+
+/// Where a boundary condition applies.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Selector {
+    /// A named boundary part (`left`, `hole.top`, a Gmsh physical group).
+    Part(String),
+    /// The particle at this position (a corner, typically).
+    Point([f64; 2]),
+}
+
+/// Prescribed displacement components and/or tractions on one selector.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BoundaryCondition {
+    /// Where.
+    pub on: Selector,
+    /// Prescribed u_x.
+    pub ux: Option<Profile>,
+    /// Prescribed u_y.
+    pub uy: Option<Profile>,
+    /// Traction t_x (MPa), as consistent nodal forces.
+    pub tx: Option<Profile>,
+    /// Traction t_y (MPa).
+    pub ty: Option<Profile>,
+}
 
 /// A prescribed displacement component: particle (original id), component
 /// (0 = x, 1 = y), value.

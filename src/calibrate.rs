@@ -22,43 +22,17 @@
 //! (at most 48 h square, four of them), so the cost does not grow with N.
 
 use crate::bc;
-use crate::driver::{mean_diagonal, Setup};
 use crate::error::{Error, Result};
 use crate::lattice::geometry::{Domain, Rect};
 use crate::lattice::Lattice;
 use crate::physics::{spring_constants, Springs};
+use crate::problem::{mean_diagonal, Setup};
 use crate::scene::{Geometry, Scene};
 use crate::solver::{self, Strategy};
 use serde::Serialize;
+
+pub use crate::physics::springs::SpringRule;
 use std::time::Instant;
-
-/// How bond springs follow the lattice.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum SpringRule {
-    /// One alpha for all bonds (Eq. 29).
-    Paper,
-    /// alpha_b = l_b^2 / A_b per bond.
-    Local,
-}
-
-impl SpringRule {
-    /// Parses `paper|local`.
-    pub fn parse(s: &str) -> Option<SpringRule> {
-        match s {
-            "paper" => Some(SpringRule::Paper),
-            "local" => Some(SpringRule::Local),
-            _ => None,
-        }
-    }
-    /// The name.
-    pub fn name(self) -> &'static str {
-        match self {
-            SpringRule::Paper => "paper",
-            SpringRule::Local => "local",
-        }
-    }
-}
 
 /// alpha_b of every bond under `rule`.
 pub fn bond_alphas(lattice: &Lattice, rule: SpringRule, thickness: f64) -> Vec<f64> {
@@ -459,13 +433,7 @@ impl Window {
         for &(bd, part) in &self.inner_bonds {
             let kern = crate::assembly::bond_kernel(&setup.lattice, bd, model);
             let sp = setup.springs[bd];
-            let d: Vec<[f64; 2]> = fields
-                .iter()
-                .map(|u| {
-                    let us: Vec<[f64; 2]> = kern.nodes[..kern.len].iter().map(|&p| u[p as usize]).collect();
-                    kern.op.deformation(&us)
-                })
-                .collect();
+            let d: Vec<[f64; 2]> = fields.iter().map(|u| kern.deformation(u)).collect();
             for i in 0..d.len() {
                 for j in 0..d.len() {
                     w[i][j] += part * (sp.k_n * d[i][0] * d[j][0] + sp.k_s * d[i][1] * d[j][1]);
@@ -524,7 +492,7 @@ pub(crate) fn window_setup(
         forces: vec![[0.0; 2]; sub.points.len()],
         constraints,
     };
-    let map = crate::driver::distribute(world, &sub, rank, ranks)?;
+    let map = crate::problem::distribute(world, &sub, rank, ranks)?;
     let own = map.owned(rank);
     let owned_old: Vec<u32> = own.clone().map(|p| map.old_of_new[p as usize]).collect();
     let mut win_scene = scene.clone();
@@ -703,6 +671,67 @@ fn measure(
         - es.iter().cloned().fold(f64::INFINITY, f64::min))
         / mean;
     Ok((c, spread))
+}
+
+/// The springs a run uses and how they were chosen.
+pub struct Chosen {
+    /// Nominal springs (Eq. 27/28 with the lattice's alpha, or calibrated).
+    pub sp: Springs,
+    /// The lattice's alpha (Eq. 29).
+    pub alpha: f64,
+    /// The springs of every bond.
+    pub springs: Vec<Springs>,
+    /// The triangle bulk terms (empty unless the scene's bulk term is on
+    /// and nu needs it).
+    pub bulk: Vec<crate::assembly::BulkTerm>,
+    /// summary.json `springs`: the rule, what calibration measured, and
+    /// whether the local condition holds.
+    pub info: serde_json::Value,
+}
+
+/// Springs from the lattice (Eq. 29 alpha, Eq. 27/28), per bond under the
+/// scene's rule, calibrated on the lattice if the scene asks (every rank
+/// takes part; the result is the same on all).
+pub fn choose(
+    world: &mpi::topology::SimpleCommunicator,
+    scene: &Scene,
+    lattice: &Lattice,
+    rank: usize,
+    ranks: usize,
+    times: &mut crate::stages::Stages,
+) -> Result<Chosen> {
+    let alpha = crate::physics::springs::alpha(lattice.sum_l2(), lattice.area, scene.thickness);
+    let mut sp = crate::physics::springs::spring_constants(scene.e, scene.nu, scene.plane, alpha);
+    let alphas = bond_alphas(lattice, scene.springs, scene.thickness);
+    let (springs, mut info, kappa) = if scene.calibrate {
+        let t = crate::stages::Stage::start("calibration")?;
+        let c = calibrate(world, scene, lattice, scene.springs, rank, ranks)?;
+        times.end(t);
+        sp = Springs {
+            k_n: c.kn / alpha,
+            k_s: c.ks / alpha,
+        };
+        let info = serde_json::json!({"rule": scene.springs.name(), "calibrated": true, "bulk": scene.bulk, "kappa": c.kappa, "calibration": c});
+        (table(&alphas, c.kn, c.ks), info, c.kappa)
+    } else {
+        let (kn, ks, kappa) = affine_split(scene);
+        let info = serde_json::json!({"rule": scene.springs.name(), "calibrated": false, "bulk": scene.bulk, "kappa": kappa});
+        (table(&alphas, kn, ks), info, kappa)
+    };
+    let bulk = bulk_terms(lattice, kappa, scene.thickness);
+    // The local condition (ARCHITECTURE.md, "Springs"): every bond's and
+    // every triangle's form positive semi-definite, so K is, whatever the
+    // lattice. O(N), recorded; without it the LDL^T inertia decides.
+    info["psd_by_construction"] = serde_json::json!(
+        springs.iter().all(|s| s.k_n >= 0.0 && s.k_s >= 0.0) && bulk.iter().all(|t| t.1 >= 0.0)
+    );
+    Ok(Chosen {
+        sp,
+        alpha,
+        springs,
+        bulk,
+        info,
+    })
 }
 
 /// Calibrates (K_n, K_s) for `scene` on its own lattice with bond rule

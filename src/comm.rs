@@ -135,3 +135,15 @@ impl Exit {
         code
     }
 }
+
+/// Exclusive prefix sums of `counts` (displacements of a varcount gather).
+pub fn offsets(counts: &[i32]) -> Vec<i32> {
+    counts
+        .iter()
+        .scan(0, |acc, &c| {
+            let d = *acc;
+            *acc += c;
+            Some(d)
+        })
+        .collect()
+}

@@ -55,3 +55,29 @@ impl Error {
 
 /// Result with [`Error`].
 pub type Result<T> = std::result::Result<T, Error>;
+
+/// A PETSc error raised while it read its options (`KSPSetFromOptions`,
+/// a type set from `-ksp_type` ...) as bad input naming the option, where
+/// PETSc's message says which one (`prefix` is the solver's options prefix).
+pub fn petsc_option_error(e: PetscError, prefix: &str) -> Error {
+    let m = e.message.as_str();
+    let named = [
+        ("requested KSP type", "ksp_type"),
+        ("requested PC type", "pc_type"),
+        ("Unknown Mat type", "mat_type"),
+        ("Could not locate solver type", "pc_factor_mat_solver_type"),
+        ("Could not locate a solver type", "pc_factor_mat_solver_type"),
+        ("requested KSPGuess type", "ksp_guess_type"),
+    ];
+    for (pattern, option) in named {
+        if m.contains(pattern) {
+            return Error::Input(format!("option -{prefix}{option}: PETSc: {m}"));
+        }
+    }
+    if e.function.ends_with("SetFromOptions") {
+        return Error::Input(format!(
+            "a PETSc option (-{prefix}ksp_*, -{prefix}pc_*, ...): PETSc: {m}"
+        ));
+    }
+    Error::Petsc(e)
+}

@@ -7,119 +7,238 @@ use crate::petsc::{Options, PetscError};
 use crate::scene::{FractureOverrides, Overrides};
 use std::path::PathBuf;
 
-/// Option name, default shown in -help, and description.
-pub const OPTIONS: &[(&str, &str, &str)] = &[
-    (
-        "-case",
-        "square_hole",
-        "scene: a name (meshes/NAME.toml) or a path to a .toml file",
-    ),
-    (
-        "-model",
-        "scene's (dlsm)",
-        "model: dlsm | clsm (lattices) or fem1 | fem2 (P1 / P2 finite elements)",
-    ),
-    (
-        "-fem_h",
-        "scene's h",
-        "FEM: mesh spacing (independent of the lattice's)",
-    ),
-    (
-        "-reference",
-        "none",
-        "a fem_solution.json to measure the lattice result against (Err in summary.json)",
-    ),
-    ("-E", "scene's", "Young's modulus (MPa), 1e-9 to 1e12"),
-    ("-nu", "scene's", "Poisson's ratio, -1 < nu < 0.5"),
-    ("-plane", "scene's (stress)", "stress | strain"),
-    ("-h", "scene's", "nominal lattice spacing (m), > 0"),
-    (
-        "-structure",
-        "scene's (c)",
-        "lattice structure: a | b | c | d (docs/SCENES.md)",
-    ),
-    (
-        "-seed",
-        "scene's (1)",
-        "seed of the random structures a, c, d (>= 0)",
-    ),
-    (
-        "-supports",
-        "scene's",
-        "support variant of the scene, one of its support_variants (e.g. clamped | paper for beam_bending)",
-    ),
-    (
-        "-out",
-        "out/NAME",
-        "output directory (not ., .. or /), replaced whole by the run's result",
-    ),
-    (
-        "-bulk",
-        "true for DLSM elastic runs",
-        "where nu needs k_s < 0, keep k_s >= 0 and add a triangle bulk term kappa (tr eps)^2 / 2 instead (positive semi-definite by construction)",
-    ),
-    (
-        "-memory_check",
-        "true",
-        "refuse a run whose estimated memory exceeds what the node or ulimit -v allows",
-    ),
-    (
-        "-gamma_t",
-        "scene's",
-        "fracture: limit normal deformation of a bond (m), > 0 (the paper's criterion)",
-    ),
-    (
-        "-fracture_energy",
-        "scene's",
-        "fracture: fracture energy G_f (MPa m), > 0: each bond's limit from its length, area and spring, so that a unit of crack costs G_f at any h",
-    ),
-    (
-        "-fracture_calibrate",
-        "true",
-        "fracture, with -fracture_energy: scale every bond's limit so that the lattice's toughness, measured on a cracked patch, is sqrt(G_f E')",
-    ),
-    (
-        "-fracture_steps",
-        "scene's (100)",
-        "fracture: number of load steps",
-    ),
-    (
-        "-fracture_policy",
-        "scene's (most_overloaded)",
-        "fracture: most_overloaded | all",
-    ),
-    (
-        "-fracture_stencils",
-        "scene's (crack)",
-        "fracture: crack (stencils stop at the crack) | delete (only the bond goes)",
-    ),
-    (
-        "-weibull_modulus",
-        "none",
-        "fracture: Weibull modulus of per-bond strength (mean: the bond's limit)",
-    ),
-    ("-weibull_seed", "1", "fracture: seed of the strength draw"),
-    (
-        "-checkpoint_every",
-        "0",
-        "fracture: write a checkpoint every N steps (0: never)",
-    ),
-    (
-        "-fracture_pc_reuse",
-        "5",
-        "fracture: reuse the preconditioner for at most N solves",
-    ),
-    (
-        "-fracture_full_reassembly",
-        "false",
-        "fracture: re-assemble everything after each break (for comparison)",
-    ),
-    (
-        "-restart",
-        "none",
-        "fracture: continue from the checkpoint in this output directory",
-    ),
+/// What an option's value is (how it is parsed and checked).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    /// A word or name, checked where it is used (the scene's keys).
+    Text,
+    /// A real number.
+    Real,
+    /// An integer.
+    Integer,
+    /// A boolean: true/false, 1/0, yes/no, on/off; alone, true.
+    Flag,
+    /// A directory of its own (not `.`, `..` or `/`).
+    Directory,
+    /// A file path (non-empty).
+    File,
+}
+
+impl Kind {
+    /// How `-help` names it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Kind::Text => "text",
+            Kind::Real => "real",
+            Kind::Integer => "integer",
+            Kind::Flag => "bool",
+            Kind::Directory => "dir",
+            Kind::File => "file",
+        }
+    }
+}
+
+/// Which runs read an option.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Used {
+    /// Every run.
+    Run,
+    /// Lattice runs (DLSM, CLSM).
+    Lattice,
+    /// The FEM models.
+    Fem,
+    /// Scenes with the effect `fracture` (given elsewhere: refused).
+    Fracture,
+    /// The `-plot_load` utility.
+    Utility,
+}
+
+impl Used {
+    /// How `-help` names it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Used::Run => "all runs",
+            Used::Lattice => "lattice runs",
+            Used::Fem => "FEM runs",
+            Used::Fracture => "fracture",
+            Used::Utility => "the -plot_load utility",
+        }
+    }
+}
+
+/// One of our options: the one table that parsing, `-help`, README's list
+/// and the per-effect check are built from.
+#[derive(Debug, Clone, Copy)]
+pub struct OptionSpec {
+    /// `-name`.
+    pub name: &'static str,
+    /// How the value is parsed.
+    pub kind: Kind,
+    /// The default, as `-help` shows it.
+    pub default: &'static str,
+    /// Which runs read it.
+    pub used: Used,
+    /// What it does.
+    pub help: &'static str,
+}
+
+const fn spec(
+    name: &'static str,
+    kind: Kind,
+    default: &'static str,
+    used: Used,
+    help: &'static str,
+) -> OptionSpec {
+    OptionSpec {
+        name,
+        kind,
+        default,
+        used,
+        help,
+    }
+}
+
+use Kind::{Directory, File, Flag, Integer, Real, Text};
+use Used::{Fem, Fracture, Lattice, Run, Utility};
+
+/// Our options (PETSc's own are PETSc's: -ksp_type, -pc_type, ...).
+pub const OPTIONS: &[OptionSpec] = &[
+    spec("-case", Text, "square_hole", Run, "scene: a name (meshes/NAME.toml) or a path to a .toml file"),
+    spec("-model", Text, "scene's (dlsm)", Run, "model: dlsm | clsm (lattices) or fem1 | fem2 (P1 / P2 finite elements)"),
+    spec("-fem_h", Real, "scene's h", Fem, "FEM: mesh spacing (m), > 0, independent of the lattice's"),
+    spec("-reference", File, "none", Run, "a fem_solution.json to measure the result against (Err in summary.json)"),
+    spec("-reference_cache", Directory, "none", Run, "where `make study` cached P2 references (out/refs): a matching one is used if -reference is not given"),
+    spec("-E", Real, "scene's", Run, "Young's modulus (MPa), 1e-9 to 1e12"),
+    spec("-nu", Real, "scene's", Run, "Poisson's ratio, -1 < nu < 0.5"),
+    spec("-plane", Text, "scene's (stress)", Run, "stress | strain"),
+    spec("-h", Real, "scene's", Run, "nominal lattice spacing (m), > 0"),
+    spec("-structure", Text, "scene's (c)", Lattice, "lattice structure: a | b | c | d (docs/SCENES.md)"),
+    spec("-seed", Integer, "scene's (1)", Lattice, "seed of the random structures a, c, d (>= 0)"),
+    spec("-perturbation", Real, "scene's (0.2)", Lattice, "largest random shift of structures c and d, in units of h, in [0, 0.35]"),
+    spec("-springs", Text, "local (DLSM), paper (CLSM)", Lattice, "bond springs: paper (one alpha, Eq. 29) | local (alpha_b = l_b^2 / A_b per bond)"),
+    spec("-calibrate", Flag, "true for DLSM on generated lattices", Lattice, "fit the springs so that windows of the solved lattice show the requested E and nu"),
+    spec("-bulk", Flag, "true for DLSM elastic runs", Lattice, "where nu needs k_s < 0, keep k_s >= 0 and add a triangle bulk term kappa (tr eps)^2 / 2 instead (positive semi-definite by construction)"),
+    spec("-supports", Text, "scene's", Run, "support variant of the scene, one of its support_variants (e.g. clamped | paper for beam_bending)"),
+    spec("-out", Directory, "out/NAME", Run, "output directory (not ., .. or /), replaced whole by the run's result"),
+    spec("-solver_fallback", Flag, "true, false if -ksp_type or -pc_type is given", Run, "retry a failed iterative solve with MUMPS LDL^T (summary.json fallback says why)"),
+    spec("-memory_check", Flag, "true", Run, "refuse a run whose estimated memory exceeds what the node or ulimit -v allows"),
+    spec("-gamma_t", Real, "scene's", Fracture, "limit normal deformation of a bond (m), > 0 (the paper's criterion)"),
+    spec("-fracture_energy", Real, "scene's", Fracture, "fracture energy G_f (MPa m), > 0: each bond's limit from its length, area and spring, so that a unit of crack costs G_f at any h"),
+    spec("-fracture_calibrate", Flag, "true", Fracture, "with -fracture_energy: scale every bond's limit so that the lattice's toughness, measured on a cracked patch, is sqrt(G_f E')"),
+    spec("-fracture_steps", Integer, "scene's (100)", Fracture, "number of load steps"),
+    spec("-fracture_policy", Text, "scene's (most_overloaded)", Fracture, "most_overloaded | all"),
+    spec("-fracture_stencils", Text, "scene's (crack)", Fracture, "crack (stencils stop at the crack) | delete (only the bond goes)"),
+    spec("-weibull_modulus", Real, "none", Fracture, "Weibull modulus of per-bond strength (mean: the bond's limit)"),
+    spec("-weibull_seed", Integer, "1", Fracture, "seed of the strength draw"),
+    spec("-checkpoint_every", Integer, "0", Fracture, "write a checkpoint every N steps (0: never)"),
+    spec("-fracture_pc_reuse", Integer, "5", Fracture, "reuse the preconditioner for at most N solves"),
+    spec("-fracture_full_reassembly", Flag, "false", Fracture, "re-assemble everything after each break (for comparison)"),
+    spec("-restart", Directory, "none", Fracture, "continue from the checkpoint in this output directory"),
+    spec("-plot_load", Text, "none", Utility, "A/load.csv:label,B/load.csv:label: draw load curves of finished fracture runs (with -plot_out), and run nothing"),
+    spec("-plot_out", File, "none", Utility, "the PNG that -plot_load draws"),
 ];
+
+/// The table's entry for `name` (a name not in the table is a bug).
+pub fn option_spec(name: &str) -> &'static OptionSpec {
+    OPTIONS
+        .iter()
+        .find(|o| o.name == name)
+        .unwrap_or_else(|| panic!("option {name} is not in options::OPTIONS"))
+}
+
+/// A parsed option value.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Value {
+    /// [`Kind::Text`].
+    Text(String),
+    /// [`Kind::Real`].
+    Real(f64),
+    /// [`Kind::Integer`].
+    Integer(i64),
+    /// [`Kind::Flag`].
+    Flag(bool),
+    /// [`Kind::Directory`] or [`Kind::File`].
+    Path(PathBuf),
+}
+
+/// The options of the table that were given, each parsed by its kind.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Given(Vec<(&'static str, Value)>);
+
+impl Given {
+    /// Reads every option of [`OPTIONS`] from PETSc's database.
+    pub fn read() -> Result<Given> {
+        let mut v = Vec::new();
+        for o in OPTIONS {
+            let value = match o.kind {
+                Kind::Text => opt(o.name, Options::string(o.name))?.map(Value::Text),
+                Kind::Real => number::<f64>(o.name)?.map(Value::Real),
+                Kind::Integer => number::<i64>(o.name)?.map(Value::Integer),
+                Kind::Flag => flag(o.name)?.map(Value::Flag),
+                Kind::Directory => directory(o.name)?.map(Value::Path),
+                Kind::File => file(o.name)?.map(Value::Path),
+            };
+            if let Some(value) = value {
+                v.push((o.name, value));
+            }
+        }
+        Ok(Given(v))
+    }
+    fn get(&self, name: &str, kind: Kind) -> Option<&Value> {
+        debug_assert_eq!(option_spec(name).kind, kind, "option {name} read as {kind:?}");
+        self.0.iter().find(|(n, _)| *n == name).map(|(_, v)| v)
+    }
+    /// A [`Kind::Text`] option.
+    pub fn text(&self, name: &str) -> Option<String> {
+        match self.get(name, Kind::Text) {
+            Some(Value::Text(s)) => Some(s.clone()),
+            _ => None,
+        }
+    }
+    /// A [`Kind::Real`] option.
+    pub fn real(&self, name: &str) -> Option<f64> {
+        match self.get(name, Kind::Real) {
+            Some(Value::Real(x)) => Some(*x),
+            _ => None,
+        }
+    }
+    /// A [`Kind::Integer`] option.
+    pub fn integer(&self, name: &str) -> Option<i64> {
+        match self.get(name, Kind::Integer) {
+            Some(Value::Integer(x)) => Some(*x),
+            _ => None,
+        }
+    }
+    /// A [`Kind::Flag`] option.
+    pub fn flag(&self, name: &str) -> Option<bool> {
+        match self.get(name, Kind::Flag) {
+            Some(Value::Flag(x)) => Some(*x),
+            _ => None,
+        }
+    }
+    /// A [`Kind::Directory`] option.
+    pub fn directory(&self, name: &str) -> Option<PathBuf> {
+        match self.get(name, Kind::Directory) {
+            Some(Value::Path(p)) => Some(p.clone()),
+            _ => None,
+        }
+    }
+    /// A [`Kind::File`] option.
+    pub fn file(&self, name: &str) -> Option<PathBuf> {
+        match self.get(name, Kind::File) {
+            Some(Value::Path(p)) => Some(p.clone()),
+            _ => None,
+        }
+    }
+    /// The names of the given options that `used` runs read.
+    pub fn names_used_by(&self, used: Used) -> Vec<String> {
+        self.0
+            .iter()
+            .filter(|(n, _)| option_spec(n).used == used)
+            .map(|(n, _)| n.to_string())
+            .collect()
+    }
+}
 
 /// What the command line asked for.
 #[derive(Debug, Clone, PartialEq)]
@@ -134,6 +253,39 @@ pub struct Settings {
     pub restart: Option<PathBuf>,
     /// `-memory_check` (default true).
     pub memory_check: bool,
+    /// `-reference`.
+    pub reference: Option<PathBuf>,
+    /// `-reference_cache`.
+    pub reference_cache: Option<PathBuf>,
+    /// `-fem_h`.
+    pub fem_h: Option<f64>,
+    /// `-plot_load` and `-plot_out`.
+    pub plot_load: Option<(String, Option<PathBuf>)>,
+    /// Every option of the table that was given.
+    pub given: Given,
+}
+
+impl Settings {
+    /// The given options that a run of this kind does not read (FEM-only
+    /// options on a lattice run and the reverse, `-plot_out` without
+    /// `-plot_load`), each with the runs that do read it. Fracture options
+    /// on a scene without fracture are refused by the scene instead.
+    pub fn ignored(&self, fem: bool) -> Vec<(String, &'static str)> {
+        self.given
+            .0
+            .iter()
+            .filter_map(|(n, _)| {
+                let used = option_spec(n).used;
+                let ignored = match used {
+                    Used::Fem => !fem,
+                    Used::Lattice => fem,
+                    Used::Utility => self.plot_load.is_none(),
+                    Used::Run | Used::Fracture => false,
+                };
+                ignored.then(|| (n.to_string(), used.name()))
+            })
+            .collect()
+    }
 }
 
 fn opt<T>(name: &str, r: crate::petsc::Result<Option<T>>) -> Result<Option<T>> {
@@ -198,6 +350,15 @@ fn directory(name: &str) -> Result<Option<PathBuf>> {
         )));
     }
     Ok(Some(p))
+}
+
+/// A file option: a value is required.
+fn file(name: &str) -> Result<Option<PathBuf>> {
+    match opt(name, Options::string(name))? {
+        None => Ok(None),
+        Some(v) if v.trim().is_empty() => Err(Error::Input(format!("option {name} needs a file name"))),
+        Some(v) => Ok(Some(PathBuf::from(v))),
+    }
 }
 
 /// PETSc's special values for a real option (left to PETSc).
@@ -290,106 +451,85 @@ pub fn init_error(e: PetscError) -> Error {
     Error::Petsc(e)
 }
 
-/// A PETSc error raised while it read its options (`KSPSetFromOptions`,
-/// a type set from `-ksp_type` ...) as bad input naming the option, where
-/// PETSc's message says which one (`prefix` is the solver's options prefix).
-pub fn petsc_option_error(e: PetscError, prefix: &str) -> Error {
-    let m = e.message.as_str();
-    let named = [
-        ("requested KSP type", "ksp_type"),
-        ("requested PC type", "pc_type"),
-        ("Unknown Mat type", "mat_type"),
-        ("Could not locate solver type", "pc_factor_mat_solver_type"),
-        ("Could not locate a solver type", "pc_factor_mat_solver_type"),
-        ("requested KSPGuess type", "ksp_guess_type"),
-    ];
-    for (pattern, option) in named {
-        if m.contains(pattern) {
-            return Error::Input(format!("option -{prefix}{option}: PETSc: {m}"));
-        }
-    }
-    if e.function.ends_with("SetFromOptions") {
-        return Error::Input(format!(
-            "a PETSc option (-{prefix}ksp_*, -{prefix}pc_*, ...): PETSc: {m}"
-        ));
-    }
-    Error::Petsc(e)
-}
+pub use crate::error::petsc_option_error;
 
 /// Reads our options.
 pub fn read() -> Result<Settings> {
-    let case = opt("-case", Options::string("-case"))?.unwrap_or_else(|| "square_hole".into());
-    let overrides = Overrides {
-        model: opt("-model", Options::string("-model"))?,
-        e: number::<f64>("-E")?,
-        nu: number::<f64>("-nu")?,
-        plane: opt("-plane", Options::string("-plane"))?,
-        h: number::<f64>("-h")?,
-        structure: opt("-structure", Options::string("-structure"))?,
-        seed: number::<i64>("-seed")?,
-        perturbation: number::<f64>("-perturbation")?,
-        springs: opt("-springs", Options::string("-springs"))?,
-        calibrate: flag("-calibrate")?,
-        bulk: flag("-bulk")?,
-        supports: opt("-supports", Options::string("-supports"))?,
-        fracture: FractureOverrides {
-            gamma_t: number::<f64>("-gamma_t")?,
-            fracture_energy: number::<f64>("-fracture_energy")?,
-            calibrate: flag("-fracture_calibrate")?,
-            steps: number::<i64>("-fracture_steps")?,
-            policy: opt("-fracture_policy", Options::string("-fracture_policy"))?,
-            stencils: opt("-fracture_stencils", Options::string("-fracture_stencils"))?,
-            weibull_modulus: number::<f64>("-weibull_modulus")?,
-            weibull_seed: number::<i64>("-weibull_seed")?,
-            checkpoint_every: number::<i64>("-checkpoint_every")?,
-            pc_reuse: number::<i64>("-fracture_pc_reuse")?,
-            full_reassembly: flag("-fracture_full_reassembly")?,
-            given: Vec::new(),
-        },
-    };
-    let restart = directory("-restart")?;
-    let mut overrides = overrides;
-    for name in [
-        "-gamma_t",
-        "-fracture_energy",
-        "-fracture_calibrate",
-        "-fracture_steps",
-        "-fracture_policy",
-        "-fracture_stencils",
-        "-weibull_modulus",
-        "-weibull_seed",
-        "-checkpoint_every",
-        "-fracture_pc_reuse",
-        "-fracture_full_reassembly",
-        "-restart",
-    ] {
-        if Options::has(name)? {
-            overrides.fracture.given.push(name.to_string());
-        }
-    }
-    let out = directory("-out")?;
-    check_solver_options()?;
-    check_matrix_type()?;
+    let g = Given::read()?;
+    let case = g.text("-case").unwrap_or_else(|| "square_hole".into());
     if case.is_empty() {
         return Err(Error::Input("option -case needs a value".into()));
     }
+    if let Some(h) = g.real("-fem_h") {
+        if !(h > 0.0 && h.is_finite()) {
+            return Err(Error::Input(format!(
+                "option -fem_h: '{h}' is not a positive number"
+            )));
+        }
+    }
+    let overrides = Overrides {
+        model: g.text("-model"),
+        e: g.real("-E"),
+        nu: g.real("-nu"),
+        plane: g.text("-plane"),
+        h: g.real("-h"),
+        structure: g.text("-structure"),
+        seed: g.integer("-seed"),
+        perturbation: g.real("-perturbation"),
+        springs: g.text("-springs"),
+        calibrate: g.flag("-calibrate"),
+        bulk: g.flag("-bulk"),
+        supports: g.text("-supports"),
+        fracture: FractureOverrides {
+            gamma_t: g.real("-gamma_t"),
+            fracture_energy: g.real("-fracture_energy"),
+            calibrate: g.flag("-fracture_calibrate"),
+            steps: g.integer("-fracture_steps"),
+            policy: g.text("-fracture_policy"),
+            stencils: g.text("-fracture_stencils"),
+            weibull_modulus: g.real("-weibull_modulus"),
+            weibull_seed: g.integer("-weibull_seed"),
+            checkpoint_every: g.integer("-checkpoint_every"),
+            pc_reuse: g.integer("-fracture_pc_reuse"),
+            full_reassembly: g.flag("-fracture_full_reassembly"),
+            // The per-effect check (scene.rs) refuses these on a scene
+            // without the effect.
+            given: g.names_used_by(Used::Fracture),
+        },
+    };
+    check_solver_options()?;
+    check_matrix_type()?;
+    let plot_load = g.text("-plot_load").map(|s| (s, g.file("-plot_out")));
     Ok(Settings {
         case,
         overrides,
-        out,
-        restart,
-        memory_check: flag("-memory_check")?.unwrap_or(true),
+        out: g.directory("-out"),
+        restart: g.directory("-restart"),
+        memory_check: g.flag("-memory_check").unwrap_or(true),
+        reference: g.file("-reference"),
+        reference_cache: g.directory("-reference_cache"),
+        fem_h: g.real("-fem_h"),
+        plot_load,
+        given: g,
     })
 }
 
-/// Our part of `-help`, in PETSc's layout.
+/// Our part of `-help`, in PETSc's layout, from [`OPTIONS`].
 pub fn help_text() -> String {
     let mut s = String::from("dlsm-petsc options (values override the scene file's):\n");
-    for (name, default, text) in OPTIONS {
-        s.push_str(&format!("  {name} <{default}>: {text}\n"));
+    for o in OPTIONS {
+        s.push_str(&format!(
+            "  {} <{}> ({}; {}): {}\n",
+            o.name,
+            o.default,
+            o.kind.name(),
+            o.used.name(),
+            o.help
+        ));
     }
     s.push_str("Solver options are PETSc's: -ksp_type, -pc_type, -pc_factor_mat_solver_type, -ksp_rtol,\n");
-    s.push_str("-ksp_monitor, -ksp_view, -log_view, -options_file FILE, ... (listed below by PETSc).\n");
+    s.push_str("-ksp_monitor, -ksp_view, -log_view, -options_file FILE, ... (listed below by PETSc);\n");
+    s.push_str("the calibration's solves read them under the prefix -calibration_.\n");
     s
 }
 

@@ -8,34 +8,11 @@ use crate::lattice::geometry::{Cutout, Domain, Rect};
 use crate::lattice::Structure;
 use crate::physics::Plane;
 use serde::Deserialize;
+
+pub use crate::bc::{BoundaryCondition, Profile, Selector};
+pub use crate::fracture::spec::{BreakPolicy, Criterion, FractureSpec, StencilUpdate, Weibull};
+pub use crate::physics::Model;
 use std::path::{Path, PathBuf};
-
-/// The lattice model.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Model {
-    /// Distinct LSM: spring deformation from the local strain.
-    Dlsm,
-    /// Classical LSM: spring deformation from the two particles' displacements.
-    Clsm,
-}
-
-impl Model {
-    /// Parses `dlsm|clsm`.
-    pub fn parse(s: &str) -> Option<Model> {
-        match s {
-            "dlsm" => Some(Model::Dlsm),
-            "clsm" => Some(Model::Clsm),
-            _ => None,
-        }
-    }
-    /// The name.
-    pub fn name(self) -> &'static str {
-        match self {
-            Model::Dlsm => "dlsm",
-            Model::Clsm => "clsm",
-        }
-    }
-}
 
 /// A physical effect a scene asks for. Elasticity is always on; the driver
 /// builds only what the listed effects need.
@@ -57,6 +34,33 @@ impl Effect {
     /// Parses a name.
     pub fn parse(s: &str) -> Option<Effect> {
         Effect::ALL.into_iter().find(|e| e.name() == s)
+    }
+}
+
+/// The plan for a scene: which runner the effects need. An elastic scene
+/// never builds fracture state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Plan {
+    /// One linear solve.
+    Elastic,
+    /// Load stepping with bond breaking.
+    Fracture,
+}
+
+/// Chooses the runner from the scene's effects.
+pub fn plan(scene: &Scene) -> Plan {
+    if scene.effects.contains(&Effect::Fracture) {
+        Plan::Fracture
+    } else {
+        Plan::Elastic
+    }
+}
+
+/// Names of the effects that run for a plan (summary.json `effects`).
+pub fn effect_names(plan: Plan) -> Vec<&'static str> {
+    match plan {
+        Plan::Elastic => vec!["elasticity"],
+        Plan::Fracture => vec!["elasticity", Effect::Fracture.name()],
     }
 }
 
@@ -102,75 +106,6 @@ impl Exact {
     }
 }
 
-/// Which overloaded bonds break before the step is solved again.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum BreakPolicy {
-    /// Only the most overloaded bond (largest u_n / strength; ties by bond id).
-    MostOverloaded,
-    /// Every overloaded bond at once.
-    All,
-}
-
-/// What a broken bond does to its neighbours' strain stencils.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum StencilUpdate {
-    /// Bonds whose stencil used a triangle with a broken edge fall back to
-    /// their intact triangle (or to a central spring): the crack separates.
-    Crack,
-    /// Only the broken bond is deleted; other stencils still reach across.
-    Delete,
-}
-
-/// Per-bond strength from a Weibull distribution.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Weibull {
-    /// Weibull modulus m (> 0): larger is less scatter.
-    pub modulus: f64,
-    /// Seed of the draw.
-    pub seed: u64,
-}
-
-/// What sets each bond's limit normal deformation.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Criterion {
-    /// The paper's: one limit gamma_t (m) for every bond, u_n > gamma_t
-    /// breaks it (`fracture.gamma_t`, `-gamma_t`).
-    Stretch(f64),
-    /// From the fracture energy G_f (MPa m = MN/m): each bond's limit
-    /// follows from G_f, its length, area share and normal spring, so that
-    /// a unit of straight crack costs G_f whatever h (docs/FRACTURE.md;
-    /// `fracture.fracture_energy`, `-fracture_energy`).
-    Energy(f64),
-}
-
-/// Settings of the fracture effect.
-#[derive(Debug, Clone, PartialEq)]
-pub struct FractureSpec {
-    /// What sets each bond's limit normal deformation.
-    pub criterion: Criterion,
-    /// With the energy criterion: scale the limits so that the lattice's
-    /// measured toughness is sqrt(G_f E') (`fracture.calibrate`,
-    /// `-fracture_calibrate`; default on).
-    pub calibrate: bool,
-    /// Number of equal load steps from 0 to the full prescribed values.
-    pub steps: usize,
-    /// Breaking policy.
-    pub policy: BreakPolicy,
-    /// Stencil update after a break.
-    pub stencils: StencilUpdate,
-    /// Heterogeneous strength, if any (mean: the bond's limit).
-    pub weibull: Option<Weibull>,
-    /// Checkpoint every N steps (0: never).
-    pub checkpoint_every: usize,
-    /// The boundary part whose displacement and reaction go to load.csv.
-    pub load_part: String,
-    /// Reuse the preconditioner for at most this many solves.
-    pub pc_reuse: usize,
-    /// Re-assemble the whole matrix after each break instead of updating it
-    /// in place (for measuring what the in-place update saves).
-    pub full_reassembly: bool,
-}
-
 /// Command-line values for the fracture effect.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct FractureOverrides {
@@ -198,64 +133,6 @@ pub struct FractureOverrides {
     pub full_reassembly: Option<bool>,
     /// Names of the options above that were given (for error messages).
     pub given: Vec<String>,
-}
-
-/// A value that may vary along a boundary part: a constant, or a polynomial
-/// `sum c x^px y^py` given as `{ poly = [[c, px, py], ...] }`.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(untagged)]
-pub enum Profile {
-    /// The same value everywhere.
-    Const(f64),
-    /// A polynomial in x and y.
-    Poly {
-        /// Terms `[coefficient, power of x, power of y]`.
-        poly: Vec<[f64; 3]>,
-    },
-}
-
-impl Profile {
-    /// The value at `p`.
-    pub fn eval(&self, p: [f64; 2]) -> f64 {
-        match self {
-            Profile::Const(v) => *v,
-            Profile::Poly { poly } => poly
-                .iter()
-                .map(|t| t[0] * p[0].powi(t[1] as i32) * p[1].powi(t[2] as i32))
-                .sum(),
-        }
-    }
-    /// Highest total degree (0 for a constant).
-    pub fn degree(&self) -> u32 {
-        match self {
-            Profile::Const(_) => 0,
-            Profile::Poly { poly } => poly.iter().map(|t| (t[1] + t[2]) as u32).max().unwrap_or(0),
-        }
-    }
-}
-
-/// Where a boundary condition applies.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Selector {
-    /// A named boundary part (`left`, `hole.top`, a Gmsh physical group).
-    Part(String),
-    /// The particle at this position (a corner, typically).
-    Point([f64; 2]),
-}
-
-/// Prescribed displacement components and/or tractions on one selector.
-#[derive(Debug, Clone, PartialEq)]
-pub struct BoundaryCondition {
-    /// Where.
-    pub on: Selector,
-    /// Prescribed u_x.
-    pub ux: Option<Profile>,
-    /// Prescribed u_y.
-    pub uy: Option<Profile>,
-    /// Traction t_x (MPa), as consistent nodal forces.
-    pub tx: Option<Profile>,
-    /// Traction t_y (MPa).
-    pub ty: Option<Profile>,
 }
 
 /// An output line: the particles of a boundary part, ordered along it.
@@ -305,7 +182,7 @@ pub struct Scene {
     /// Radius of the random offset of structures c and d, in units of h.
     pub perturbation: f64,
     /// How bond springs follow the lattice.
-    pub springs: crate::calibrate::SpringRule,
+    pub springs: crate::physics::springs::SpringRule,
     /// Calibrate the springs on a patch of the lattice.
     pub calibrate: bool,
     /// Where nu needs it, a triangle bulk term instead of k_s < 0 (the
@@ -673,7 +550,7 @@ pub fn parse(text: &str, path: &Path, ov: &Overrides) -> Result<Scene> {
         .clone()
         .or(raw.lattice.springs.clone())
         .unwrap_or_else(|| springs_default.into());
-    let springs = crate::calibrate::SpringRule::parse(&springs_s).ok_or_else(|| {
+    let springs = crate::physics::springs::SpringRule::parse(&springs_s).ok_or_else(|| {
         bad(
             "lattice.springs",
             format!("'{springs_s}' is not one of paper, local"),

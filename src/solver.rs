@@ -4,7 +4,6 @@
 //! the PETSc options database. A diverged solve or a NaN is an error.
 
 use crate::error::{Error, Result};
-use crate::options;
 use crate::petsc::{Ksp, Mat, NullSpace, Options, PVec};
 use crate::physics::Springs;
 use serde::Serialize;
@@ -131,7 +130,7 @@ impl LinearSolver {
         // A bad -ksp_type, -pc_type ... fails here: bad input naming the option.
         let from_options = |ksp: &Ksp| {
             ksp.set_from_options()
-                .map_err(|e| options::petsc_option_error(e, prefix))
+                .map_err(|e| crate::error::petsc_option_error(e, prefix))
         };
         from_options(&ksp)?;
         if ksp.pc_type()? == "gamg" {
@@ -189,7 +188,7 @@ impl LinearSolver {
         // A factorization package that does not exist fails here.
         self.ksp
             .set_up()
-            .map_err(|e| options::petsc_option_error(e, &self.prefix))?;
+            .map_err(|e| crate::error::petsc_option_error(e, &self.prefix))?;
         let setup_seconds = t.elapsed().as_secs_f64();
         let rep = self.ksp.solve(b, x)?;
         let ksp_type = self.ksp.ksp_type()?;
@@ -244,11 +243,22 @@ impl LinearSolver {
 
 /// Solves `A x = b` once (see [`LinearSolver`]). If the iterative solver
 /// fails (indefinite matrix or preconditioner, breakdown, iteration cap),
-/// the solve is retried with MUMPS LDL^T and the returned info says why.
+/// the solve is retried with MUMPS LDL^T and the returned info says why,
+/// unless `-solver_fallback false`, or the user chose the solver
+/// (`-ksp_type`, `-pc_type`) without `-solver_fallback`.
 pub fn solve(a: &Mat, b: &PVec, x: &PVec, coords: &PVec, strategy: Strategy, rtol: f64) -> Result<SolveInfo> {
     let first = LinearSolver::new(a, coords, strategy, rtol)?;
+    // A solver the user chose (-ksp_type, -pc_type) that fails is an error
+    // unless they asked for the fallback; ours falls back unless told not to.
+    let chose = Options::has("-ksp_type")? || Options::has("-pc_type")?;
+    let fallback = Options::bool("-solver_fallback")?.unwrap_or(!chose);
     match first.solve(a, b, x) {
         Ok(info) => Ok(info),
+        Err(Error::Numerical(why)) if first.is_iterative()? && !fallback => Err(Error::Numerical(if chose {
+            format!("{why}; the solver was chosen on the command line, so it is not replaced by MUMPS LDL^T (add -solver_fallback to allow it)")
+        } else {
+            format!("{why}; -solver_fallback false: not retried with MUMPS LDL^T")
+        })),
         Err(Error::Numerical(why)) if first.is_iterative()? => {
             drop(first);
             x.set(0.0)?;

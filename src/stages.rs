@@ -18,6 +18,29 @@ pub fn local_peak_rss() -> u64 {
         * 1024
 }
 
+/// A stage that is running: its start and its PETSc log stage (popped when
+/// it ends).
+pub struct Stage {
+    name: &'static str,
+    start: std::time::Instant,
+    _log: crate::petsc::LogStage,
+}
+
+impl Stage {
+    /// Starts the stage `name`, under the same name in PETSc's log.
+    pub fn start(name: &'static str) -> crate::petsc::Result<Stage> {
+        Ok(Stage {
+            name,
+            start: std::time::Instant::now(),
+            _log: crate::petsc::LogStage::push(name)?,
+        })
+    }
+    /// Seconds since the stage started.
+    pub fn seconds(&self) -> f64 {
+        self.start.elapsed().as_secs_f64()
+    }
+}
+
 /// Stages in the order they ran: name, seconds, and this rank's peak
 /// resident memory when the stage ended.
 #[derive(Debug, Clone, Default)]
@@ -34,6 +57,14 @@ impl Stages {
     /// Records a finished stage `(name, seconds)`.
     pub fn push(&mut self, (name, seconds): (&'static str, f64)) {
         self.entries.push((name, seconds, local_peak_rss()));
+    }
+
+    /// Ends `stage` (its PETSc log stage is popped) and records it.
+    pub fn end(&mut self, stage: Stage) {
+        let seconds = stage.seconds();
+        let name = stage.name;
+        drop(stage);
+        self.push((name, seconds));
     }
 
     /// `{stage: seconds}`.

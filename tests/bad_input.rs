@@ -504,9 +504,54 @@ fn help_and_version_print_and_exit() {
                     text.contains("PETSc") && text.matches("dlsm-petsc ").count() == 1,
                     "{text}"
                 );
+            } else {
+                // -help is the options table, every entry of it, once.
+                for o in dlsm_petsc::options::OPTIONS {
+                    let line = format!("  {} <{}> (", o.name, o.default);
+                    assert_eq!(
+                        text.matches(&line).count(),
+                        1,
+                        "{} in -help on {np}: {text}",
+                        o.name
+                    );
+                }
             }
             let left: Vec<_> = std::fs::read_dir(&dir).unwrap().collect();
             assert!(left.is_empty(), "{flag} on {np} wrote {left:?}");
+        }
+    }
+}
+
+/// README's option list and the table that parses them name the same
+/// options (each table entry is in README; README lists no option of ours
+/// that the table lacks).
+#[test]
+fn readme_lists_exactly_the_options_table() {
+    let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/README.md")).unwrap();
+    let start = readme.find("## Options").expect("README has an Options section");
+    let section = &readme[start..];
+    let section = &section[..section[3..].find("\n## ").map_or(section.len(), |e| e + 3)];
+    let table: Vec<&str> = dlsm_petsc::options::OPTIONS.iter().map(|o| o.name).collect();
+    for name in &table {
+        assert!(
+            section.contains(&format!("`{name}")) || section.contains(&format!(", `{name}")),
+            "README's options lack {name}"
+        );
+    }
+    // Rows of README's table: `| `-name ...` |`; each first name must be ours
+    // (or -help / -version, which end the run before options are read).
+    for line in section.lines().filter(|l| l.starts_with("| `-")) {
+        for cell_name in line
+            .split('`')
+            .skip(1)
+            .step_by(2)
+            .take_while(|s| s.starts_with('-'))
+        {
+            let name = cell_name.split_whitespace().next().unwrap();
+            assert!(
+                table.contains(&name) || name == "-help" || name == "-version",
+                "README lists {name}, which options::OPTIONS does not have"
+            );
         }
     }
 }

@@ -1,7 +1,7 @@
 //! The driver's plan follows the scene's effects: every elastic scene in
 //! meshes/ plans an elastic run (no fracture state is ever built for it),
 //! the fracture scene a fracture run.
-use dlsm_petsc::driver::{effect_names, plan, Plan};
+use dlsm_petsc::scene::{effect_names, plan, Plan};
 use dlsm_petsc::scene::{load, Overrides};
 use std::path::Path;
 

@@ -6,8 +6,8 @@
 use dlsm_petsc::assembly::bond_kernel;
 use dlsm_petsc::lattice::geometry::{Cutout, Domain, Rect};
 use dlsm_petsc::lattice::{Lattice, StencilKind, Structure};
+use dlsm_petsc::physics::Model;
 use dlsm_petsc::physics::{cst_gradients, mls_gradients, strain_from_gradients, t_matrix};
-use dlsm_petsc::scene::Model;
 
 const A: [[f64; 2]; 2] = [[2.0e-3, -7.0e-4], [1.1e-3, -5.0e-4]];
 /// Translation per unit of domain size: b is of the order of the strain

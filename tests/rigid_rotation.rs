@@ -7,8 +7,8 @@
 use dlsm_petsc::assembly::strain_energy;
 use dlsm_petsc::lattice::geometry::{Cutout, Domain, Rect};
 use dlsm_petsc::lattice::{Lattice, Structure};
+use dlsm_petsc::physics::Model;
 use dlsm_petsc::physics::{spring_constants, springs::alpha, Plane};
-use dlsm_petsc::scene::Model;
 
 #[test]
 fn dlsm_is_rotation_invariant_clsm_is_not() {

@@ -171,6 +171,7 @@ fn fallback_that_fails_too_stops() {
             "gamg",
             "-bulk",
             "false",
+            "-solver_fallback",
             "-out",
             d.to_str().unwrap(),
         ],
@@ -178,6 +179,45 @@ fn fallback_that_fails_too_stops() {
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
     assert!(stderr(&o).contains("not positive definite"));
     assert!(!d.join("summary.json").exists());
+}
+
+/// A solver the user chose that fails is an error (exit 3, nothing
+/// written) that says how to allow the fallback; with -solver_fallback
+/// the direct solve takes over; on 1 and 3 ranks.
+#[test]
+fn a_chosen_solver_that_fails_is_not_replaced_silently() {
+    for np in [1, 3] {
+        let d = out_dir(&format!("stab_chosen_{np}"));
+        let args = [
+            "-case",
+            "beam_bending",
+            "-ksp_type",
+            "cg",
+            "-pc_type",
+            "jacobi",
+            "-ksp_max_it",
+            "3",
+        ];
+        let mut a: Vec<&str> = args.to_vec();
+        a.extend(["-out", d.to_str().unwrap()]);
+        let o = run(np, &a);
+        assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+        assert!(
+            stderr(&o).contains("DIVERGED_ITS") && stderr(&o).contains("-solver_fallback"),
+            "{}",
+            stderr(&o)
+        );
+        assert!(!d.exists(), "a failed run left {}", d.display());
+        a.push("-solver_fallback");
+        run_ok(np, &a);
+        let s = summary(&d);
+        assert!(
+            s["fallback"].as_str().unwrap().contains("DIVERGED_ITS"),
+            "{}",
+            s["fallback"]
+        );
+        assert_eq!(s["factor_solver"], "mumps");
+    }
 }
 
 /// Perturbations up to 0.45 h (structures c and d) give valid lattices

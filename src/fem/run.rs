@@ -8,12 +8,13 @@ use super::element::{d_matrix, edge_forces, stiffness};
 use super::mesh::{FemField, FemMesh};
 use crate::assembly::MatrixSink;
 use crate::bc::free_rigid_mode;
-use crate::driver::{mean_diagonal, solve_line, PetscSink};
 use crate::error::{Error, Result};
 use crate::io::Staged;
 use crate::lattice::{gmsh, Lattice, Structure};
 use crate::partition::{self, DofMap};
 use crate::petsc::{Mat, PVec};
+use crate::problem::{mean_diagonal, PetscSink};
+use crate::report::solve_line;
 use crate::scene::{Geometry, Scene, Selector};
 use crate::solver::{self, Strategy};
 use mpi::traits::*;
@@ -27,13 +28,13 @@ pub(crate) fn run(
     h: f64,
     staged: Staged,
     out_dir: &std::path::Path,
-    reference: Option<FemField>,
+    reference: Option<(FemField, std::path::PathBuf)>,
 ) -> Result<()> {
     let t_total = Instant::now();
     let rank = world.rank() as usize;
     let ranks = world.size() as usize;
-    let mut times: Vec<(&str, f64)> = Vec::new();
-    let t = Instant::now();
+    let mut times = crate::stages::Stages::new();
+    let t = crate::stages::Stage::start("mesh")?;
     let tri = match &scene.geometry {
         // Structure a (smoothed Poisson-disc nodes) is a mesh generator's
         // point set; its constrained Delaunay triangulation is the mesh.
@@ -43,7 +44,7 @@ pub(crate) fn run(
     };
     let mesh = FemMesh::from_triangulation(&tri, order);
     let nn = mesh.nodes.len();
-    times.push(("mesh", t.elapsed().as_secs_f64()));
+    times.end(t);
 
     // Loads and constraints on the mesh nodes.
     let mut forces = vec![[0.0f64; 2]; nn];
@@ -97,7 +98,7 @@ pub(crate) fn run(
 
     // Partition the vertices with METIS; an edge node goes with its edge's
     // first vertex.
-    let t = Instant::now();
+    let t = crate::stages::Stage::start("partition")?;
     let mut vparts = if rank == 0 {
         partition::partition(tri.points.len(), &tri.bonds, ranks)?
     } else {
@@ -109,10 +110,10 @@ pub(crate) fn run(
         parts.extend(tri.bonds.iter().map(|b| vparts[b.i as usize]));
     }
     let map = DofMap::from_parts(&parts, ranks);
-    times.push(("partition", t.elapsed().as_secs_f64()));
+    times.end(t);
 
     // Assembly with exact preallocation.
-    let t = Instant::now();
+    let t = crate::stages::Stage::start("assembly")?;
     let own = map.owned(rank);
     let n_own = (own.end - own.start) as usize;
     let mut cols: Vec<Vec<u32>> = vec![Vec::new(); n_own];
@@ -190,12 +191,12 @@ pub(crate) fn run(
     let a = k.duplicate()?;
     let diag = mean_diagonal(&k, &b)?;
     a.zero_rows_columns(&rows, diag, &x0, &b)?;
-    times.push(("assembly", t.elapsed().as_secs_f64()));
+    times.end(t);
 
-    let t = Instant::now();
+    let t = crate::stages::Stage::start("solve")?;
     let x = b.duplicate()?;
     let info = solver::solve(&a, &b, &x, &coords, Strategy::CgGamg, scene.rtol)?;
-    times.push(("solve", t.elapsed().as_secs_f64()));
+    times.end(t);
     if rank == 0 {
         println!("{}", solve_line(&info));
     }
@@ -203,7 +204,7 @@ pub(crate) fn run(
     let kx = b.duplicate()?;
     k.mult(&x, &kx)?;
     let energy = 0.5 * x.dot(&kx)?;
-    let t = Instant::now();
+    let t = crate::stages::Stage::start("output")?;
     let xs = x.gather_to_zero()?;
     if rank != 0 {
         staged.release();
@@ -216,13 +217,7 @@ pub(crate) fn run(
             [xs[2 * new], xs[2 * new + 1]]
         })
         .collect();
-    staged.write("nodes.csv", |w| {
-        writeln!(w, "id,x,y,ux,uy")?;
-        for (i, (p, d)) in mesh.nodes.iter().zip(&u).enumerate() {
-            writeln!(w, "{i},{},{},{},{}", p[0], p[1], d[0], d[1])?;
-        }
-        Ok(())
-    })?;
+    crate::io::write_points_csv(&mut staged, "nodes.csv", &mesh.nodes, &u, None)?;
     for line in &scene.lines {
         if let Some(part) = mesh.parts.get(&line.on) {
             crate::io::write_line(&mut staged, &line.name, &part.0, &mesh.nodes, &u)?;
@@ -243,24 +238,22 @@ pub(crate) fn run(
     staged.write("fem_solution.json", |w| {
         serde_json::to_writer(&mut *w, &field).map_err(std::io::Error::other)
     })?;
-    times.push(("output", t.elapsed().as_secs_f64()));
+    times.end(t);
     times.push(("total", t_total.elapsed().as_secs_f64()));
     let umax = u.iter().map(|d| d[0].hypot(d[1])).fold(0.0, f64::max);
-    let exact_err = match (reference, scene.exact) {
+    let reference_file = reference.as_ref().map(|(_, p)| p.display().to_string());
+    let exact_err = match (reference.map(|(r, _)| r), scene.exact) {
         (Some(mut r), _) => {
-            let (e, rms) = super::errors(&mesh.nodes, &u, |p| r.eval(p).0);
+            let (e, rms) = super::mesh::errors(&mesh.nodes, &u, |p| r.eval(p).0);
             Some((e, rms, r.about.clone()))
         }
         (None, Some(x)) => {
-            let (e, rms) = super::errors(&mesh.nodes, &u, |p| x.eval(p, scene.e, scene.nu));
+            let (e, rms) = super::mesh::errors(&mesh.nodes, &u, |p| x.eval(p, scene.e, scene.nu));
             Some((e, rms, x.name()))
         }
         (None, None) => None,
     };
-    let wall: serde_json::Map<String, serde_json::Value> = times
-        .iter()
-        .map(|(k, v)| (k.to_string(), serde_json::json!(v)))
-        .collect();
+    let wall = times.seconds_json();
     let summary = serde_json::json!({
         "case": scene.name,
         "scene_file": scene.source.display().to_string(),
@@ -274,7 +267,7 @@ pub(crate) fn run(
         "n_vertices": tri.points.len(),
         "n_elements": mesh.elements.len(),
         "ranks": ranks,
-        "provenance": crate::driver::provenance(scene, ranks),
+        "provenance": crate::report::provenance(scene, ranks),
         "effects": ["elasticity"],
         "ksp_type": info.ksp_type,
         "pc_type": info.pc_type,
@@ -292,6 +285,7 @@ pub(crate) fn run(
         "err_vs_reference": exact_err.as_ref().map(|x| x.0),
         "err_rms_vs_reference": exact_err.as_ref().map(|x| x.1),
         "reference": exact_err.as_ref().map(|x| x.2.clone()),
+        "reference_file": reference_file,
         "wall_seconds": wall,
     });
     staged.write_json("summary.json", &summary)?;

@@ -5,11 +5,12 @@
 
 use crate::assembly::{bond_kernel, BondKernel};
 use crate::bc::{free_rigid_mode, Constraint};
+use crate::fracture::spec::{BreakPolicy, Criterion, FractureSpec, StencilUpdate};
 use crate::lattice::rng::Rng;
 use crate::lattice::{stencil_with_intact, Lattice, NONE};
 use crate::physics::fracture::{breaks, energy_limit, overload, weibull_strength};
+use crate::physics::Model;
 use crate::physics::Springs;
-use crate::scene::{BreakPolicy, Criterion, FractureSpec, Model, StencilUpdate};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -132,17 +133,12 @@ impl Crack {
 
     /// Normal deformation u_n of every intact bond (NaN for broken ones).
     pub fn normal_deformations(&self, lattice: &Lattice, u: &[[f64; 2]]) -> Vec<f64> {
-        let mut us = [[0.0; 2]; 4];
         (0..lattice.bonds.len())
             .map(|b| {
                 if self.broken[b] {
                     return f64::NAN;
                 }
-                let k = bond_kernel(lattice, b, self.model);
-                for (a, &p) in k.nodes[..k.len].iter().enumerate() {
-                    us[a] = u[p as usize];
-                }
-                k.op.deformation(&us[..k.len])[0]
+                bond_kernel(lattice, b, self.model).deformation(u)[0]
             })
             .collect()
     }

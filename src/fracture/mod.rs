@@ -3,6 +3,7 @@
 
 pub mod crack;
 pub mod run;
+pub mod spec;
 pub mod toughness;
 
 pub use crack::{Change, Checkpoint, Crack, Event, EventKind};

@@ -5,14 +5,15 @@
 //! stage picture and a checkpoint.
 
 use super::crack::{Change, Checkpoint, Crack, EventKind};
-use crate::assembly::{self, add_kernel, bond_kernel};
+use crate::assembly::{self, add_kernel};
 use crate::comm::agree;
-use crate::driver::{material_text, mean_diagonal, solve_line, summary_json, PetscSink, Setup};
 use crate::error::{Error, Result};
 use crate::io::plot::{crack_picture, line_plot, Series};
 use crate::io::vtk::{write_pvd, write_vtu, VtuData};
 use crate::io::{fnv1a, Staged, FNV1A_START};
 use crate::petsc::Mat;
+use crate::problem::{mean_diagonal, PetscSink, Setup};
+use crate::report::{material_text, solve_line, summary_json};
 use crate::scene::{BreakPolicy, Criterion, FractureSpec, StencilUpdate};
 use crate::solver::{LinearSolver, SolveInfo, Strategy};
 use std::io::{IsTerminal, Write};
@@ -142,12 +143,12 @@ pub(crate) fn run(
     );
     let toughness = match spec.criterion {
         Criterion::Energy(_) if spec.calibrate => {
-            let t = Instant::now();
+            let t = crate::stages::Stage::start("toughness")?;
             let tough = super::toughness::measure(world, &setup, &spec)?;
             for s in crack.strength.iter_mut() {
                 *s /= tough.factor;
             }
-            setup.times.push(("toughness", t.elapsed().as_secs_f64()));
+            setup.times.end(t);
             Some(tough)
         }
         _ => None,
@@ -193,6 +194,7 @@ pub(crate) fn run(
 
     // Assembly of the unconstrained stiffness K (kept; each solve copies it).
     let t = Instant::now();
+    let log = crate::petsc::LogStage::push("assembly")?;
     let mut k = setup.stiffness(Some(&crack.broken))?;
     let (mallocs, nonzeros) = k.assembly_info()?;
     let mut a = k.duplicate()?;
@@ -201,6 +203,7 @@ pub(crate) fn run(
     let ky = setup.vector()?;
     let coords = setup.coordinates()?;
     let diag = mean_diagonal(&k, &b)?;
+    drop(log);
     let t_assembly = t.elapsed().as_secs_f64();
     setup.times.push(("assembly", t_assembly));
 
@@ -230,6 +233,7 @@ pub(crate) fn run(
     let mut u = vec![[0.0; 2]; setup.lattice.points.len()];
     let progress = Progress::new(setup.rank == 0, spec.steps);
     let t_loop = Instant::now();
+    let log = crate::petsc::LogStage::push("solve")?;
 
     for step in first..=spec.steps {
         let lambda = step as f64 / spec.steps as f64;
@@ -369,6 +373,7 @@ pub(crate) fn run(
         }
         progress.update(step, crack.n_broken());
     }
+    drop(log);
     costs.t_steps = t_loop.elapsed().as_secs_f64();
     progress.finish();
     setup.times.push(("solve", costs.t_steps));
@@ -495,11 +500,7 @@ fn update_in_place(setup: &Setup, k: &Mat, changes: &[Change]) -> Result<()> {
 fn crack_energy(setup: &Setup, crack: &Crack, u: &[[f64; 2]]) -> f64 {
     (0..setup.lattice.bonds.len())
         .filter(|&b| !crack.broken[b])
-        .map(|b| {
-            let k = bond_kernel(&setup.lattice, b, setup.scene.model);
-            let us: Vec<[f64; 2]> = k.nodes[..k.len].iter().map(|&p| u[p as usize]).collect();
-            k.op.energy(&us, setup.springs[b])
-        })
+        .map(|b| assembly::bond_state(&setup.lattice, b, setup.scene.model, setup.springs[b], u).energy)
         .sum()
 }
 
@@ -518,11 +519,9 @@ fn write_frame(w: &mut dyn Write, setup: &Setup, crack: &Crack, u: &[[f64; 2]]) 
             damage.push(1.0);
             continue;
         }
-        let k = bond_kernel(l, bnd, setup.scene.model);
-        let us: Vec<[f64; 2]> = k.nodes[..k.len].iter().map(|&p| u[p as usize]).collect();
-        let [un, us] = k.op.deformation(&us);
-        normal.push(setup.springs[bnd].k_n * un);
-        shear.push(setup.springs[bnd].k_s * us);
+        let s = assembly::bond_state(l, bnd, setup.scene.model, setup.springs[bnd], u);
+        normal.push(s.normal_force);
+        shear.push(s.shear_force);
         damage.push(0.0);
     }
     let pairs: Vec<[u32; 2]> = l.bonds.iter().map(|b| [b.i, b.j]).collect();
@@ -601,13 +600,7 @@ fn write_results(
     }
     staged.write("fracture.pvd", |w| write_pvd(w, &frames))?;
     staged.write("result.vtu", |w| write_frame(w, setup, crack, u))?;
-    staged.write("particles.csv", |w| {
-        writeln!(w, "id,x,y,ux,uy")?;
-        for (k, (p, d)) in l.points.iter().zip(u).enumerate() {
-            writeln!(w, "{k},{},{},{},{}", p[0], p[1], d[0], d[1])?;
-        }
-        Ok(())
-    })?;
+    crate::io::write_points_csv(staged, "particles.csv", &l.points, u, None)?;
     Ok(())
 }
 

@@ -19,12 +19,12 @@
 
 use super::crack::{limits, Crack};
 use crate::bc::Constraint;
-use crate::driver::{mean_diagonal, Setup};
 use crate::error::{Error, Result};
 use crate::lattice::geometry::{Domain, Rect};
 use crate::lattice::Lattice;
 use crate::physics::fracture::mode_i_displacement;
 use crate::physics::Plane;
+use crate::problem::{mean_diagonal, Setup};
 use crate::scene::{Criterion, FractureSpec};
 use crate::solver::{LinearSolver, Strategy};
 use serde::Serialize;

@@ -565,3 +565,33 @@ impl Drop for Staged {
         }
     }
 }
+
+/// Rows `id,x,y,ux,uy` of the points `range`, formatted (the ranks format
+/// their shares of a large file in parallel).
+pub fn point_rows(points: &[[f64; 2]], u: &[[f64; 2]], range: std::ops::Range<usize>) -> Vec<u8> {
+    use std::fmt::Write as _;
+    let mut s = String::with_capacity(90 * range.len());
+    for k in range {
+        let (p, d) = (points[k], u[k]);
+        writeln!(s, "{k},{},{},{},{}", p[0], p[1], d[0], d[1]).expect("formatting into a String");
+    }
+    s.into_bytes()
+}
+
+/// Stages `name` (particles.csv, nodes.csv): one row per point with its
+/// id, position and displacement, from `rows` if they were formatted
+/// already (by [`point_rows`] over all points, in order).
+pub fn write_points_csv(
+    staged: &mut Staged,
+    name: &str,
+    points: &[[f64; 2]],
+    u: &[[f64; 2]],
+    rows: Option<Vec<u8>>,
+) -> Result<()> {
+    let rows = rows.unwrap_or_else(|| point_rows(points, u, 0..points.len()));
+    staged.write(name, |w| {
+        writeln!(w, "id,x,y,ux,uy")?;
+        w.write_all(&rows)?;
+        Ok(())
+    })
+}

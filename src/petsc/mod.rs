@@ -173,6 +173,42 @@ pub(crate) fn from_cstr(p: *const c_char) -> String {
     unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned()
 }
 
+/// A PETSc log stage under one of our stage names, pushed while the guard
+/// lives: `-log_view` then reports each of our stages (lattice, assembly,
+/// solve, ...) as its own section. Registered on first use; every rank
+/// pushes the same stages in the same order.
+pub struct LogStage(());
+
+impl LogStage {
+    /// Pushes the stage `name` (registering it the first time).
+    pub fn push(name: &str) -> Result<LogStage> {
+        let c = cstring(name, "PetscLogStageGetId")?;
+        let mut id: sys::PetscLogStage = -1;
+        // SAFETY: c is NUL-terminated; id is written by PETSc (-1: unknown).
+        check(
+            unsafe { sys::PetscLogStageGetId(c.as_ptr(), &mut id) },
+            "PetscLogStageGetId",
+        )?;
+        if id < 0 {
+            // SAFETY: as above; PETSc copies the name.
+            check(
+                unsafe { sys::PetscLogStageRegister(c.as_ptr(), &mut id) },
+                "PetscLogStageRegister",
+            )?;
+        }
+        // SAFETY: id is a registered stage.
+        check(unsafe { sys::PetscLogStagePush(id) }, "PetscLogStagePush")?;
+        Ok(LogStage(()))
+    }
+}
+
+impl Drop for LogStage {
+    fn drop(&mut self) {
+        // SAFETY: pops the stage this guard pushed (guards nest as stages do).
+        let _ = unsafe { sys::PetscLogStagePop() };
+    }
+}
+
 /// PETSc's version string (e.g. "Release Version 3.18.5, Feb 27, 2023").
 pub fn version() -> Result<String> {
     let mut buf = vec![0 as c_char; 256];

@@ -14,3 +14,30 @@ pub mod strain;
 pub use springs::{spring_constants, Plane, Springs};
 pub use stiffness::{bond_stiffness, clsm_operator, dlsm_operator, volumetric_operator, BondOperator};
 pub use strain::{cst_gradients, mls_gradients, strain_from_gradients, t_matrix, Strain};
+
+/// The lattice model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Model {
+    /// Distinct LSM: spring deformation from the local strain.
+    Dlsm,
+    /// Classical LSM: spring deformation from the two particles' displacements.
+    Clsm,
+}
+
+impl Model {
+    /// Parses `dlsm|clsm`.
+    pub fn parse(s: &str) -> Option<Model> {
+        match s {
+            "dlsm" => Some(Model::Dlsm),
+            "clsm" => Some(Model::Clsm),
+            _ => None,
+        }
+    }
+    /// The name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Model::Dlsm => "dlsm",
+            Model::Clsm => "clsm",
+        }
+    }
+}

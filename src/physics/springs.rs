@@ -115,3 +115,31 @@ mod tests {
         }
     }
 }
+
+/// How bond springs follow the lattice.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SpringRule {
+    /// One alpha for all bonds (Eq. 29).
+    Paper,
+    /// alpha_b = l_b^2 / A_b per bond.
+    Local,
+}
+
+impl SpringRule {
+    /// Parses `paper|local`.
+    pub fn parse(s: &str) -> Option<SpringRule> {
+        match s {
+            "paper" => Some(SpringRule::Paper),
+            "local" => Some(SpringRule::Local),
+            _ => None,
+        }
+    }
+    /// The name.
+    pub fn name(self) -> &'static str {
+        match self {
+            SpringRule::Paper => "paper",
+            SpringRule::Local => "local",
+        }
+    }
+}

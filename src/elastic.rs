@@ -1,0 +1,187 @@
+//! The elastic runner: one linear solve of the scene's loading, its output
+//! pieces and summary.
+
+use crate::comm::agree;
+use crate::error::Result;
+use crate::io::Staged;
+use crate::lattice::LatticeStats;
+use crate::problem::{mean_diagonal, Setup};
+use crate::report::{
+    gather_particle_rows, material_text, piece_name, reference_errors, solve_line, summary_json,
+    write_outputs, write_piece,
+};
+use crate::solver::{self, SolveInfo, Strategy};
+use crate::stages::peak_rss;
+use mpi::traits::*;
+use std::time::Instant;
+
+pub(crate) fn run(
+    world: &mpi::topology::SimpleCommunicator,
+    mut setup: Setup,
+    mut staged: Staged,
+) -> Result<()> {
+    let t = crate::stages::Stage::start("assembly")?;
+    let k = setup.stiffness(None)?;
+    let (mallocs, nonzeros) = k.assembly_info()?;
+    let b = setup.vector()?;
+    let coords = setup.coordinates()?;
+    let diag = mean_diagonal(&k, &b)?;
+    setup.constrain(&k, &b, 1.0, &[], diag)?;
+    let a = k;
+    // The strategy depends on every bond's springs: chosen while each rank
+    // still holds them all, so that every rank chooses the same.
+    let strategy = Strategy::for_springs(setup.weakest_springs());
+    let stats = setup.lattice.stats();
+    setup.keep_own_bonds();
+    setup.times.end(t);
+
+    let t = Instant::now();
+    let x = b.duplicate()?;
+    let log = crate::petsc::LogStage::push("solve")?;
+    let info = solver::solve(&a, &b, &x, &coords, strategy, setup.scene.rtol)?;
+    if let Some(why) = &info.fallback {
+        setup.say(&format!(
+            "dlsm-petsc: warning: {why}; solved again with MUMPS LDL^T"
+        ));
+    }
+    solver::check_definite(&info, &material_text(&setup))?;
+    setup.times.push(("solver_setup", info.setup_seconds));
+    setup
+        .times
+        .push(("solve", t.elapsed().as_secs_f64() - info.setup_seconds));
+    setup.say(&solve_line(&info));
+    drop(log);
+
+    // SpMV rate on the assembled matrix (for the benchmarks): 10 products,
+    // 3 for matrices above 5e7 nonzeros (0.2 s each on this machine). The
+    // count depends only on the global nonzeros: every rank does the same.
+    let y = x.duplicate()?;
+    let products = if nonzeros > 5e7 { 3 } else { 10 };
+    let t_mv = Instant::now();
+    for _ in 0..products {
+        a.mult(&x, &y)?;
+    }
+    let spmv_seconds = t_mv.elapsed().as_secs_f64() / products as f64;
+    setup.times.push(("spmv_benchmark", t_mv.elapsed().as_secs_f64()));
+    drop(y);
+
+    // Output: every rank writes its piece of result.pvtu and sums the
+    // strain energy of its bonds; rank 0 writes the rest. Each step that a
+    // rank does alone is agreed before the next collective.
+    let t = crate::stages::Stage::start("output")?;
+    let u = setup.to_particles(&x.gather_to_all()?);
+    let piece = agree(world, write_piece(&mut staged, &setup, &u))?;
+    let mut energy = 0.0;
+    world.all_reduce_into(&piece, &mut energy, mpi::collective::SystemOperation::sum());
+    let rows = gather_particle_rows(world, &setup.lattice, &u);
+    let written = if setup.rank == 0 {
+        let names: Vec<String> = (0..setup.ranks).map(piece_name).collect();
+        staged
+            .write("result.pvtu", |w| crate::io::vtk::write_pvtu(w, &names, false))
+            .and_then(|()| write_outputs(&mut staged, &setup.scene, &setup.lattice, &u, rows))
+    } else {
+        Ok(())
+    };
+    agree(world, written)?;
+    setup.times.end(t);
+    setup.times.push(("total", setup.t_total.elapsed().as_secs_f64()));
+    let (rss_total, rss_max) = peak_rss(world);
+    let rss_stages = setup.times.peak_rss_json(world);
+    let committed = if setup.rank == 0 {
+        finish_elastic(
+            staged,
+            &mut setup,
+            &info,
+            energy,
+            &u,
+            [mallocs, nonzeros, spmv_seconds],
+            &stats,
+            [rss_total, rss_max],
+            rss_stages,
+        )
+    } else {
+        staged.release();
+        Ok(())
+    };
+    agree(world, committed)
+}
+
+/// Rank 0's end of an elastic run: summary.json (with the errors against
+/// the reference) and the commit of the result directory.
+#[allow(clippy::too_many_arguments)]
+fn finish_elastic(
+    mut staged: Staged,
+    setup: &mut Setup,
+    info: &SolveInfo,
+    energy: f64,
+    u: &[[f64; 2]],
+    [mallocs, nonzeros, spmv_seconds]: [f64; 3],
+    stats: &LatticeStats,
+    [rss_total, rss_max]: [u64; 2],
+    rss_stages: serde_json::Value,
+) -> Result<()> {
+    let work: f64 = setup
+        .loading
+        .forces
+        .iter()
+        .zip(u)
+        .map(|(f, u)| f[0] * u[0] + f[1] * u[1])
+        .sum();
+    let mut summary = summary_json(setup, info, energy, u, mallocs, nonzeros, stats);
+    summary["external_work"] = serde_json::json!(work);
+    summary["peak_rss_bytes_total"] = serde_json::json!(rss_total);
+    summary["peak_rss_bytes_max_rank"] = serde_json::json!(rss_max);
+    summary["peak_rss_bytes_after_stage"] = rss_stages;
+    summary["spmv_seconds"] = serde_json::json!(spmv_seconds);
+    // Bytes one AIJ SpMV must move at least: values and column indices,
+    // row pointers, x read once, y written once.
+    let n = 2.0 * setup.lattice.points.len() as f64;
+    let bytes = nonzeros * (8.0 + 4.0) + n * (4.0 + 8.0 + 8.0);
+    summary["spmv_gbytes_per_second"] = serde_json::json!(bytes / spmv_seconds / 1e9);
+    // Errors against the reference (a FEM field, else the exact solution).
+    let exact = setup.scene.exact;
+    let (e, nu) = (setup.scene.e, setup.scene.nu);
+    let mut outside = 0;
+    let measured = match setup.reference.as_mut().map(|(r, _)| r) {
+        Some(r) => {
+            let about = r.about.clone();
+            let eval = |x: [f64; 2]| {
+                let (v, inside) = r.eval(x);
+                outside += usize::from(!inside);
+                v
+            };
+            Some((
+                reference_errors(&setup.lattice, &setup.scene, u, eval, &mut summary),
+                about,
+            ))
+        }
+        None => exact.map(|x| {
+            (
+                reference_errors(
+                    &setup.lattice,
+                    &setup.scene,
+                    u,
+                    |p| x.eval(p, e, nu),
+                    &mut summary,
+                ),
+                x.name(),
+            )
+        }),
+    };
+    if let Some(((err, rms), name)) = measured {
+        summary["reference"] = serde_json::json!(name);
+        if let Some((_, file)) = &setup.reference {
+            summary["reference_points_outside_mesh"] = serde_json::json!(outside);
+            summary["reference_file"] = serde_json::json!(file.display().to_string());
+        }
+        println!("dlsm-petsc: Err vs reference {err:.4e} (RMS {rms:.4e}); reference: {name}");
+    }
+    staged.write_json("summary.json", &summary)?;
+    let files = staged.commit()?;
+    println!(
+        "dlsm-petsc: strain energy {energy:.6e}, wrote {} files to {}",
+        files.len(),
+        setup.out_dir.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,72 @@
+//! What the fracture effect is asked to do: the criterion that sets each
+//! bond's limit, the breaking policy, the stencil update and the load
+//! stepping (read from the scene's `[fracture]` table).
+
+/// Which overloaded bonds break before the step is solved again.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BreakPolicy {
+    /// Only the most overloaded bond (largest u_n / strength; ties by bond id).
+    MostOverloaded,
+    /// Every overloaded bond at once.
+    All,
+}
+
+/// What a broken bond does to its neighbours' strain stencils.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StencilUpdate {
+    /// Bonds whose stencil used a triangle with a broken edge fall back to
+    /// their intact triangle (or to a central spring): the crack separates.
+    Crack,
+    /// Only the broken bond is deleted; other stencils still reach across.
+    Delete,
+}
+
+/// Per-bond strength from a Weibull distribution.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Weibull {
+    /// Weibull modulus m (> 0): larger is less scatter.
+    pub modulus: f64,
+    /// Seed of the draw.
+    pub seed: u64,
+}
+
+/// What sets each bond's limit normal deformation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Criterion {
+    /// The paper's: one limit gamma_t (m) for every bond, u_n > gamma_t
+    /// breaks it (`fracture.gamma_t`, `-gamma_t`).
+    Stretch(f64),
+    /// From the fracture energy G_f (MPa m = MN/m): each bond's limit
+    /// follows from G_f, its length, area share and normal spring, so that
+    /// a unit of straight crack costs G_f whatever h (docs/FRACTURE.md;
+    /// `fracture.fracture_energy`, `-fracture_energy`).
+    Energy(f64),
+}
+
+/// Settings of the fracture effect.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FractureSpec {
+    /// What sets each bond's limit normal deformation.
+    pub criterion: Criterion,
+    /// With the energy criterion: scale the limits so that the lattice's
+    /// measured toughness is sqrt(G_f E') (`fracture.calibrate`,
+    /// `-fracture_calibrate`; default on).
+    pub calibrate: bool,
+    /// Number of equal load steps from 0 to the full prescribed values.
+    pub steps: usize,
+    /// Breaking policy.
+    pub policy: BreakPolicy,
+    /// Stencil update after a break.
+    pub stencils: StencilUpdate,
+    /// Heterogeneous strength, if any (mean: the bond's limit).
+    pub weibull: Option<Weibull>,
+    /// Checkpoint every N steps (0: never).
+    pub checkpoint_every: usize,
+    /// The boundary part whose displacement and reaction go to load.csv.
+    pub load_part: String,
+    /// Reuse the preconditioner for at most this many solves.
+    pub pc_reuse: usize,
+    /// Re-assemble the whole matrix after each break instead of updating it
+    /// in place (for measuring what the in-place update saves).
+    pub full_reassembly: bool,
+}

@@ -1,0 +1,321 @@
+//! What a run solves, shared by every runner: the scene's lattice, its
+//! loading and partition, the springs of every bond, and this rank's part,
+//! with the stiffness matrix, the constrained system and the vectors built
+//! from them.
+
+use crate::assembly::{self, MatrixSink};
+use crate::bc;
+use crate::comm::{agree, offsets};
+use crate::error::{Error, Result};
+use crate::lattice::{generate, gmsh, Lattice};
+use crate::partition::{self, DofMap};
+use crate::petsc::{self, Mat, PVec};
+use crate::physics::Springs;
+use crate::scene::{Geometry, Scene};
+use crate::stages::Stages;
+use mpi::traits::*;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// PETSc's Mat as an assembly target.
+pub(crate) struct PetscSink<'a>(pub(crate) &'a Mat);
+
+impl MatrixSink for PetscSink<'_> {
+    type Error = petsc::PetscError;
+    fn add_block(&mut self, dofs: &[i32], values: &[f64]) -> std::result::Result<(), Self::Error> {
+        self.0.add_values(dofs, dofs, values)
+    }
+}
+
+/// What every effect's run shares: the scene, its lattice and loading, the
+/// partition, the springs, and this rank's place in it.
+pub(crate) struct Setup {
+    pub scene: Scene,
+    pub lattice: Lattice,
+    pub loading: bc::Loading,
+    pub map: DofMap,
+    /// Nominal springs (Eq. 27/28 with the lattice's alpha, or calibrated).
+    pub sp: Springs,
+    /// The springs of every bond.
+    pub springs: Vec<Springs>,
+    /// The triangle bulk terms (empty unless `scene.bulk` and nu needs
+    /// them); after assembly in an elastic run, this rank's own.
+    pub bulk: Vec<assembly::BulkTerm>,
+    /// How the springs were chosen, and what calibration measured.
+    pub springs_info: serde_json::Value,
+    pub alpha: f64,
+    pub rank: usize,
+    pub ranks: usize,
+    pub own: std::ops::Range<u32>,
+    /// Original id of each owned particle, in local order.
+    pub owned_old: Vec<u32>,
+    pub out_dir: PathBuf,
+    pub restart: Option<PathBuf>,
+    pub times: Stages,
+    pub t_total: Instant,
+    /// A FEM field to measure the result against (`-reference FILE`).
+    pub reference: Option<(crate::fem::mesh::FemField, PathBuf)>,
+}
+
+impl Setup {
+    pub(crate) fn say(&self, msg: &str) {
+        if self.rank == 0 {
+            println!("{msg}");
+        }
+    }
+
+    /// The stiffness of every bond not in `broken`, with exact preallocation
+    /// (from the stencils the lattice has now).
+    pub(crate) fn stiffness(&self, broken: Option<&[bool]>) -> Result<Mat> {
+        // Each rank computes its rows complete (bonds on the partition
+        // boundary on both sides), splits them into its own and the other
+        // ranks' columns in place, and PETSc adopts the arrays as they are
+        // (at 1e6 particles on 2 ranks 2.1 s against 3.6 s for a
+        // MatSetValues per bond; handing PETSc a copy was another 0.57 s at
+        // 1e6 and 5.7 s at 4e6, and a second copy of the matrix in memory).
+        let rows = assembly::local_rows(
+            &self.lattice,
+            &self.map,
+            self.rank,
+            self.scene.model,
+            &self.springs,
+            broken,
+            &self.bulk,
+        );
+        let n = (self.own.end - self.own.start) as i32;
+        let s = rows.split(2 * self.own.start as i32, 2 * n);
+        let k = Mat::aij_adopting(2, s.diag_ptr, s.off_ptr, s.cols, s.vals)?;
+        let (mallocs, _) = k.assembly_info()?;
+        if mallocs > 0.0 {
+            return Err(Error::Numerical(format!(
+                "assembly needed {mallocs} mallocs: the preallocation is wrong (a bug)"
+            )));
+        }
+        Ok(k)
+    }
+
+    /// Once the matrix is assembled, an elastic run needs of the bonds only
+    /// this rank's own (for its output piece and strain energy): the other
+    /// ranks' bonds, their stencils and springs, and the triangles are
+    /// freed before the solver set-up, where the peak memory is: on 2
+    /// ranks about 0.11 KB per particle and rank (3 bonds per particle of
+    /// 60 bytes with stencil and springs, half of them another rank's, and
+    /// 2 triangles of 12 bytes).
+    pub(crate) fn keep_own_bonds(&mut self) {
+        let keep: Vec<bool> = (0..self.lattice.bonds.len())
+            .map(|b| assembly::is_owned(&self.lattice, &self.map, self.rank, b))
+            .collect();
+        crate::lattice::retain_marked(&mut self.springs, &keep);
+        self.lattice.retain_bonds(&keep);
+        let (map, rank) = (&self.map, self.rank);
+        self.bulk
+            .retain(|t| map.owner(map.new_of_old[t.0[0] as usize]) == rank);
+    }
+
+    /// The springs with the smallest k_s (the solver strategy follows it).
+    pub(crate) fn weakest_springs(&self) -> Springs {
+        self.springs
+            .iter()
+            .copied()
+            .fold(self.sp, |m, s| if s.k_s < m.k_s { s } else { m })
+    }
+
+    /// A distributed vector with 2 entries per owned particle.
+    pub(crate) fn vector(&self) -> Result<PVec> {
+        Ok(PVec::mpi(2 * (self.own.end - self.own.start) as usize, 2)?)
+    }
+
+    /// The particle coordinates (for GAMG's rigid-body modes).
+    pub(crate) fn coordinates(&self) -> Result<PVec> {
+        let c = self.vector()?;
+        c.write(|s| {
+            for (k, &p) in self.owned_old.iter().enumerate() {
+                s[2 * k] = self.lattice.points[p as usize][0];
+                s[2 * k + 1] = self.lattice.points[p as usize][1];
+            }
+        })?;
+        Ok(c)
+    }
+
+    /// The linear system at load factor `lambda`: `a = k` with the `held`
+    /// dofs `(particle, component, value)` and the scene's prescribed
+    /// displacements (times lambda, which win over held values) eliminated
+    /// symmetrically, `b` = lambda times the nodal forces.
+    pub(crate) fn system(
+        &self,
+        k: &Mat,
+        a: &Mat,
+        b: &PVec,
+        lambda: f64,
+        held: &[(u32, usize, f64)],
+        diag: f64,
+    ) -> Result<()> {
+        a.copy_from(k)?;
+        self.constrain(a, b, lambda, held, diag)
+    }
+
+    /// As [`Setup::system`] on `a` in place (`a` holds K on entry): the
+    /// elastic run needs no unconstrained copy of K.
+    pub(crate) fn constrain(
+        &self,
+        a: &Mat,
+        b: &PVec,
+        lambda: f64,
+        held: &[(u32, usize, f64)],
+        diag: f64,
+    ) -> Result<()> {
+        let x0 = b.duplicate()?;
+        let own = self.own.clone();
+        b.write(|s| {
+            for (k, &p) in self.owned_old.iter().enumerate() {
+                s[2 * k] = lambda * self.loading.forces[p as usize][0];
+                s[2 * k + 1] = lambda * self.loading.forces[p as usize][1];
+            }
+        })?;
+        let mut rows = Vec::new();
+        x0.write(|s| {
+            let mut put = |particle: u32, comp: usize, value: f64| {
+                let new = self.map.new_of_old[particle as usize];
+                if own.contains(&new) {
+                    let dof = 2 * new as usize + comp;
+                    s[dof - 2 * own.start as usize] = value;
+                    rows.push(dof as i32);
+                }
+            };
+            for &(p, c, v) in held {
+                put(p, c, v);
+            }
+            for c in &self.loading.constraints {
+                put(c.particle, c.component, lambda * c.value);
+            }
+        })?;
+        rows.sort_unstable();
+        rows.dedup();
+        a.zero_rows_columns(&rows, diag, &x0, b)?;
+        Ok(())
+    }
+
+    /// Displacements per original particle from a gathered solution (new numbering).
+    pub(crate) fn to_particles(&self, xs: &[f64]) -> Vec<[f64; 2]> {
+        (0..self.lattice.points.len())
+            .map(|old| {
+                let new = self.map.new_of_old[old] as usize;
+                [xs[2 * new], xs[2 * new + 1]]
+            })
+            .collect()
+    }
+}
+
+/// METIS on rank 0, the parts broadcast, the dof map built on every rank.
+pub(crate) fn distribute(
+    world: &mpi::topology::SimpleCommunicator,
+    lattice: &Lattice,
+    rank: usize,
+    ranks: usize,
+) -> Result<DofMap> {
+    let mut parts = agree(
+        world,
+        if rank == 0 {
+            partition::partition(lattice.points.len(), &lattice.bonds, ranks)
+        } else {
+            Ok(vec![0i32; lattice.points.len()])
+        },
+    )?;
+    world.process_at_rank(0).broadcast_into(&mut parts[..]);
+    Ok(DofMap::from_parts(&parts, ranks))
+}
+
+pub(crate) fn in_file(scene: &Scene, e: Error) -> Error {
+    match e {
+        Error::Input(m) => Error::Input(format!("{}: {m}", scene.source.display())),
+        other => other,
+    }
+}
+
+/// The ranks of the run as a lattice-generation team.
+pub(crate) struct MpiTeam<'a>(&'a mpi::topology::SimpleCommunicator);
+
+impl generate::Team for MpiTeam<'_> {
+    fn rank(&self) -> usize {
+        self.0.rank() as usize
+    }
+    fn size(&self) -> usize {
+        self.0.size() as usize
+    }
+    fn sum(&self, v: &mut [f64]) {
+        let mine = v.to_vec();
+        self.0
+            .all_reduce_into(&mine[..], v, mpi::collective::SystemOperation::sum());
+    }
+    fn all(&self, ok: bool) -> bool {
+        let (mine, mut all) = (i32::from(ok), 0i32);
+        self.0
+            .all_reduce_into(&mine, &mut all, mpi::collective::SystemOperation::min());
+        all == 1
+    }
+    fn gather(&self, mine: &[f64]) -> Vec<f64> {
+        let n = self.0.size() as usize;
+        let mut counts = vec![0i32; n];
+        self.0.all_gather_into(&(mine.len() as i32), &mut counts[..]);
+        let displs = offsets(&counts);
+        let mut all = vec![0.0; counts.iter().map(|&c| c as usize).sum()];
+        let mut part = mpi::datatype::PartitionMut::new(&mut all[..], counts, displs);
+        self.0.all_gather_varcount_into(mine, &mut part);
+        all
+    }
+}
+
+/// The scene's lattice; the particle placement and the triangulation
+/// (with bonds and stencils) are timed as the stages `lattice` and
+/// `triangulation` (a mesh file is read in `lattice`).
+pub(crate) fn build_lattice(
+    world: &mpi::topology::SimpleCommunicator,
+    scene: &Scene,
+    times: &mut Stages,
+) -> Result<Lattice> {
+    let t = crate::stages::Stage::start("lattice")?;
+    let lattice = match &scene.geometry {
+        Geometry::Generated(d) => {
+            let team = MpiTeam(world);
+            let g = generate::generate_in_team(
+                d,
+                scene.h,
+                scene.structure,
+                scene.seed,
+                scene.perturbation,
+                &team,
+            );
+            times.end(t);
+            let t = crate::stages::Stage::start("triangulation")?;
+            let l = Lattice::from_particles(d, g)
+                .map_err(|e| Error::Input(format!("{}: lattice: {e}", scene.source.display())))?;
+            times.end(t);
+            l
+        }
+        Geometry::Mesh(p) => {
+            let l = gmsh::read(p)?;
+            times.end(t);
+            times.push(("triangulation", 0.0));
+            l
+        }
+    };
+    Ok(lattice)
+}
+
+/// The mean of the diagonal, used on eliminated rows so that they do not
+/// change the matrix's scale.
+pub(crate) fn mean_diagonal(a: &Mat, like: &PVec) -> Result<f64> {
+    let d = like.duplicate()?;
+    a.diagonal(&d)?;
+    let ones = like.duplicate()?;
+    ones.set(1.0)?;
+    let sum = d.dot(&ones)?;
+    let n = d.size()? as f64;
+    let m = sum / n;
+    if !(m.is_finite() && m > 0.0) {
+        return Err(Error::Numerical(format!(
+            "the stiffness matrix has a non-positive mean diagonal ({m})"
+        )));
+    }
+    Ok(m)
+}

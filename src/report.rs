@@ -1,0 +1,392 @@
+//! What a run reports: summary.json (with provenance), the particle and
+//! line files, the result pieces, and the errors against a reference.
+
+use crate::assembly;
+use crate::comm::offsets;
+use crate::error::{Error, Result};
+use crate::io::vtk::VtuData;
+use crate::io::Staged;
+use crate::lattice::{Lattice, LatticeStats};
+use crate::problem::Setup;
+use crate::scene::{effect_names, plan, Scene};
+use crate::solver::SolveInfo;
+use mpi::traits::*;
+use std::path::PathBuf;
+
+/// `dlsm-petsc -version`: the program, its source revision, and the
+/// libraries it runs on.
+pub fn version_text() -> String {
+    format!(
+        "dlsm-petsc {} (revision {}), PETSc {}, {}",
+        env!("CARGO_PKG_VERSION"),
+        env!("DLSM_GIT_REVISION"),
+        crate::petsc::version().unwrap_or_else(|_| "unknown".into()),
+        mpi_version().unwrap_or_else(|| "MPI unknown".into())
+    )
+}
+
+/// The first line of the MPI library's version string.
+pub(crate) fn mpi_version() -> Option<String> {
+    let v = mpi::environment::library_version().ok()?;
+    v.lines().next().map(|l| l.trim().to_string())
+}
+
+/// How a result was made, for every summary.json: the program and its
+/// source revision, the command line (and PETSC_OPTIONS, which PETSc also
+/// reads), the date, the host and rank count, the libraries, the scene
+/// file's FNV-1a hash and the scene as resolved (after every option).
+pub(crate) fn provenance(scene: &Scene, ranks: usize) -> serde_json::Value {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let scene_hash = std::fs::read(&scene.source)
+        .ok()
+        .map(|bytes| format!("{:016x}", crate::io::fnv1a(crate::io::FNV1A_START, &bytes)));
+    serde_json::json!({
+        "program": "dlsm-petsc",
+        "version": env!("CARGO_PKG_VERSION"),
+        "revision": env!("DLSM_GIT_REVISION"),
+        "argv": std::env::args().collect::<Vec<_>>(),
+        "petsc_options_env": std::env::var("PETSC_OPTIONS").ok(),
+        "date_utc": utc_date(secs),
+        "host": mpi::environment::processor_name().ok(),
+        "ranks": ranks,
+        "petsc": crate::petsc::version().ok(),
+        "mpi": mpi_version(),
+        "scene_file_fnv1a64": scene_hash,
+        "resolved_scene": format!("{scene:?}"),
+    })
+}
+
+/// `secs` after the Unix epoch as `YYYY-MM-DDTHH:MM:SSZ` (proleptic
+/// Gregorian calendar, days to civil date after Howard Hinnant's algorithm).
+pub fn utc_date(secs: u64) -> String {
+    let days = (secs / 86_400) as i64;
+    let rem = secs % 86_400;
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z",
+        rem / 3600,
+        rem / 60 % 60,
+        rem % 60
+    )
+}
+
+/// The P2 reference that `make study` cached for this scene and these
+/// material values in `cache` (`-reference_cache out/refs`:
+/// CACHE/CASE_nuNU/reference.json names the field), if there is one and it
+/// was made with the same E, nu, plane and supports; with the file read.
+pub(crate) fn cached_reference(
+    scene: &Scene,
+    cache: &std::path::Path,
+) -> Option<(crate::fem::mesh::FemField, PathBuf)> {
+    if scene.exact.is_some() || scene.fem.is_some() {
+        return None;
+    }
+    let dir = cache.join(format!("{}_nu{}", scene.name, fmt_g(scene.nu)));
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("reference.json")).ok()?).ok()?;
+    // The study writes the field's path relative to where it ran (the
+    // cache's parent's parent for out/refs).
+    let named = PathBuf::from(meta["file"].as_str()?);
+    let file = [
+        Some(named.clone()),
+        cache.parent().and_then(|p| p.parent()).map(|p| p.join(&named)),
+    ]
+    .into_iter()
+    .flatten()
+    .find(|p| p.is_file())?;
+    let field = load_reference(&file).ok()?;
+    let want = format!(
+        "E={} nu={} plane={} supports={:?}",
+        scene.e,
+        scene.nu,
+        scene.plane.name(),
+        scene.supports
+    );
+    field.about.ends_with(&want).then_some((field, file))
+}
+
+/// Python's "%.6g" for the cache key.
+pub(crate) fn fmt_g(v: f64) -> String {
+    let s = format!("{:.6}", v);
+    let s = s.trim_end_matches('0').trim_end_matches('.').to_string();
+    if s.is_empty() {
+        "0".into()
+    } else {
+        s
+    }
+}
+
+/// Err and RMS over all particles and along every output line against
+/// `reference`, written into `summary`; returns (Err, RMS).
+pub(crate) fn reference_errors(
+    lattice: &Lattice,
+    scene: &Scene,
+    u: &[[f64; 2]],
+    mut reference: impl FnMut([f64; 2]) -> [f64; 2],
+    summary: &mut serde_json::Value,
+) -> (f64, f64) {
+    let (err, rms) = crate::fem::mesh::errors(&lattice.points, u, &mut reference);
+    let mut lines = serde_json::Map::new();
+    for l in &scene.lines {
+        let nodes = &lattice.parts[&l.on].nodes;
+        let pts: Vec<[f64; 2]> = nodes.iter().map(|&k| lattice.points[k as usize]).collect();
+        let uu: Vec<[f64; 2]> = nodes.iter().map(|&k| u[k as usize]).collect();
+        let (le, lq) = crate::fem::mesh::errors(&pts, &uu, &mut reference);
+        lines.insert(l.name.clone(), serde_json::json!({"err": le, "err_rms": lq}));
+    }
+    summary["err_vs_reference"] = serde_json::json!(err);
+    summary["err_rms_vs_reference"] = serde_json::json!(rms);
+    summary["err_lines_vs_reference"] = serde_json::Value::Object(lines);
+    (err, rms)
+}
+
+/// Reads a FEM field written by a `-model fem1|fem2` run.
+pub(crate) fn load_reference(path: &std::path::Path) -> Result<crate::fem::mesh::FemField> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| Error::Input(format!("-reference {}: {e}", path.display())))?;
+    serde_json::from_str(&text).map_err(|e| {
+        Error::Input(format!(
+            "-reference {}: not a fem_solution.json written by dlsm-petsc: {e}",
+            path.display()
+        ))
+    })
+}
+
+/// "nu = 0.45 (plane strain, k_s = -12.3) on lattice structure c, h = 2".
+pub(crate) fn material_text(setup: &Setup) -> String {
+    let s = &setup.scene;
+    format!(
+        "a material with nu = {} (plane {}, k_n = {:.6e}, k_s = {:.6e}) on lattice structure {}, h = {} ({} particles)",
+        s.nu,
+        s.plane.name(),
+        setup.sp.k_n,
+        setup.sp.k_s,
+        s.structure.name(),
+        s.h,
+        setup.lattice.points.len()
+    )
+}
+
+/// One line about a solve, for rank 0 to print.
+pub(crate) fn solve_line(info: &SolveInfo) -> String {
+    format!(
+        "dlsm-petsc: {} + {}{}: {} after {} iterations, true relative residual {:.2e}",
+        info.ksp_type,
+        info.pc_type,
+        info.factor_solver
+            .as_ref()
+            .map(|s| format!(" ({s})"))
+            .unwrap_or_default(),
+        info.converged_reason,
+        info.iterations,
+        info.true_relative_residual
+    )
+}
+
+/// Most particles for which the ranks format particles.csv's rows in
+/// parallel (each a contiguous share of the ids, gathered on rank 0 with
+/// 32-bit MPI counts); above it rank 0 formats them all.
+pub(crate) const PARALLEL_CSV_MAX: usize = 10_000_000;
+
+/// Every rank formats its share of particles.csv's rows and rank 0
+/// receives them all, in id order (`None` elsewhere, and on rank 0 when it
+/// is to format them itself). The same decision on every rank: it depends
+/// only on the particle count and the rank count.
+pub(crate) fn gather_particle_rows(
+    world: &mpi::topology::SimpleCommunicator,
+    lattice: &Lattice,
+    u: &[[f64; 2]],
+) -> Option<Vec<u8>> {
+    let (n, ranks, rank) = (lattice.points.len(), world.size() as usize, world.rank() as usize);
+    if ranks == 1 || n > PARALLEL_CSV_MAX {
+        return None;
+    }
+    let mine = crate::io::point_rows(&lattice.points, u, n * rank / ranks..n * (rank + 1) / ranks);
+    let root = world.process_at_rank(0);
+    let len = mine.len() as i32;
+    if rank != 0 {
+        root.gather_into(&len);
+        root.gather_varcount_into(&mine[..]);
+        return None;
+    }
+    let mut counts = vec![0i32; ranks];
+    root.gather_into_root(&len, &mut counts[..]);
+    let displs = offsets(&counts);
+    let mut all = vec![0u8; counts.iter().map(|&c| c as usize).sum()];
+    let mut part = mpi::datatype::PartitionMut::new(&mut all[..], counts, displs);
+    root.gather_varcount_into_root(&mine[..], &mut part);
+    Some(all)
+}
+
+/// Rank 0's files of the whole lattice; `rows` are particles.csv's rows if
+/// the ranks formatted them.
+pub(crate) fn write_outputs(
+    staged: &mut Staged,
+    scene: &Scene,
+    lattice: &Lattice,
+    u: &[[f64; 2]],
+    rows: Option<Vec<u8>>,
+) -> Result<()> {
+    crate::io::write_points_csv(staged, "particles.csv", &lattice.points, u, rows)?;
+    for line in &scene.lines {
+        crate::io::write_line(
+            staged,
+            &line.name,
+            &lattice.parts[&line.on].nodes,
+            &lattice.points,
+            u,
+        )?;
+    }
+    Ok(())
+}
+
+/// The file name of rank `r`'s piece of result.pvtu.
+pub(crate) fn piece_name(r: usize) -> String {
+    format!("result_{r}.vtu")
+}
+
+/// Stages this rank's piece of result.pvtu: the bonds it assembles, with
+/// their type and spring forces, its particles and the ghost particles
+/// those bonds reach. Returns the strain energy of its bonds.
+pub(crate) fn write_piece(staged: &mut Staged, setup: &Setup, u: &[[f64; 2]]) -> Result<f64> {
+    let (lattice, model) = (&setup.lattice, setup.scene.model);
+    let mut local = vec![u32::MAX; lattice.points.len()];
+    let mut ids: Vec<u32> = setup.owned_old.clone();
+    for (k, &p) in ids.iter().enumerate() {
+        local[p as usize] = k as u32;
+    }
+    let n_owned = ids.len();
+    let (mut pairs, mut types, mut normal, mut shear) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut energy = 0.0;
+    for b in 0..lattice.bonds.len() {
+        if !assembly::is_owned(lattice, &setup.map, setup.rank, b) {
+            continue;
+        }
+        let s = assembly::bond_state(lattice, b, model, setup.springs[b], u);
+        energy += s.energy;
+        normal.push(s.normal_force);
+        shear.push(s.shear_force);
+        let bond = &lattice.bonds[b];
+        let mut end = |p: u32| {
+            if local[p as usize] == u32::MAX {
+                local[p as usize] = ids.len() as u32;
+                ids.push(p);
+            }
+            local[p as usize]
+        };
+        pairs.push([end(bond.i), end(bond.j)]);
+        types.push(if bond.is_type2() { 2u8 } else { 1 });
+    }
+    energy += setup
+        .bulk
+        .iter()
+        .map(|t| assembly::bulk_energy(&lattice.points, t, u))
+        .sum::<f64>();
+    let points: Vec<[f64; 2]> = ids.iter().map(|&p| lattice.points[p as usize]).collect();
+    let disp: Vec<[f64; 2]> = ids.iter().map(|&p| u[p as usize]).collect();
+    let ghost: Vec<u8> = (0..ids.len()).map(|k| u8::from(k >= n_owned)).collect();
+    let piece = crate::io::vtk::Piece {
+        data: VtuData {
+            points: &points,
+            displacement: &disp,
+            bonds: &pairs,
+            bond_type: &types,
+            normal_force: &normal,
+            shear_force: &shear,
+            damage: None,
+        },
+        point_ids: &ids,
+        ghost: &ghost,
+    };
+    staged.write(&piece_name(setup.rank), |w| {
+        crate::io::vtk::write_piece(w, &piece)
+    })?;
+    Ok(energy)
+}
+
+/// summary.json's common part.
+pub(crate) fn summary_json(
+    setup: &Setup,
+    info: &SolveInfo,
+    energy: f64,
+    u: &[[f64; 2]],
+    mallocs: f64,
+    nonzeros: f64,
+    stats: &LatticeStats,
+) -> serde_json::Value {
+    let (scene, lattice, sp, alpha) = (&setup.scene, &setup.lattice, setup.sp, setup.alpha);
+    let umax = u.iter().map(|d| d[0].hypot(d[1])).fold(0.0, f64::max);
+    let times = setup.times.seconds_json();
+    serde_json::json!({
+        "provenance": provenance(scene, setup.ranks),
+        "case": scene.name,
+        "scene_file": scene.source.display().to_string(),
+        "model": scene.model.name(),
+        "plane": scene.plane.name(),
+        "E": scene.e,
+        "nu": scene.nu,
+        "thickness": scene.thickness,
+        "h": scene.h,
+        "h_mean_nn": stats.h_mean_nn,
+        "structure": scene.structure.name(),
+        "seed": scene.seed,
+        "supports": scene.supports,
+        "n_particles": lattice.points.len(),
+        "n_bonds": stats.n_bonds,
+        "n_type1": stats.n_type1,
+        "n_type2": stats.n_type2,
+        "n_mls_fallback": stats.n_mls_fallback,
+        "perturbation": scene.perturbation,
+        "min_angle_deg": stats.min_angle_deg,
+        "n_sliver_triangles": stats.n_sliver_triangles,
+        "n_triangles": stats.n_triangles,
+        "area": lattice.area,
+        "alpha": alpha,
+        "k_n": sp.k_n,
+        "k_s": sp.k_s,
+        "springs": setup.springs_info,
+        "ranks": setup.ranks,
+        "effects": effect_names(plan(scene)),
+        "strategy": info.strategy,
+        "ksp_type": info.ksp_type,
+        "pc_type": info.pc_type,
+        "factor_solver": info.factor_solver,
+        // What the solver ran with: -ksp_rtol over the scene's solver.rtol.
+        "rtol": crate::petsc::Options::real("-ksp_rtol").ok().flatten().unwrap_or(scene.rtol),
+        "iterations": info.iterations,
+        "residual_norm": info.residual_norm,
+        "true_relative_residual": info.true_relative_residual,
+        "converged_reason": info.converged_reason,
+        "condition_estimate": info.condition_estimate,
+        "negative_eigenvalues": info.inertia.map(|i| i.0),
+        "zero_eigenvalues": info.inertia.map(|i| i.1),
+        "fallback": info.fallback,
+        "strain_energy": energy,
+        "max_displacement": umax,
+        "assembly_mallocs": mallocs as u64,
+        "matrix_nonzeros": nonzeros as u64,
+        "wall_seconds": times,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    /// Dates from Python's datetime (an independent calendar).
+    #[test]
+    fn utc_dates() {
+        assert_eq!(super::utc_date(0), "1970-01-01T00:00:00Z");
+        assert_eq!(super::utc_date(951_868_799), "2000-02-29T23:59:59Z");
+        assert_eq!(super::utc_date(946_641_600), "1999-12-31T12:00:00Z");
+        assert_eq!(super::utc_date(1_797_402_907), "2026-12-16T06:35:07Z");
+    }
+}
