@@ -21,7 +21,7 @@ SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 export OMPI_ALLOW_RUN_AS_ROOT := 1
 export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM := 1
 
-.PHONY: deps build run test check study study-full bench bench-full clean
+.PHONY: deps build run test verify check study study-full bench bench-full clean
 
 deps:
 	@missing=""; for p in $(APT_PACKAGES); do \
@@ -38,10 +38,15 @@ build: deps
 	cargo build --release --locked
 
 run: deps build
-	mpirun -n $(NP) $(BIN) -case $(CASE) $(ARGS)
+	scripts/launch $(NP) $(BIN) -case $(CASE) $(ARGS)
 
 test: deps build
 	cargo test --release --locked
+
+# The verification cases of tests/verification/ (also part of make test),
+# with their table: case, measured, target, reference, result.
+verify: deps build
+	cargo test --release --locked --test verification -- --nocapture
 
 check: deps
 	cargo fmt --check

@@ -20,7 +20,9 @@ os.chdir(ROOT)
 BIN, STREAM = "target/release/dlsm-petsc", "target/release/dlsm-stream"
 OUT = "out/bench"
 os.makedirs(OUT, exist_ok=True)
-ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
+ENV = dict(os.environ)
+# The one launcher (mpirun or srun; root allowed): scripts/launch.
+LAUNCH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "launch")
 AREA = {"beam_bending": 16000.0, "square_hole": 8400.0}
 SIZES = [1e4, 1e5, 1e6] if MODE == "quick" else [1e4, 1e5, 1e6, 4e6]
 STAGES = ["lattice", "triangulation", "partition", "assembly", "solver_setup", "solve", "output"]
@@ -30,7 +32,7 @@ def run(tag, np, args):
     out = os.path.join(OUT, tag)
     if REUSE and os.path.exists(os.path.join(out, "summary.json")):
         return json.load(open(os.path.join(out, "summary.json")))
-    cmd = ([BIN] if np == 1 else ["mpirun", "--oversubscribe", "-n", str(np), BIN]) + args + ["-out", out]
+    cmd = [LAUNCH, str(np), BIN] + args + ["-out", out]
     p = subprocess.run(cmd, env=ENV, capture_output=True, text=True)
     if p.returncode != 0:
         print("FAILED", tag, p.stderr.strip().splitlines()[-1:] if p.stderr else p.returncode)
@@ -48,7 +50,7 @@ def median_run(tag, np, args):
 
 
 def stream(np):
-    cmd = [STREAM] if np == 1 else ["mpirun", "--oversubscribe", "-n", str(np), STREAM]
+    cmd = [LAUNCH, str(np), STREAM]
     vals = [float(v) for v in subprocess.run(cmd, env=ENV, capture_output=True, text=True, check=True).stdout.split()]
     return sum(vals)
 

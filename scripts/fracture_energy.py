@@ -20,7 +20,9 @@ os.chdir(ROOT)
 OUT, RES = "out/fracture_energy", "docs/results"
 os.makedirs(OUT, exist_ok=True)
 os.makedirs(RES, exist_ok=True)
-ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
+ENV = dict(os.environ)
+# The one launcher (mpirun or srun; root allowed): scripts/launch.
+LAUNCH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "launch")
 GF = 0.002          # MPa m
 E, NU = 1.0e3, 0.2  # the scene's material (plane stress)
 A, W, B = 0.2, 1.0, 1.0  # notch length, plate width, thickness (m)
@@ -30,7 +32,7 @@ HS = [0.02, 0.01, 0.005]
 def run(tag, args):
     """Runs dlsm-petsc; returns its summary.json with the wall time."""
     out = os.path.join(OUT, tag)
-    cmd = ["mpirun", "--oversubscribe", "-n", str(NP), BIN] + args + ["-out", out]
+    cmd = [LAUNCH, str(NP), BIN] + args + ["-out", out]
     t = time.time()
     p = subprocess.run(cmd, env=ENV, capture_output=True, text=True)
     if p.returncode != 0:

@@ -7,14 +7,12 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN=${1:-target/release/dlsm-petsc}
-export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
 OUT=out/fracture_study
 RES=docs/results
 mkdir -p "$OUT" "$RES"
 run() { # name ranks args...
   local name=$1 np=$2; shift 2
-  if [ "$np" = 1 ]; then "$BIN" -case notched_tension -springs paper -calibrate 0 -out "$OUT/$name" "$@" > "$OUT/$name.log" 2>&1
-  else mpirun --oversubscribe -n "$np" "$BIN" -case notched_tension -springs paper -calibrate 0 -out "$OUT/$name" "$@" > "$OUT/$name.log" 2>&1; fi
+  scripts/launch "$np" "$BIN" -case notched_tension -springs paper -calibrate 0 -out "$OUT/$name" "$@" > "$OUT/$name.log" 2>&1
 }
 run crack_one 1
 run crack_all 1 -fracture_policy all

@@ -16,7 +16,9 @@ import json, os, statistics, subprocess, sys
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 os.chdir(ROOT)
 BIN, OUT = "target/release/dlsm-petsc", "out/gamg"
-ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
+ENV = dict(os.environ)
+# The one launcher (mpirun or srun; root allowed): scripts/launch.
+LAUNCH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "launch")
 REPEAT = int(sys.argv[sys.argv.index("--repeat") + 1]) if "--repeat" in sys.argv else 3
 BIG = "--big" in sys.argv
 AREA = 8400.0
@@ -52,7 +54,7 @@ def args_of(changes):
 
 def run(tag, h, opts):
     out = os.path.join(OUT, tag)
-    cmd = ["mpirun", "--oversubscribe", "-n", "2", BIN, "-case", "square_hole", "-h", "%.6g" % h, "-out", out] + opts
+    cmd = [LAUNCH, "2", BIN, "-case", "square_hole", "-h", "%.6g" % h, "-out", out] + opts
     p = subprocess.run(cmd, env=ENV, capture_output=True, text=True)
     if p.returncode != 0:
         print("FAILED", tag, p.stderr.strip().splitlines()[-1:])

@@ -6,7 +6,6 @@
 #   RUNS=50 scripts/rank_stress.sh 3 4
 set -uo pipefail
 cd "$(dirname "$0")/.."
-export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
 BIN=${BIN:-target/release/dlsm-petsc}
 RUNS=${RUNS:-50}
 TIMEOUT=${TIMEOUT:-60}
@@ -17,7 +16,7 @@ for np in "${@:-3 4}"; do
   for np1 in $np; do
     ok=0; hang=0; fail=0
     for i in $(seq 1 "$RUNS"); do
-      timeout "$TIMEOUT" mpirun --oversubscribe -n "$np1" "$BIN" -case square_hole -out "$OUT/np$np1" > "$OUT/np$np1.log" 2>&1
+      timeout "$TIMEOUT" scripts/launch "$np1" "$BIN" -case square_hole -out "$OUT/np$np1" > "$OUT/np$np1.log" 2>&1
       case $? in
         0) ok=$((ok + 1)) ;;
         124) hang=$((hang + 1)); cp "$OUT/np$np1.log" "$OUT/np$np1.hang$i.log" ;;

@@ -14,10 +14,9 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN=${1:-target/release/dlsm-petsc}
 NP=${NP:-2}
-export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
 OUT=out/stability
 mkdir -p "$OUT" docs/results
-run() { mpirun --oversubscribe -n "$NP" "$BIN" "$@"; }
+run() { scripts/launch "$NP" "$BIN" "$@"; }
 NUS="0.0 0.05 0.1 0.15 0.2 0.25 0.3 0.3333333333333333 0.35 0.4 0.45 0.49"
 for scene in square_hole beam_bending; do
   fem_h=1.0; [ "$scene" = beam_bending ] && fem_h=2.0

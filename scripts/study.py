@@ -24,7 +24,9 @@ os.chdir(ROOT)
 OUT, RES = "out/study", "docs/results"
 os.makedirs(OUT, exist_ok=True)
 os.makedirs(RES, exist_ok=True)
-ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
+ENV = dict(os.environ)
+# The one launcher (mpirun or srun; root allowed): scripts/launch.
+LAUNCH = os.path.join(os.path.dirname(os.path.abspath(__file__)), "launch")
 PAPER = ["-springs", "paper", "-calibrate", "0", "-bulk", "0"]
 FITTED = ["-springs", "local", "-calibrate", "1"]
 
@@ -32,7 +34,7 @@ FITTED = ["-springs", "local", "-calibrate", "1"]
 def run(tag, args, np=NP):
     """Runs dlsm-petsc; returns its summary.json (or None on failure)."""
     out = os.path.join(OUT, tag)
-    cmd = ([BIN] if np == 1 else ["mpirun", "--oversubscribe", "-n", str(np), BIN]) + args + ["-out", out]
+    cmd = [LAUNCH, str(np), BIN] + args + ["-out", out]
     t = time.time()
     p = subprocess.run(cmd, env=ENV, capture_output=True, text=True)
     if p.returncode != 0:

@@ -5,14 +5,9 @@ set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
 BIN=${BIN:-$ROOT/target/release/dlsm-petsc}
 OPTS=${OPTS:-$ROOT/scripts/slurm/solver.opts}
-export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
-launch() { # ranks args...
+launch() { # ranks args...  (scripts/launch: srun under Slurm, mpirun otherwise)
   local n=$1; shift
-  if [ -n "${SLURM_JOB_ID:-}" ] && command -v srun >/dev/null; then
-    srun --ntasks="$n" "$BIN" "$@"
-  else
-    mpirun --oversubscribe -n "$n" "$BIN" "$@"
-  fi
+  "$ROOT/scripts/launch" "$n" "$BIN" "$@"
 }
 # h that gives about N particles on AREA (structure c: 0.98 h^2 per particle, measured).
 h_for() { python3 -c "print('%.6g' % ((0.98 * $2 / $1) ** 0.5))"; }

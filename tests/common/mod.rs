@@ -33,18 +33,18 @@ pub fn command(np: usize, env: &[(&str, &str)]) -> Command {
 
 /// As [`command`] with a timeout of `secs`.
 pub fn command_within(secs: u64, np: usize, env: &[(&str, &str)]) -> Command {
+    // scripts/launch, as every script and `make run` start the program
+    // (it passes DLSM_* variables on to every rank).
+    assert!(
+        env.iter().all(|(k, _)| k.starts_with("DLSM_")),
+        "scripts/launch passes DLSM_* only"
+    );
     let mut c = Command::new("timeout");
-    c.args(["-k", "10", &secs.to_string()]);
-    if np > 1 {
-        c.args(["mpirun", "--oversubscribe", "-n", &np.to_string()]);
-        for (k, _) in env {
-            c.args(["-x", k]);
-        }
-    }
-    c.arg(BIN)
+    c.args(["-k", "10", &secs.to_string()])
+        .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/launch"))
+        .arg(np.to_string())
+        .arg(BIN)
         .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
-        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
         .envs(env.iter().copied());
     c
 }
