@@ -348,9 +348,7 @@ pub fn local_rows<B: BondSprings + ?Sized>(
     }
     rows.vals = vec![0.0; rows.cols.len()];
     // Adds a stencil's block to the rows this rank owns.
-    let mut scatter = |ids: &[u32],
-                       ke: &[[f64; crate::physics::stiffness::MAX_DOFS];
-                            crate::physics::stiffness::MAX_DOFS]| {
+    let mut scatter = |ids: &[u32], ke: &crate::physics::stiffness::BondMatrix| {
         for (a, &p) in ids.iter().enumerate().filter(|(_, &p)| mine(p)) {
             let r = (p - own.start) as usize;
             let c = &flat[bptr[r]..bptr[r + 1]];
@@ -361,7 +359,7 @@ pub fn local_rows<B: BondSprings + ?Sized>(
                     .expect("coupled particle in the row's structure");
                 for i in 0..2 {
                     for j in 0..2 {
-                        rows.vals[base + i * width + 2 * pos + j] += ke[2 * a + i][2 * e + j];
+                        rows.vals[base + i * width + 2 * pos + j] += ke[(2 * a + i, 2 * e + j)];
                     }
                 }
             }
@@ -416,7 +414,7 @@ pub fn add_kernel<S: MatrixSink>(
     let ke = bond_stiffness(&k.op, springs);
     for r in 0..m {
         for c in 0..m {
-            vals[r * m + c] = sign * ke[r][c];
+            vals[r * m + c] = sign * ke[(r, c)];
         }
     }
     sink.add_block(&dofs[..m], &vals[..m * m])

@@ -538,32 +538,21 @@ fn gradient_fit(points: &[[f64; 2]], u: &[[f64; 2]], nodes: &[u32]) -> [[f64; 2]
             rhs[i][1] += u[k as usize][i] * dy;
         }
     }
-    let det = sxx * syy - sxy * sxy;
-    let mut g = [[0.0; 2]; 2];
-    for i in 0..2 {
-        g[i][0] = (rhs[i][0] * syy - rhs[i][1] * sxy) / det;
-        g[i][1] = (rhs[i][1] * sxx - rhs[i][0] * sxy) / det;
-    }
-    g
+    // g = R S^-1 with S the points' second moments (symmetric 2 x 2).
+    let s = nalgebra::Matrix2::new(sxx, sxy, sxy, syy);
+    let r = nalgebra::Matrix2::new(rhs[0][0], rhs[0][1], rhs[1][0], rhs[1][1]);
+    let g = r * s
+        .try_inverse()
+        .unwrap_or_else(|| nalgebra::Matrix2::from_element(f64::NAN));
+    [[g[(0, 0)], g[(0, 1)]], [g[(1, 0)], g[(1, 1)]]]
 }
 
-/// The inverse of a 3x3 matrix (cofactors; zeros if singular).
+/// The inverse of a 3x3 matrix (LU; zeros if singular).
 fn inv3(m: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
-    let c = |i: usize, j: usize| {
-        let (r0, r1) = ((i + 1) % 3, (i + 2) % 3);
-        let (c0, c1) = ((j + 1) % 3, (j + 2) % 3);
-        m[r0][c0] * m[r1][c1] - m[r0][c1] * m[r1][c0]
-    };
-    let det = m[0][0] * c(0, 0) + m[0][1] * c(0, 1) + m[0][2] * c(0, 2);
-    let mut out = [[0.0; 3]; 3];
-    if det != 0.0 {
-        for i in 0..3 {
-            for j in 0..3 {
-                out[j][i] = c(i, j) / det;
-            }
-        }
-    }
-    out
+    let inv = nalgebra::Matrix3::from_fn(|i, j| m[i][j])
+        .try_inverse()
+        .unwrap_or_else(nalgebra::Matrix3::zeros);
+    std::array::from_fn(|i| std::array::from_fn(|j| inv[(i, j)]))
 }
 
 /// The effective stiffness of a window: C = E^-T W E^-1, E the measured

@@ -84,7 +84,7 @@ fn linear_field_gives_exact_strain_in_every_bond() {
                 let len = (pj[0] - pi[0]).hypot(pj[1] - pi[1]);
                 let t = t_matrix([(pj[0] - pi[0]) / len, (pj[1] - pi[1]) / len], len);
                 for r in 0..2 {
-                    let want: f64 = (0..3).map(|c| t[r][c] * exact[c]).sum();
+                    let want: f64 = (0..3).map(|c| t[(r, c)] * exact[c]).sum();
                     assert!((d[r] - want).abs() <= 1e-12 * scale * len);
                 }
             }

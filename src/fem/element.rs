@@ -2,6 +2,7 @@
 //! pure kernels, no PETSc.
 
 use crate::physics::{cst_gradients, Plane};
+use nalgebra::{Matrix3, SMatrix};
 
 /// The elasticity matrix D (engineering shear strain): plane stress or
 /// plane strain.
@@ -67,31 +68,27 @@ pub fn stiffness(order: u8, p: &[[f64; 2]; 3], d: &[[f64; 3]; 3], t: f64) -> Opt
         0.5 * ((p[1][0] - p[0][0]) * (p[2][1] - p[0][1]) - (p[2][0] - p[0][0]) * (p[1][1] - p[0][1])).abs();
     let nn = if order == 1 { 3 } else { 6 };
     let m = 2 * nn;
-    let mut k = vec![0.0; m * m];
     let pts: &[([f64; 3], f64)] = if order == 1 { &QUAD3[..1] } else { &QUAD3 };
     let wsum: f64 = pts.iter().map(|q| q.1).sum();
+    let dm = Matrix3::from_fn(|i, j| d[i][j]);
     let (mut n, mut dn) = ([0.0; 6], [[0.0; 2]; 6]);
+    let mut ke = SMatrix::<f64, 12, 12>::zeros();
     for (l, w) in pts {
         shape(order, *l, &g, &mut n, &mut dn);
-        // B (3 x m), engineering shear.
-        let mut b = vec![[0.0; 3]; m];
+        // B (3 x 2 nn, zero past it; engineering shear): K += B^T D B dA.
+        let mut b = SMatrix::<f64, 3, 12>::zeros();
         for a in 0..nn {
-            b[2 * a] = [dn[a][0], 0.0, dn[a][1]];
-            b[2 * a + 1] = [0.0, dn[a][1], dn[a][0]];
+            b[(0, 2 * a)] = dn[a][0];
+            b[(2, 2 * a)] = dn[a][1];
+            b[(1, 2 * a + 1)] = dn[a][1];
+            b[(2, 2 * a + 1)] = dn[a][0];
         }
-        let scale = area * t * w / wsum;
-        for r in 0..m {
-            // db = D * B[:, r]
-            let db = [
-                d[0][0] * b[r][0] + d[0][1] * b[r][1] + d[0][2] * b[r][2],
-                d[1][0] * b[r][0] + d[1][1] * b[r][1] + d[1][2] * b[r][2],
-                d[2][0] * b[r][0] + d[2][1] * b[r][1] + d[2][2] * b[r][2],
-            ];
-            for c in 0..m {
-                k[c * m + r] += scale * (b[c][0] * db[0] + b[c][1] * db[1] + b[c][2] * db[2]);
-            }
-        }
+        ke += b.transpose() * (dm * b) * (area * t * w / wsum);
     }
+    let k: Vec<f64> = (0..m)
+        .flat_map(|r| (0..m).map(move |c| (r, c)))
+        .map(|(r, c)| ke[(r, c)])
+        .collect();
     Some(k)
 }
 
@@ -142,6 +139,54 @@ mod tests {
             }
         }
         v
+    }
+
+    /// The matrix form K = sum B^T D B w (nalgebra) equals the entrywise
+    /// sums it replaced (written out here) to 1e-14 relative, P1 and P2,
+    /// both planes.
+    #[test]
+    fn matrix_form_equals_the_entrywise_sums() {
+        for plane in [Plane::Stress, Plane::Strain] {
+            let d = d_matrix(2e4, 0.27, plane);
+            for order in [1u8, 2] {
+                let k = stiffness(order, &P, &d, 0.7).unwrap();
+                let g = cst_gradients(&P).unwrap();
+                let area = 0.5
+                    * ((P[1][0] - P[0][0]) * (P[2][1] - P[0][1]) - (P[2][0] - P[0][0]) * (P[1][1] - P[0][1]))
+                        .abs();
+                let nn = if order == 1 { 3 } else { 6 };
+                let m = 2 * nn;
+                let pts: &[([f64; 3], f64)] = if order == 1 { &QUAD3[..1] } else { &QUAD3 };
+                let wsum: f64 = pts.iter().map(|q| q.1).sum();
+                let mut want = vec![0.0; m * m];
+                let (mut n, mut dn) = ([0.0; 6], [[0.0; 2]; 6]);
+                for (l, w) in pts {
+                    shape(order, *l, &g, &mut n, &mut dn);
+                    let mut b = vec![[0.0; 3]; m];
+                    for a in 0..nn {
+                        b[2 * a] = [dn[a][0], 0.0, dn[a][1]];
+                        b[2 * a + 1] = [0.0, dn[a][1], dn[a][0]];
+                    }
+                    for r in 0..m {
+                        for c in 0..m {
+                            let mut s = 0.0;
+                            for i in 0..3 {
+                                for j in 0..3 {
+                                    s += b[r][i] * d[i][j] * b[c][j];
+                                }
+                            }
+                            want[r * m + c] += area * 0.7 * w / wsum * s;
+                        }
+                    }
+                }
+                let scale = want.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+                let worst = k
+                    .iter()
+                    .zip(&want)
+                    .fold(0.0f64, |a, (x, y)| a.max((x - y).abs() / scale));
+                assert!(worst <= 1e-14, "order {order}: {worst:e}");
+            }
+        }
     }
 
     /// Symmetric, rigid modes in the null space, and the energy of a

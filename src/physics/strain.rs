@@ -8,12 +8,16 @@ pub type Strain = [f64; 3];
 
 /// The paper's T (Eq. 6): `(u_n, u_s) = T s` for a bond of length `l` and
 /// unit direction `n`.
-pub fn t_matrix(n: [f64; 2], l: f64) -> [[f64; 3]; 2] {
+pub fn t_matrix(n: [f64; 2], l: f64) -> nalgebra::Matrix2x3<f64> {
     let (nx, ny) = (n[0], n[1]);
-    [
-        [l * nx * nx, l * ny * ny, 2.0 * l * nx * ny],
-        [-l * nx * ny, l * nx * ny, l * (nx * nx - ny * ny)],
-    ]
+    nalgebra::Matrix2x3::new(
+        l * nx * nx,
+        l * ny * ny,
+        2.0 * l * nx * ny,
+        -l * nx * ny,
+        l * nx * ny,
+        l * (nx * nx - ny * ny),
+    )
 }
 
 /// Shape-function gradients `[dN/dx, dN/dy]` of the linear triangle `p`
@@ -177,6 +181,6 @@ mod tests {
     fn t_matrix_of_axis_bond() {
         // A bond along x sees u_n = l eps_xx and u_s = l eps_xy.
         let t = t_matrix([1.0, 0.0], 2.0);
-        assert_eq!(t, [[2.0, 0.0, 0.0], [0.0, 0.0, 2.0]]);
+        assert_eq!(t, nalgebra::Matrix2x3::new(2.0, 0.0, 0.0, 0.0, 0.0, 2.0));
     }
 }
