@@ -69,10 +69,8 @@ impl Setup {
     pub(crate) fn stiffness(&self, broken: Option<&[bool]>) -> Result<Mat> {
         // Each rank computes its rows complete (bonds on the partition
         // boundary on both sides), splits them into its own and the other
-        // ranks' columns in place, and PETSc adopts the arrays as they are
-        // (at 1e6 particles on 2 ranks 2.1 s against 3.6 s for a
-        // MatSetValues per bond; handing PETSc a copy was another 0.57 s at
-        // 1e6 and 5.7 s at 4e6, and a second copy of the matrix in memory).
+        // ranks' columns in place, and PETSc adopts the arrays as they are:
+        // no insertion per bond, no copy (ARCHITECTURE.md, "Assembly").
         let rows = assembly::local_rows(
             &self.lattice,
             &self.map,
@@ -97,10 +95,8 @@ impl Setup {
     /// Once the matrix is assembled, an elastic run needs of the bonds only
     /// this rank's own (for its output piece and strain energy): the other
     /// ranks' bonds, their stencils and springs, and the triangles are
-    /// freed before the solver set-up, where the peak memory is: on 2
-    /// ranks about 0.11 KB per particle and rank (3 bonds per particle of
-    /// 60 bytes with stencil and springs, half of them another rank's, and
-    /// 2 triangles of 12 bytes).
+    /// freed before the solver set-up, where the peak memory is
+    /// (ARCHITECTURE.md, "Assembly", says how much that saves).
     pub(crate) fn keep_own_bonds(&mut self) {
         let keep: Vec<bool> = (0..self.lattice.bonds.len())
             .map(|b| assembly::is_owned(&self.lattice, &self.map, self.rank, b))
@@ -164,35 +160,25 @@ impl Setup {
         held: &[(u32, usize, f64)],
         diag: f64,
     ) -> Result<()> {
-        let x0 = b.duplicate()?;
-        let own = self.own.clone();
         b.write(|s| {
             for (k, &p) in self.owned_old.iter().enumerate() {
                 s[2 * k] = lambda * self.loading.forces[p as usize][0];
                 s[2 * k + 1] = lambda * self.loading.forces[p as usize][1];
             }
         })?;
-        let mut rows = Vec::new();
-        x0.write(|s| {
-            let mut put = |particle: u32, comp: usize, value: f64| {
-                let new = self.map.new_of_old[particle as usize];
-                if own.contains(&new) {
-                    let dof = 2 * new as usize + comp;
-                    s[dof - 2 * own.start as usize] = value;
-                    rows.push(dof as i32);
-                }
-            };
-            for &(p, c, v) in held {
-                put(p, c, v);
-            }
-            for c in &self.loading.constraints {
-                put(c.particle, c.component, lambda * c.value);
-            }
-        })?;
-        rows.sort_unstable();
-        rows.dedup();
-        a.zero_rows_columns(&rows, diag, &x0, b)?;
-        Ok(())
+        let scene_values = self
+            .loading
+            .constraints
+            .iter()
+            .map(|c| (c.particle, c.component, lambda * c.value));
+        eliminate(
+            a,
+            b,
+            &self.map,
+            self.own.clone(),
+            held.iter().copied().chain(scene_values),
+            diag,
+        )
     }
 
     /// Displacements per original particle from a gathered solution (new numbering).
@@ -206,13 +192,14 @@ impl Setup {
     }
 }
 
-/// METIS on rank 0, the parts broadcast, the dof map built on every rank.
-pub(crate) fn distribute(
+/// METIS parts of the lattice's particles, computed on rank 0 (its failure
+/// agreed by every rank) and broadcast.
+pub(crate) fn parts(
     world: &mpi::topology::SimpleCommunicator,
     lattice: &Lattice,
     rank: usize,
     ranks: usize,
-) -> Result<DofMap> {
+) -> Result<Vec<i32>> {
     let mut parts = agree(
         world,
         if rank == 0 {
@@ -222,7 +209,48 @@ pub(crate) fn distribute(
         },
     )?;
     world.process_at_rank(0).broadcast_into(&mut parts[..]);
-    Ok(DofMap::from_parts(&parts, ranks))
+    Ok(parts)
+}
+
+/// METIS on rank 0, the parts broadcast, the dof map built on every rank.
+pub(crate) fn distribute(
+    world: &mpi::topology::SimpleCommunicator,
+    lattice: &Lattice,
+    rank: usize,
+    ranks: usize,
+) -> Result<DofMap> {
+    Ok(DofMap::from_parts(&parts(world, lattice, rank, ranks)?, ranks))
+}
+
+/// Eliminates prescribed dofs symmetrically (MatZeroRowsColumns): each
+/// `(point, component, value)` of `prescribed` (original ids; a later
+/// entry for the same dof wins) that this rank owns gets `diag` on the
+/// diagonal of `a`, and `b` is lifted by the prescribed values. Shared by
+/// the lattice runners and the FEM runner.
+pub(crate) fn eliminate(
+    a: &Mat,
+    b: &PVec,
+    map: &DofMap,
+    own: std::ops::Range<u32>,
+    prescribed: impl IntoIterator<Item = (u32, usize, f64)>,
+    diag: f64,
+) -> Result<()> {
+    let x0 = b.duplicate()?;
+    let mut rows = Vec::new();
+    x0.write(|s| {
+        for (p, comp, value) in prescribed {
+            let new = map.new_of_old[p as usize];
+            if own.contains(&new) {
+                let dof = 2 * new as usize + comp;
+                s[dof - 2 * own.start as usize] = value;
+                rows.push(dof as i32);
+            }
+        }
+    })?;
+    rows.sort_unstable();
+    rows.dedup();
+    a.zero_rows_columns(&rows, diag, &x0, b)?;
+    Ok(())
 }
 
 pub(crate) fn in_file(scene: &Scene, e: Error) -> Error {

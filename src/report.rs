@@ -314,48 +314,31 @@ pub(crate) fn write_piece(staged: &mut Staged, setup: &Setup, u: &[[f64; 2]]) ->
     Ok(energy)
 }
 
-/// summary.json's common part.
-pub(crate) fn summary_json(
-    setup: &Setup,
+/// The part of summary.json that every runner writes (lattice, fracture
+/// and FEM): provenance, the scene and material, the solve and its cost.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn common_json(
+    scene: &Scene,
+    ranks: usize,
+    model: &str,
     info: &SolveInfo,
     energy: f64,
     u: &[[f64; 2]],
-    mallocs: f64,
-    nonzeros: f64,
-    stats: &LatticeStats,
+    [mallocs, nonzeros]: [f64; 2],
+    times: &crate::stages::Stages,
 ) -> serde_json::Value {
-    let (scene, lattice, sp, alpha) = (&setup.scene, &setup.lattice, setup.sp, setup.alpha);
     let umax = u.iter().map(|d| d[0].hypot(d[1])).fold(0.0, f64::max);
-    let times = setup.times.seconds_json();
     serde_json::json!({
-        "provenance": provenance(scene, setup.ranks),
+        "provenance": provenance(scene, ranks),
         "case": scene.name,
         "scene_file": scene.source.display().to_string(),
-        "model": scene.model.name(),
+        "model": model,
         "plane": scene.plane.name(),
         "E": scene.e,
         "nu": scene.nu,
         "thickness": scene.thickness,
-        "h": scene.h,
-        "h_mean_nn": stats.h_mean_nn,
-        "structure": scene.structure.name(),
-        "seed": scene.seed,
         "supports": scene.supports,
-        "n_particles": lattice.points.len(),
-        "n_bonds": stats.n_bonds,
-        "n_type1": stats.n_type1,
-        "n_type2": stats.n_type2,
-        "n_mls_fallback": stats.n_mls_fallback,
-        "perturbation": scene.perturbation,
-        "min_angle_deg": stats.min_angle_deg,
-        "n_sliver_triangles": stats.n_sliver_triangles,
-        "n_triangles": stats.n_triangles,
-        "area": lattice.area,
-        "alpha": alpha,
-        "k_n": sp.k_n,
-        "k_s": sp.k_s,
-        "springs": setup.springs_info,
-        "ranks": setup.ranks,
+        "ranks": ranks,
         "effects": effect_names(plan(scene)),
         "strategy": info.strategy,
         "ksp_type": info.ksp_type,
@@ -375,8 +358,61 @@ pub(crate) fn summary_json(
         "max_displacement": umax,
         "assembly_mallocs": mallocs as u64,
         "matrix_nonzeros": nonzeros as u64,
-        "wall_seconds": times,
+        "wall_seconds": times.seconds_json(),
     })
+}
+
+/// summary.json of a lattice run: [`common_json`] and the lattice, its
+/// statistics and springs.
+pub(crate) fn summary_json(
+    setup: &Setup,
+    info: &SolveInfo,
+    energy: f64,
+    u: &[[f64; 2]],
+    mallocs: f64,
+    nonzeros: f64,
+    stats: &LatticeStats,
+) -> serde_json::Value {
+    let (scene, lattice, sp, alpha) = (&setup.scene, &setup.lattice, setup.sp, setup.alpha);
+    let mut s = common_json(
+        scene,
+        setup.ranks,
+        scene.model.name(),
+        info,
+        energy,
+        u,
+        [mallocs, nonzeros],
+        &setup.times,
+    );
+    let lattice_part = serde_json::json!({
+        "h": scene.h,
+        "h_mean_nn": stats.h_mean_nn,
+        "structure": scene.structure.name(),
+        "seed": scene.seed,
+        "n_particles": lattice.points.len(),
+        "n_bonds": stats.n_bonds,
+        "n_type1": stats.n_type1,
+        "n_type2": stats.n_type2,
+        "n_mls_fallback": stats.n_mls_fallback,
+        "perturbation": scene.perturbation,
+        "min_angle_deg": stats.min_angle_deg,
+        "n_sliver_triangles": stats.n_sliver_triangles,
+        "n_triangles": stats.n_triangles,
+        "area": lattice.area,
+        "alpha": alpha,
+        "k_n": sp.k_n,
+        "k_s": sp.k_s,
+        "springs": setup.springs_info,
+    });
+    merge(&mut s, lattice_part);
+    s
+}
+
+/// Adds `more`'s keys to the object `into`.
+pub(crate) fn merge(into: &mut serde_json::Value, more: serde_json::Value) {
+    if let (Some(a), serde_json::Value::Object(b)) = (into.as_object_mut(), more) {
+        a.extend(b);
+    }
 }
 
 #[cfg(test)]

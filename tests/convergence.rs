@@ -16,20 +16,12 @@ fn cantilever_error_falls_with_h_on_every_structure() {
     let d = 12.0f64;
     for st in ["a", "b", "c", "d"] {
         let err = |n: f64| {
-            let dir = out_dir(&format!("conv_cantilever_{st}_{n}"));
             let h = (d / n).to_string();
-            run_ok(
+            let dir = run_case(
                 1,
-                &[
-                    "-case",
-                    "cantilever_exact",
-                    "-structure",
-                    st,
-                    "-h",
-                    &h,
-                    "-out",
-                    dir.to_str().unwrap(),
-                ],
+                &format!("conv_cantilever_{st}_{n}"),
+                "cantilever_exact",
+                &["-structure", st, "-h", &h],
             );
             summary(&dir)["err_vs_reference"].as_f64().unwrap()
         };
@@ -53,19 +45,11 @@ fn cantilever_error_falls_with_h_on_every_structure() {
 #[test]
 fn calibration_windows_solve_on_two_ranks() {
     for st in ["b", "d"] {
-        let dir = out_dir(&format!("conv_two_ranks_{st}"));
-        run_ok(
+        let dir = run_case(
             2,
-            &[
-                "-case",
-                "cantilever_exact",
-                "-structure",
-                st,
-                "-h",
-                "0.1875",
-                "-out",
-                dir.to_str().unwrap(),
-            ],
+            &format!("conv_two_ranks_{st}"),
+            "cantilever_exact",
+            &["-structure", st, "-h", "0.1875"],
         );
         let err = summary(&dir)["err_vs_reference"].as_f64().unwrap();
         assert!(err <= 5e-3, "structure {st} on 2 ranks: Err {err}");

@@ -71,29 +71,17 @@ fn notched_plate_separates_and_reaction_vanishes() {
 /// The same sequence of broken bonds on 1 and 2 ranks.
 #[test]
 fn notched_plate_same_cracks_on_two_ranks() {
-    let d1 = out_dir("notched_order_np1");
-    let d2 = out_dir("notched_order_np2");
-    run_ok(
+    let d1 = run_case(
         1,
-        &[
-            "-case",
-            "notched_tension",
-            "-out",
-            d1.to_str().unwrap(),
-            "-fracture_steps",
-            "60",
-        ],
+        "notched_order_np1",
+        "notched_tension",
+        &["-fracture_steps", "60"],
     );
-    run_ok(
+    let d2 = run_case(
         2,
-        &[
-            "-case",
-            "notched_tension",
-            "-out",
-            d2.to_str().unwrap(),
-            "-fracture_steps",
-            "60",
-        ],
+        "notched_order_np2",
+        "notched_tension",
+        &["-fracture_steps", "60"],
     );
     let (a, b) = (broken_order(&d1), broken_order(&d2));
     assert!(a.len() > 10, "the crack must grow: {} bonds", a.len());

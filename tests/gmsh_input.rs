@@ -10,30 +10,8 @@ use common::*;
 
 #[test]
 fn gmsh_lattice_runs_on_one_and_two_ranks() {
-    let d1 = out_dir("plate_np1");
-    let d2 = out_dir("plate_np2");
-    run_ok(
-        1,
-        &[
-            "-case",
-            "plate_tension",
-            "-out",
-            d1.to_str().unwrap(),
-            "-ksp_rtol",
-            "1e-10",
-        ],
-    );
-    run_ok(
-        2,
-        &[
-            "-case",
-            "plate_tension",
-            "-out",
-            d2.to_str().unwrap(),
-            "-ksp_rtol",
-            "1e-10",
-        ],
-    );
+    let d1 = run_case(1, "plate_np1", "plate_tension", &["-ksp_rtol", "1e-10"]);
+    let d2 = run_case(2, "plate_np2", "plate_tension", &["-ksp_rtol", "1e-10"]);
     let (u1, u2) = (displacements(&d1), displacements(&d2));
     assert!(max_rel_diff(&u2, &u1) < 1e-6);
     let s = summary(&d1);

@@ -225,19 +225,11 @@ fn a_chosen_solver_that_fails_is_not_replaced_silently() {
 #[test]
 fn large_perturbations_solve() {
     for s in ["c", "d"] {
-        let d = out_dir(&format!("stab_p045_{s}"));
-        run_ok(
+        let d = run_case(
             1,
-            &[
-                "-case",
-                "square_hole",
-                "-structure",
-                s,
-                "-perturbation",
-                "0.45",
-                "-out",
-                d.to_str().unwrap(),
-            ],
+            &format!("stab_p045_{s}"),
+            "square_hole",
+            &["-structure", s, "-perturbation", "0.45"],
         );
         let j = summary(&d);
         assert_eq!(j["perturbation"], 0.45);

@@ -11,9 +11,9 @@ use crate::bc::free_rigid_mode;
 use crate::error::{Error, Result};
 use crate::io::Staged;
 use crate::lattice::{gmsh, Lattice, Structure};
-use crate::partition::{self, DofMap};
+use crate::partition::DofMap;
 use crate::petsc::{Mat, PVec};
-use crate::problem::{mean_diagonal, PetscSink};
+use crate::problem::{eliminate, mean_diagonal, PetscSink};
 use crate::report::solve_line;
 use crate::scene::{Geometry, Scene, Selector};
 use crate::solver::{self, Strategy};
@@ -99,12 +99,7 @@ pub(crate) fn run(
     // Partition the vertices with METIS; an edge node goes with its edge's
     // first vertex.
     let t = crate::stages::Stage::start("partition")?;
-    let mut vparts = if rank == 0 {
-        partition::partition(tri.points.len(), &tri.bonds, ranks)?
-    } else {
-        vec![0i32; tri.points.len()]
-    };
-    world.process_at_rank(0).broadcast_into(&mut vparts[..]);
+    let vparts = crate::problem::parts(world, &tri, rank, ranks)?;
     let mut parts = vparts.clone();
     if order == 2 {
         parts.extend(tri.bonds.iter().map(|b| vparts[b.i as usize]));
@@ -176,21 +171,16 @@ pub(crate) fn run(
             s[2 * i + 1] = forces[p as usize][1];
         }
     })?;
-    let x0 = b.duplicate()?;
-    let mut rows = Vec::new();
-    x0.write(|s| {
-        for (&(p, c), &v) in &cons {
-            let new = map.new_of_old[p as usize];
-            if own.contains(&new) {
-                let dof = 2 * new as usize + c;
-                s[dof - 2 * own.start as usize] = v;
-                rows.push(dof as i32);
-            }
-        }
-    })?;
     let a = k.duplicate()?;
     let diag = mean_diagonal(&k, &b)?;
-    a.zero_rows_columns(&rows, diag, &x0, &b)?;
+    eliminate(
+        &a,
+        &b,
+        &map,
+        own,
+        cons.iter().map(|(&(p, c), &v)| (p, c, v)),
+        diag,
+    )?;
     times.end(t);
 
     let t = crate::stages::Stage::start("solve")?;
@@ -240,7 +230,6 @@ pub(crate) fn run(
     })?;
     times.end(t);
     times.push(("total", t_total.elapsed().as_secs_f64()));
-    let umax = u.iter().map(|d| d[0].hypot(d[1])).fold(0.0, f64::max);
     let reference_file = reference.as_ref().map(|(_, p)| p.display().to_string());
     let exact_err = match (reference.map(|(r, _)| r), scene.exact) {
         (Some(mut r), _) => {
@@ -253,41 +242,30 @@ pub(crate) fn run(
         }
         (None, None) => None,
     };
-    let wall = times.seconds_json();
-    let summary = serde_json::json!({
-        "case": scene.name,
-        "scene_file": scene.source.display().to_string(),
-        "model": format!("fem{order}"),
-        "plane": scene.plane.name(),
-        "E": scene.e,
-        "nu": scene.nu,
-        "fem_h": h,
-        "supports": scene.supports,
-        "n_nodes": nn,
-        "n_vertices": tri.points.len(),
-        "n_elements": mesh.elements.len(),
-        "ranks": ranks,
-        "provenance": crate::report::provenance(scene, ranks),
-        "effects": ["elasticity"],
-        "ksp_type": info.ksp_type,
-        "pc_type": info.pc_type,
-        "iterations": info.iterations,
-        "residual_norm": info.residual_norm,
-        "true_relative_residual": info.true_relative_residual,
-        "converged_reason": info.converged_reason,
-        "condition_estimate": info.condition_estimate,
-        "fallback": info.fallback,
-        "strain_energy": energy,
-        "max_displacement": umax,
-        "assembly_mallocs": mallocs as u64,
-        "matrix_nonzeros": nonzeros as u64,
-        "about": about,
-        "err_vs_reference": exact_err.as_ref().map(|x| x.0),
-        "err_rms_vs_reference": exact_err.as_ref().map(|x| x.1),
-        "reference": exact_err.as_ref().map(|x| x.2.clone()),
-        "reference_file": reference_file,
-        "wall_seconds": wall,
-    });
+    let mut summary = crate::report::common_json(
+        scene,
+        ranks,
+        &format!("fem{order}"),
+        &info,
+        energy,
+        &u,
+        [mallocs, nonzeros],
+        &times,
+    );
+    crate::report::merge(
+        &mut summary,
+        serde_json::json!({
+            "fem_h": h,
+            "n_nodes": nn,
+            "n_vertices": tri.points.len(),
+            "n_elements": mesh.elements.len(),
+            "about": about,
+            "err_vs_reference": exact_err.as_ref().map(|x| x.0),
+            "err_rms_vs_reference": exact_err.as_ref().map(|x| x.1),
+            "reference": exact_err.as_ref().map(|x| x.2.clone()),
+            "reference_file": reference_file,
+        }),
+    );
     staged.write_json("summary.json", &summary)?;
     let files = staged.commit()?;
     println!(

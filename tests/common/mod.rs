@@ -15,6 +15,19 @@ pub fn out_dir(name: &str) -> PathBuf {
     d
 }
 
+/// Runs scene `case` on `np` ranks with `args` into the fresh output
+/// directory `name` (see [`out_dir`]); fails the test if the run fails, and
+/// returns the directory.
+pub fn run_case(np: usize, name: &str, case: &str, args: &[&str]) -> PathBuf {
+    let d = out_dir(name);
+    let out = d.to_str().unwrap().to_string();
+    let mut a = vec!["-case", case];
+    a.extend_from_slice(args);
+    a.extend(["-out", out.as_str()]);
+    run_ok(np, &a);
+    d
+}
+
 /// Seconds after which a test run counts as hung and is killed (exit code
 /// 124): a hang fails its test instead of stalling CI.
 /// `DLSM_TEST_TIMEOUT` overrides.

@@ -1,0 +1,285 @@
+//! Particle placement: boundary particles at spacing close to h on every
+//! boundary edge, the regular triangular rows (structures b, d) and the
+//! Poisson-disc sampling tile by tile (structures a, c).
+
+use super::*;
+
+pub(super) fn boundary_particles(loops: &[Vec<Edge>], h: f64, hx: f64, hy: f64) -> Particles {
+    let mut points: Vec<[f64; 2]> = Vec::new();
+    let mut segments = Vec::new();
+    let mut part_names: Vec<String> = Vec::new();
+    for lp in loops {
+        let first = points.len();
+        for e in lp {
+            let part = match part_names.iter().position(|n| *n == e.part) {
+                Some(i) => i,
+                None => {
+                    part_names.push(e.part.clone());
+                    part_names.len() - 1
+                }
+            };
+            let len = (e.b[0] - e.a[0]).hypot(e.b[1] - e.a[1]);
+            let spacing = if e.a[1] == e.b[1] {
+                hx
+            } else if e.a[0] == e.b[0] {
+                hy
+            } else {
+                h
+            };
+            let n = ((len / spacing).round() as usize).max(1);
+            for k in 0..n {
+                let t = k as f64 / n as f64;
+                // Exact coordinates on axis-aligned edges: a + (b - a) t keeps
+                // the constant coordinate bit-identical.
+                let q = [e.a[0] + (e.b[0] - e.a[0]) * t, e.a[1] + (e.b[1] - e.a[1]) * t];
+                let i = points.len() as u32;
+                points.push(q);
+                segments.push((i, i + 1, part));
+            }
+        }
+        // Close the loop: the last segment ends at the loop's first particle.
+        if let Some(last) = segments.last_mut() {
+            last.1 = first as u32;
+        }
+    }
+    let n_boundary = points.len();
+    Particles {
+        points,
+        n_boundary,
+        segments,
+        part_names,
+    }
+}
+
+/// Regular triangular lattice: rows fitted to the plate's height, columns
+/// to its width, odd rows shifted by half a spacing.
+/// Rows and columns of the regular lattice fitted to the plate:
+/// `(nx, ny, dx, dy)`.
+pub(super) fn row_layout(domain: &Domain, h: f64) -> (usize, usize, f64, f64) {
+    let o = domain.outer;
+    let ny = ((o.height() / (h * 3f64.sqrt() / 2.0)).round() as usize).max(1);
+    let nx = ((o.width() / h).round() as usize).max(1);
+    (nx, ny, o.width() / nx as f64, o.height() / ny as f64)
+}
+
+pub(super) fn triangular(domain: &Domain, loops: &[Vec<Edge>], h: f64) -> Vec<[f64; 2]> {
+    let o = domain.outer;
+    let (nx, ny, dx, dy) = row_layout(domain, h);
+    let clearance = 0.45 * h;
+    let mut out = Vec::new();
+    for r in 0..=ny {
+        let y = o.y0 + r as f64 * dy;
+        let shift = if r % 2 == 1 { 0.5 * dx } else { 0.0 };
+        for c in 0..=nx {
+            let q = [o.x0 + shift + c as f64 * dx, y];
+            if domain.contains(q) && domain.distance_to_boundary(q, loops) >= clearance {
+                out.push(q);
+            }
+        }
+    }
+    out
+}
+
+/// Bridson's Poisson-disc sampling with minimum spacing `POISSON_RADIUS * h`
+/// and a clearance of half of it from the boundary edges, done tile by tile
+/// so that a team shares it.
+///
+/// The plate is cut into square tiles of at least 8 r (about 16 per side,
+/// fixed by the geometry and h alone) coloured in a 2 x 2 pattern. The four
+/// colours are sampled one after the other; a tile accepts candidates only
+/// inside itself, grown from every particle already within 2 r of it
+/// (boundary particles and the tiles of earlier colours) and, where nothing
+/// is left to grow from, from a random point in each of its sub-blocks of
+/// 4 x 4 cells that is still free. Tiles of one colour are at least a tile
+/// apart, further than the spacing, so they do not see each other: each
+/// member of `team` samples a share of them with each tile's own random
+/// stream, and the new particles are gathered in tile order after every
+/// colour. The result is the same for any team size.
+pub(super) fn poisson_disc(
+    domain: &Domain,
+    loops: &[Vec<Edge>],
+    boundary: &[[f64; 2]],
+    h: f64,
+    seed: u64,
+    team: &dyn Team,
+) -> Vec<[f64; 2]> {
+    let r = POISSON_RADIUS * h;
+    let o = domain.outer;
+    let cell = r / 2f64.sqrt();
+    let gw = (o.width() / cell).ceil() as usize + 1;
+    let gh = (o.height() / cell).ceil() as usize + 1;
+    // Tile side in cells: at least 8 r, about 16 tiles along the longer side.
+    let tc = ((8.0 * r / cell).ceil() as usize).max(gw.max(gh).div_ceil(16));
+    let (ntx, nty) = (gw.div_ceil(tc), gh.div_ceil(tc));
+    let mut g = Grid {
+        head: vec![u32::MAX; gw * gh],
+        next: Vec::new(),
+        pts: Vec::new(),
+        gw,
+        gh,
+        cell,
+        x0: o.x0,
+        y0: o.y0,
+    };
+    for &p in boundary {
+        g.insert(p);
+    }
+    // The cells `[x0, x1) x [y0, y1)` of tile t.
+    let tile_cells = |t: usize| {
+        let (tx, ty) = (t % ntx, t / ntx);
+        [tx * tc, ((tx + 1) * tc).min(gw), ty * tc, ((ty + 1) * tc).min(gh)]
+    };
+    for colour in 0..4 {
+        let tiles: Vec<usize> = (0..ntx * nty)
+            .filter(|t| (t % ntx) % 2 + 2 * ((t / ntx) % 2) == colour)
+            .collect();
+        let share = |m: usize| tiles.len() * m / team.size();
+        let mine = &tiles[share(team.rank())..share(team.rank() + 1)];
+        let before = g.pts.len();
+        for &t in mine {
+            let rng = Rng::new(seed ^ 0xA5A5_0001 ^ (t as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+            sample_tile(domain, loops, &mut g, tile_cells(t), r, rng);
+        }
+        let new: Vec<f64> = g.pts[before..].iter().flat_map(|p| [p[0], p[1]]).collect();
+        // Take this member's particles out again and insert everyone's in
+        // tile order, so that every member holds them in the same order.
+        for &t in mine {
+            let [x0, x1, y0, y1] = tile_cells(t);
+            for cy in y0..y1 {
+                for cx in x0..x1 {
+                    let c = &mut g.head[cy * gw + cx];
+                    while *c != u32::MAX && *c as usize >= before {
+                        *c = g.next[*c as usize];
+                    }
+                }
+            }
+        }
+        g.pts.truncate(before);
+        g.next.truncate(before);
+        for q in team.gather(&new).chunks_exact(2) {
+            g.insert([q[0], q[1]]);
+        }
+    }
+    g.pts.split_off(boundary.len())
+}
+
+/// Cell lists of the particles placed so far (head per cell, next per
+/// particle): boundary particles may sit closer than r, so a cell can hold
+/// more than one.
+pub(super) struct Grid {
+    head: Vec<u32>,
+    next: Vec<u32>,
+    pts: Vec<[f64; 2]>,
+    gw: usize,
+    gh: usize,
+    cell: f64,
+    x0: f64,
+    y0: f64,
+}
+
+impl Grid {
+    fn cell_of(&self, p: [f64; 2]) -> (usize, usize) {
+        let cx = ((((p[0] - self.x0) / self.cell).max(0.0)) as usize).min(self.gw - 1);
+        let cy = ((((p[1] - self.y0) / self.cell).max(0.0)) as usize).min(self.gh - 1);
+        (cx, cy)
+    }
+    fn insert(&mut self, p: [f64; 2]) -> u32 {
+        let (cx, cy) = self.cell_of(p);
+        let id = self.pts.len() as u32;
+        self.pts.push(p);
+        self.next.push(self.head[cy * self.gw + cx]);
+        self.head[cy * self.gw + cx] = id;
+        id
+    }
+    /// Whether no particle lies within `r` of `q` (in cell `(cx, cy)`).
+    fn free(&self, q: [f64; 2], (cx, cy): (usize, usize), r: f64) -> bool {
+        let r2 = r * r;
+        for yy in cy.saturating_sub(2)..(cy + 3).min(self.gh) {
+            for xx in cx.saturating_sub(2)..(cx + 3).min(self.gw) {
+                let mut id = self.head[yy * self.gw + xx];
+                while id != u32::MAX {
+                    let s = self.pts[id as usize];
+                    if (s[0] - q[0]).powi(2) + (s[1] - q[1]).powi(2) < r2 {
+                        return false;
+                    }
+                    id = self.next[id as usize];
+                }
+            }
+        }
+        true
+    }
+}
+
+/// Bridson's sampling inside the tile of cells `[x0, x1) x [y0, y1)`.
+pub(super) fn sample_tile(
+    domain: &Domain,
+    loops: &[Vec<Edge>],
+    g: &mut Grid,
+    cells: [usize; 4],
+    r: f64,
+    mut rng: Rng,
+) {
+    let [x0, x1, y0, y1] = cells;
+    let clearance = 0.5 * r;
+    let o = domain.outer;
+    let in_tile = |(cx, cy): (usize, usize)| cx >= x0 && cx < x1 && cy >= y0 && cy < y1;
+    // Cheap tests first: the plate, the tile, the neighbours, then the
+    // distance to the boundary edges (a candidate must pass all).
+    let accept = |g: &Grid, q: [f64; 2]| {
+        if !o.contains_open(q) {
+            return false;
+        }
+        let c = g.cell_of(q);
+        in_tile(c)
+            && g.free(q, c, r)
+            && domain.contains(q)
+            && domain.distance_to_boundary(q, loops) >= clearance
+    };
+    // Everything within 2 r of the tile can grow into it.
+    let reach = (2.0 * r / g.cell).ceil() as usize + 1;
+    let mut active: Vec<u32> = Vec::new();
+    for cy in y0.saturating_sub(reach)..(y1 + reach).min(g.gh) {
+        for cx in x0.saturating_sub(reach)..(x1 + reach).min(g.gw) {
+            let mut id = g.head[cy * g.gw + cx];
+            while id != u32::MAX {
+                active.push(id);
+                id = g.next[id as usize];
+            }
+        }
+    }
+    // Sub-blocks of 4 x 4 cells, each tried once for a fresh start.
+    let mut starts = (y0..y1)
+        .step_by(4)
+        .flat_map(|cy| (x0..x1).step_by(4).map(move |cx| (cx, cy)));
+    loop {
+        while !active.is_empty() {
+            let k = (rng.next_u64() % active.len() as u64) as usize;
+            let base = g.pts[active[k] as usize];
+            let mut found = false;
+            for _ in 0..30 {
+                let rad = r * (1.0 + rng.uniform());
+                let ang = std::f64::consts::TAU * rng.uniform();
+                let q = [base[0] + rad * ang.cos(), base[1] + rad * ang.sin()];
+                if accept(g, q) {
+                    active.push(g.insert(q));
+                    found = true;
+                    break;
+                }
+            }
+            if !found {
+                active.swap_remove(k);
+            }
+        }
+        let Some((cx, cy)) = starts.next() else {
+            break;
+        };
+        let w = 4.0 * g.cell;
+        let q = [
+            g.x0 + cx as f64 * g.cell + w * rng.uniform(),
+            g.y0 + cy as f64 * g.cell + w * rng.uniform(),
+        ];
+        if accept(g, q) {
+            active.push(g.insert(q));
+        }
+    }
+}
