@@ -6,7 +6,7 @@ elastic fracture mechanics estimate of the peak load from an independent P2
 FEM energy release rate. Writes docs/FRACTURE_ENERGY.md and
 docs/results/fracture_energy.csv. A batch system can call it as is.
 
-    scripts/fracture_energy.py [--np N] [--bin target/release/dlsm-petsc] [--fine]
+    scripts/fracture_energy.py [--np N] [--bin target/release/dlsm-petsc] [--fine] [--reuse]
 
 --fine adds h = 0.0025 (1.6e5 particles) on structure c.
 """
@@ -15,6 +15,7 @@ import json, math, os, re, subprocess, sys, time
 NP = int(sys.argv[sys.argv.index("--np") + 1]) if "--np" in sys.argv else 2
 BIN = sys.argv[sys.argv.index("--bin") + 1] if "--bin" in sys.argv else "target/release/dlsm-petsc"
 FINE = "--fine" in sys.argv
+REUSE = "--reuse" in sys.argv
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 os.chdir(ROOT)
 OUT, RES = "out/fracture_energy", "docs/results"
@@ -30,8 +31,14 @@ HS = [0.02, 0.01, 0.005]
 
 
 def run(tag, args):
-    """Runs dlsm-petsc; returns its summary.json with the wall time."""
+    """Runs dlsm-petsc; returns its summary.json with the wall time (with
+    --reuse, a run whose summary.json is already in out/ is not repeated:
+    delete the runs a change affects)."""
     out = os.path.join(OUT, tag)
+    if REUSE and os.path.isfile(os.path.join(out, "summary.json")):
+        s = json.load(open(os.path.join(out, "summary.json")))
+        s["_wall"] = s.get("_wall", s["wall_seconds"]["total"])
+        return s
     cmd = [LAUNCH, str(NP), BIN] + args + ["-out", out]
     t = time.time()
     p = subprocess.run(cmd, env=ENV, capture_output=True, text=True)

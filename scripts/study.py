@@ -57,6 +57,10 @@ def reference(case, nu, h0, levels):
     if os.path.exists(meta):
         m = json.load(open(meta))
         if m.get("levels", 0) >= levels and m.get("h0") == h0 and m.get("tol", 1e-3) <= TOL:
+            if os.path.isfile(os.path.join(d, m["file"])):
+                m["file"] = os.path.normpath(os.path.join(d, m["file"]))
+            elif os.path.isfile(m["file"]):  # an older cache: relative to ROOT
+                json.dump(dict(m, file=os.path.relpath(m["file"], d)), open(meta, "w"), indent=1)
             return m
     os.makedirs(d, exist_ok=True)
     rows = []
@@ -77,7 +81,9 @@ def reference(case, nu, h0, levels):
             est = {"order": p, "umax_error": abs(q3 - q2) / (2 ** p - 1) / abs(q3)}
     m = {"case": case, "nu": nu, "h0": h0, "levels": levels, "tol": TOL, "table": rows, "richardson": est,
          "file": os.path.join(rows[-1]["dir"], "fem_solution.json")}
-    json.dump(m, open(meta, "w"), indent=1)
+    # On disk the field's path is relative to reference.json (as
+    # -reference_cache resolves it); in memory relative to ROOT.
+    json.dump(dict(m, file=os.path.relpath(m["file"], d)), open(meta, "w"), indent=1)
     return m
 
 

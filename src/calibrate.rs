@@ -402,7 +402,15 @@ impl Window {
             };
             let info = match s.solve(&a, &b, &x) {
                 Ok(i) => i,
-                Err(Error::Numerical(_)) if fresh && !iterative && setup.weakest_springs().k_s >= 0.0 => {
+                // Ours to replace only if the user did not choose the
+                // calibration's solver (-calibration_ksp_type, _pc_type).
+                Err(Error::Numerical(_))
+                    if fresh
+                        && !iterative
+                        && setup.weakest_springs().k_s >= 0.0
+                        && !crate::petsc::Options::has("-calibration_ksp_type")?
+                        && !crate::petsc::Options::has("-calibration_pc_type")? =>
+                {
                     iterative = true;
                     x.set(0.0)?;
                     s = solver::LinearSolver::with_prefix(
@@ -868,4 +876,56 @@ pub(crate) fn calibrate(
         windows_of_solved_lattice: own_lattice,
         seconds: t0.elapsed().as_secs_f64(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{gradient_fit, inv3};
+
+    /// The nalgebra inverse equals the cofactor formula (written out here)
+    /// to 1e-14 relative, and a singular matrix gives zeros.
+    #[test]
+    fn inverse_equals_the_cofactor_formula() {
+        let m = [[4.1, 0.3, -1.2], [0.3, 2.7, 0.45], [-1.2, 0.45, 3.3]];
+        let c = |i: usize, j: usize| {
+            let (r0, r1) = ((i + 1) % 3, (i + 2) % 3);
+            let (c0, c1) = ((j + 1) % 3, (j + 2) % 3);
+            m[r0][c0] * m[r1][c1] - m[r0][c1] * m[r1][c0]
+        };
+        let det = m[0][0] * c(0, 0) + m[0][1] * c(0, 1) + m[0][2] * c(0, 2);
+        let inv = inv3(&m);
+        for i in 0..3 {
+            for j in 0..3 {
+                let want = c(j, i) / det;
+                assert!((inv[i][j] - want).abs() <= 1e-14 * want.abs().max(1.0), "{i} {j}");
+            }
+        }
+        assert_eq!(
+            inv3(&[[1.0, 2.0, 3.0], [2.0, 4.0, 6.0], [0.0, 1.0, 1.0]]),
+            [[0.0; 3]; 3]
+        );
+    }
+
+    /// The least-squares gradient of an affine field is its gradient, to
+    /// round-off.
+    #[test]
+    fn gradient_fit_recovers_an_affine_field() {
+        let pts = [[0.0, 0.0], [1.3, 0.2], [0.4, 1.1], [2.0, 1.7], [0.9, -0.6]];
+        let g = [[0.013, -0.004], [0.007, 0.021]];
+        let u: Vec<[f64; 2]> = pts
+            .iter()
+            .map(|p| {
+                [
+                    0.5 + g[0][0] * p[0] + g[0][1] * p[1],
+                    -0.2 + g[1][0] * p[0] + g[1][1] * p[1],
+                ]
+            })
+            .collect();
+        let fit = gradient_fit(&pts, &u, &[0, 1, 2, 3, 4]);
+        for i in 0..2 {
+            for j in 0..2 {
+                assert!((fit[i][j] - g[i][j]).abs() < 1e-15, "{i} {j}: {}", fit[i][j]);
+            }
+        }
+    }
 }

@@ -100,7 +100,8 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
     let path = scene::resolve_case(&settings.case)?;
     let scene = scene::load(&path, &settings.overrides)?;
     if rank == 0 {
-        for (name, by) in settings.ignored(scene.fem.is_some()) {
+        let fracture = scene.effects.contains(&Effect::Fracture);
+        for (name, by) in settings.ignored(scene.fem.is_some(), fracture) {
             println!("dlsm-petsc: warning: option {name} is read by {by} only: ignored here");
         }
     }
@@ -134,6 +135,16 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
         Ok(None)
     };
     let reference = agree(world, reference)?;
+    if let (0, None, None, Some(dir)) = (rank, &reference, &settings.reference, &settings.reference_cache) {
+        if scene.exact.is_none() && scene.fem.is_none() {
+            println!(
+                "dlsm-petsc: warning: -reference_cache {}: no reference for {} at nu = {} with these E, plane and supports; Err is not measured",
+                dir.display(),
+                scene.name,
+                scene.nu
+            );
+        }
+    }
     if let Some(order) = scene.fem {
         let h = settings.fem_h.unwrap_or(scene.h);
         crate::fem::run::run(world, &scene, order, h, staged, &out_dir, reference)?;

@@ -113,7 +113,7 @@ pub const OPTIONS: &[OptionSpec] = &[
     spec("-plane", Text, "scene's (stress)", Run, "stress | strain"),
     spec("-h", Real, "scene's", Run, "nominal lattice spacing (m), > 0"),
     spec("-structure", Text, "scene's (c)", Lattice, "lattice structure: a | b | c | d (docs/SCENES.md)"),
-    spec("-seed", Integer, "scene's (1)", Lattice, "seed of the random structures a, c, d (>= 0)"),
+    spec("-seed", Integer, "scene's (1)", Run, "seed of the random structures a, c, d (>= 0; FEM: of the mesh's point set)"),
     spec("-perturbation", Real, "scene's (0.2)", Lattice, "largest random shift of structures c and d, in units of h, in [0, 0.35]"),
     spec("-springs", Text, "local (DLSM), paper (CLSM)", Lattice, "bond springs: paper (one alpha, Eq. 29) | local (alpha_b = l_b^2 / A_b per bond)"),
     spec("-calibrate", Flag, "true for DLSM on generated lattices", Lattice, "fit the springs so that windows of the solved lattice show the requested E and nu"),
@@ -185,7 +185,9 @@ impl Given {
         Ok(Given(v))
     }
     fn get(&self, name: &str, kind: Kind) -> Option<&Value> {
-        debug_assert_eq!(option_spec(name).kind, kind, "option {name} read as {kind:?}");
+        // A name not in the table, or read as another kind, is a bug: every
+        // run reads every option, so any test run finds it.
+        assert_eq!(option_spec(name).kind, kind, "option {name} read as {kind:?}");
         self.0.iter().find(|(n, _)| *n == name).map(|(_, v)| v)
     }
     /// A [`Kind::Text`] option.
@@ -270,12 +272,21 @@ impl Settings {
     /// options on a lattice run and the reverse, `-plot_out` without
     /// `-plot_load`), each with the runs that do read it. Fracture options
     /// on a scene without fracture are refused by the scene instead.
-    pub fn ignored(&self, fem: bool) -> Vec<(String, &'static str)> {
+    pub fn ignored(&self, fem: bool, fracture: bool) -> Vec<(String, &'static str)> {
         self.given
             .0
             .iter()
             .filter_map(|(n, _)| {
                 let used = option_spec(n).used;
+                // Options of every run that some runs still do not read.
+                let exception = match *n {
+                    "-reference_cache" | "-memory_check" if fem => Some("lattice runs"),
+                    "-solver_fallback" if fracture => Some("elastic and FEM runs"),
+                    _ => None,
+                };
+                if let Some(by) = exception {
+                    return Some((n.to_string(), by));
+                }
                 let ignored = match used {
                     Used::Fem => !fem,
                     Used::Lattice => fem,
@@ -369,9 +380,10 @@ fn petsc_keyword(v: &str) -> bool {
     )
 }
 
-/// The option prefixes our solvers read PETSc's options under: the first
-/// solver's (none) and the direct fallback's.
-pub const SOLVER_PREFIXES: [&str; 2] = ["", "fallback_"];
+/// The option prefixes our solvers read PETSc's options under: the run's
+/// solver (none), the direct fallback, the calibration's window solves
+/// and the fracture toughness patch.
+pub const SOLVER_PREFIXES: [&str; 4] = ["", "fallback_", "calibration_", "toughness_"];
 
 /// Checks the KSP tolerances of the options database the way the scene file
 /// checks `solver.rtol`, before PETSc sees them: `-ksp_rtol` in (0, 1),
@@ -529,7 +541,8 @@ pub fn help_text() -> String {
     }
     s.push_str("Solver options are PETSc's: -ksp_type, -pc_type, -pc_factor_mat_solver_type, -ksp_rtol,\n");
     s.push_str("-ksp_monitor, -ksp_view, -log_view, -options_file FILE, ... (listed below by PETSc);\n");
-    s.push_str("the calibration's solves read them under the prefix -calibration_.\n");
+    s.push_str("the direct fallback reads them under -fallback_, the calibration's window solves under\n");
+    s.push_str("-calibration_ and the fracture toughness patch under -toughness_.\n");
     s
 }
 

@@ -94,16 +94,13 @@ pub(crate) fn cached_reference(
     let dir = cache.join(format!("{}_nu{}", scene.name, fmt_g(scene.nu)));
     let meta: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("reference.json")).ok()?).ok()?;
-    // The study writes the field's path relative to where it ran (the
-    // cache's parent's parent for out/refs).
+    // The field's path is relative to reference.json's directory (what
+    // scripts/study.py writes), or absolute.
     let named = PathBuf::from(meta["file"].as_str()?);
-    let file = [
-        Some(named.clone()),
-        cache.parent().and_then(|p| p.parent()).map(|p| p.join(&named)),
-    ]
-    .into_iter()
-    .flatten()
-    .find(|p| p.is_file())?;
+    let file = dir.join(&named);
+    if !file.is_file() {
+        return None;
+    }
     let field = load_reference(&file).ok()?;
     let want = format!(
         "E={} nu={} plane={} supports={:?}",

@@ -534,7 +534,7 @@ fn readme_lists_exactly_the_options_table() {
     let table: Vec<&str> = dlsm_petsc::options::OPTIONS.iter().map(|o| o.name).collect();
     for name in &table {
         assert!(
-            section.contains(&format!("`{name}")) || section.contains(&format!(", `{name}")),
+            section.contains(&format!("`{name} ")) || section.contains(&format!("`{name}`")),
             "README's options lack {name}"
         );
     }

@@ -19,8 +19,8 @@ const LAYERS: &[(&str, &[&str])] = &[
         &["bc", "partition", "assembly", "fracture::spec"],
     ),
     ("configuration", &["scene", "fracture::crack"]),
-    ("problem", &["problem", "solver"]),
-    ("calibration", &["calibrate"]),
+    ("problem", &["problem"]),
+    ("solver", &["solver", "calibrate"]),
     ("report", &["report"]),
     (
         "runners",
@@ -73,11 +73,78 @@ fn module_of(file: &Path, src: &Path) -> Option<String> {
     Some(parts.join("::"))
 }
 
-/// `text` without the items that follow `#[cfg(test)]` (to their
+/// `text` with comments removed and string and char literals blanked
+/// (so neither can hide or fake a path or an attribute).
+fn code_only(text: &str) -> String {
+    let b: Vec<char> = text.chars().collect();
+    let mut out = String::with_capacity(text.len());
+    let mut k = 0;
+    while k < b.len() {
+        let c = b[k];
+        let next = b.get(k + 1).copied();
+        if c == '/' && next == Some('/') {
+            while k < b.len() && b[k] != '\n' {
+                k += 1;
+            }
+        } else if c == '/' && next == Some('*') {
+            k += 2;
+            while k + 1 < b.len() && !(b[k] == '*' && b[k + 1] == '/') {
+                k += 1;
+            }
+            k += 2;
+        } else if c == 'r'
+            && (next == Some('"') || next == Some('#'))
+            && !out
+                .chars()
+                .last()
+                .is_some_and(|p| p.is_alphanumeric() || p == '_')
+        {
+            // A raw string r"..." or r#"..."#: blanked to its closing quote
+            // and hashes.
+            let mut j = k + 1;
+            let mut hashes = 0;
+            while b.get(j) == Some(&'#') {
+                hashes += 1;
+                j += 1;
+            }
+            if b.get(j) != Some(&'"') {
+                out.push(c);
+                k += 1;
+                continue;
+            }
+            j += 1;
+            while j < b.len() && !(b[j] == '"' && (0..hashes).all(|h| b.get(j + 1 + h) == Some(&'#'))) {
+                j += 1;
+            }
+            out.push_str("\"\"");
+            k = j + 1 + hashes;
+        } else if c == '"' {
+            out.push('"');
+            k += 1;
+            while k < b.len() && b[k] != '"' {
+                if b[k] == '\\' {
+                    k += 1;
+                }
+                k += 1;
+            }
+            out.push('"');
+            k += 1;
+        } else if c == '\'' && b.get(k + 2) == Some(&'\'') {
+            out.push_str("' '");
+            k += 3;
+        } else {
+            out.push(c);
+            k += 1;
+        }
+    }
+    out
+}
+
+/// `code` without the items that follow `#[cfg(test)]` (to their
 /// matching closing brace).
-fn without_tests(text: &str) -> String {
+fn without_tests(code: &str) -> String {
     let mut out = String::new();
-    let mut rest = text;
+    let mut rest = code;
     while let Some(i) = rest.find("#[cfg(test)]") {
         out.push_str(&rest[..i]);
         rest = &rest[i..];
@@ -103,62 +170,100 @@ fn without_tests(text: &str) -> String {
     out
 }
 
-/// `crate::a::b` paths in the code of `text` (comments, doc comments and
-/// the trailing `#[cfg(test)]` module left out), expanding one level of
-/// `use crate::{a, b::c}` groups.
+/// The paths of a use tree starting at `s` (after `crate::`): segments,
+/// then `::{a, b::{c, d}}` groups expanded, each with its prefix.
+fn use_tree(s: &str, prefix: &[String], out: &mut Vec<Vec<String>>) -> usize {
+    let ident = |c: char| c.is_alphanumeric() || c == '_';
+    let mut p = prefix.to_vec();
+    let mut k = 0;
+    let bytes: Vec<char> = s.chars().collect();
+    loop {
+        while k < bytes.len() && bytes[k].is_whitespace() {
+            k += 1;
+        }
+        if k < bytes.len() && bytes[k] == '{' {
+            k += 1;
+            loop {
+                let rest: String = bytes[k..].iter().collect();
+                k += use_tree(&rest, &p, out);
+                while k < bytes.len() && bytes[k].is_whitespace() {
+                    k += 1;
+                }
+                match bytes.get(k) {
+                    Some(',') => k += 1,
+                    Some('}') => {
+                        return k + 1;
+                    }
+                    _ => return k,
+                }
+                while k < bytes.len() && bytes[k].is_whitespace() {
+                    k += 1;
+                }
+                if bytes.get(k) == Some(&'}') {
+                    return k + 1;
+                }
+            }
+        }
+        let start = k;
+        while k < bytes.len() && ident(bytes[k]) {
+            k += 1;
+        }
+        if k == start {
+            break;
+        }
+        p.push(bytes[start..k].iter().collect());
+        if bytes.get(k) == Some(&':') && bytes.get(k + 1) == Some(&':') {
+            k += 2;
+        } else {
+            break;
+        }
+    }
+    if p.len() > prefix.len() {
+        out.push(p);
+    }
+    k
+}
+
+/// `crate::a::b` paths in the code of `text` (comments, strings and the
+/// `#[cfg(test)]` items left out), with `super::` resolved from `module`
+/// and `use crate::{a, b::{c, d}}` groups expanded.
 fn crate_paths(text: &str, module: &str) -> Vec<Vec<String>> {
-    // `super::x` in `a::b` is `crate::a::x`.
-    let parent = module.rsplit_once("::").map_or("", |(p, _)| p);
-    let code: String = without_tests(text)
-        .lines()
-        .filter(|l| !l.trim_start().starts_with("//"))
-        .collect::<Vec<_>>()
-        .join("\n")
-        .replace("super::", &format!("crate::{parent}::"));
-    let mut out = Vec::new();
+    let code = without_tests(&code_only(text));
+    // `super::` chains: each `super` drops one segment of `module` (the
+    // module of a file `a/b.rs` is `a::b`, of `a/mod.rs` `a`).
+    let mut resolved = String::new();
     let mut rest = code.as_str();
+    while let Some(i) = rest.find("super::") {
+        let before = rest[..i].chars().last();
+        resolved.push_str(&rest[..i]);
+        if before.is_some_and(|c| c.is_alphanumeric() || c == '_') {
+            resolved.push_str("super::");
+            rest = &rest[i + 7..];
+            continue;
+        }
+        let mut segs: Vec<&str> = module.split("::").filter(|s| !s.is_empty()).collect();
+        let mut r = &rest[i..];
+        while let Some(t) = r.strip_prefix("super::") {
+            segs.pop();
+            r = t;
+        }
+        resolved.push_str("crate::");
+        for s in &segs {
+            resolved.push_str(s);
+            resolved.push_str("::");
+        }
+        rest = r;
+    }
+    resolved.push_str(rest);
+    let mut out = Vec::new();
+    let mut rest = resolved.as_str();
     while let Some(i) = rest.find("crate::") {
         let before = rest[..i].chars().last();
         rest = &rest[i + "crate::".len()..];
         if before.is_some_and(|c| c.is_alphanumeric() || c == '_') {
             continue; // `dlsm_crate::` or the like
         }
-        if let Some(group) = rest.strip_prefix('{') {
-            let end = group.find('}').unwrap_or(group.len());
-            for item in group[..end].split(',') {
-                let p: Vec<String> = item
-                    .trim()
-                    .split("::")
-                    .map(|s| {
-                        s.trim()
-                            .trim_matches(|c: char| !(c.is_alphanumeric() || c == '_'))
-                            .to_string()
-                    })
-                    .filter(|s| !s.is_empty())
-                    .collect();
-                if !p.is_empty() {
-                    out.push(p);
-                }
-            }
-            continue;
-        }
-        let mut p = Vec::new();
-        let mut s = rest;
-        loop {
-            let n = s
-                .find(|c: char| !(c.is_alphanumeric() || c == '_'))
-                .unwrap_or(s.len());
-            if n == 0 {
-                break;
-            }
-            p.push(s[..n].to_string());
-            s = &s[n..];
-            match s.strip_prefix("::") {
-                Some(t) if t.starts_with(|c: char| c.is_alphanumeric() || c == '_') => s = t,
-                _ => break,
-            }
-        }
-        out.push(p);
+        use_tree(rest, &[], &mut out);
     }
     out
 }
@@ -188,6 +293,16 @@ fn modules_import_only_from_their_layer_or_below_and_without_cycles() {
             continue;
         };
         if CONTAINERS.contains(&module.as_str()) {
+            // A container only declares and re-exports its submodules.
+            let text = std::fs::read_to_string(f).unwrap();
+            for line in code_only(&text).lines().map(str::trim).filter(|l| !l.is_empty()) {
+                let ok = ["pub mod ", "mod ", "pub(crate) mod ", "pub use "]
+                    .iter()
+                    .any(|p| line.starts_with(p));
+                if !ok {
+                    problems.push(format!("{}: a container holds code: {line}", f.display()));
+                }
+            }
             continue;
         }
         let Some(own) = layer_of(&module) else {
@@ -276,7 +391,7 @@ fn modules_import_only_from_their_layer_or_below_and_without_cycles() {
 /// The checker itself: it sees an upward import and a group import.
 #[test]
 fn the_checker_finds_paths_in_use_groups_and_expressions() {
-    let text = "use crate::{driver::run, physics::Springs};\nfn f() { crate::report::say(); super::crack::go(); }\n// crate::options in a comment\n#[cfg(test)]\nmod tests { use crate::driver; }\nfn g() { crate::scene::x(); }\n";
+    let text = "use crate::{driver::run, physics::Springs};\nfn f() { crate::report::say(); super::crack::go(); }\n// crate::options in a comment, #[cfg(test)]\nfn h() { let s = \"#[cfg(test)] crate::io\"; let r = r#\"crate::petsc \"x\"\"#; super::super::driver::x(); }\nuse crate::{fem::{mesh::A, element::B}, bc::C};\n#[cfg(test)]\nmod tests { use crate::driver; }\nfn g() { crate::scene::x(); }\n";
     let paths = crate_paths(text, "fracture::run");
     let names: Vec<String> = paths.iter().map(|p| p.join("::")).collect();
     assert_eq!(
@@ -286,10 +401,50 @@ fn the_checker_finds_paths_in_use_groups_and_expressions() {
             "physics::Springs",
             "report::say",
             "fracture::crack::go",
+            "driver::x",
+            "fem::mesh::A",
+            "fem::element::B",
+            "bc::C",
             "scene::x"
         ]
     );
+    // In a mod.rs, `super` is the module's parent.
+    let names: Vec<String> = crate_paths("use super::bc::X;", "fem")
+        .iter()
+        .map(|p| p.join("::"))
+        .collect();
+    assert_eq!(names, ["bc::X"]);
     assert_eq!(target(&["fem", "mesh", "FemField"]), "fem::mesh");
     assert_eq!(target(&["fem", "FemField"]), "fem");
     assert!(layer_of("driver").unwrap() > layer_of("physics").unwrap());
+}
+
+/// ARCHITECTURE.md's Layers table lists the same layers, top first, with
+/// the same modules as [`LAYERS`].
+#[test]
+fn architecture_shows_these_layers() {
+    let doc = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("ARCHITECTURE.md")).unwrap();
+    let start = doc
+        .find("## Layers")
+        .expect("ARCHITECTURE.md has a Layers section");
+    let section = &doc[start..];
+    let section = &section[..section[3..].find("\n## ").map_or(section.len(), |e| e + 3)];
+    let rows: Vec<(String, Vec<String>)> = section
+        .lines()
+        .filter(|l| l.starts_with("| ") && !l.starts_with("| layer") && !l.starts_with("| ---"))
+        .map(|l| {
+            let cells: Vec<&str> = l.split('|').map(str::trim).collect();
+            let mods = cells[2].split('`').skip(1).step_by(2).map(String::from).collect();
+            (cells[1].to_string(), mods)
+        })
+        .collect();
+    let want: Vec<(String, Vec<String>)> = LAYERS
+        .iter()
+        .rev()
+        .map(|(n, ms)| (n.to_string(), ms.iter().map(|m| m.to_string()).collect()))
+        .collect();
+    assert_eq!(
+        rows, want,
+        "ARCHITECTURE.md's Layers table differs from tests/layers.rs"
+    );
 }

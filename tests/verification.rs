@@ -100,6 +100,34 @@ fn measure(q: &toml::Value, out: &Path) -> f64 {
             .as_f64()
             .unwrap_or_else(|| panic!("summary.json has no number at {key}"));
     }
+    if let Some(kind) = q.get("field").and_then(|v| v.as_str()) {
+        assert_eq!(kind, "timoshenko_cantilever", "the only closed-form field here");
+        let g = |k: &str| {
+            q.get(k)
+                .and_then(|v| v.as_float())
+                .unwrap_or_else(|| panic!("field needs {k}"))
+        };
+        let (p, l, d, e, nu) = (g("P"), g("L"), g("D"), g("E"), g("nu"));
+        // Timoshenko and Goodier, section 21 (plane stress), written here
+        // apart from the program's own copy.
+        let i = d * d * d / 12.0;
+        let exact = |x: f64, y: f64| {
+            [
+                -p * y / (6.0 * e * i) * ((6.0 * l - 3.0 * x) * x + (2.0 + nu) * (y * y - d * d / 4.0)),
+                p / (6.0 * e * i)
+                    * (3.0 * nu * y * y * (l - x)
+                        + (4.0 + 5.0 * nu) * d * d * x / 4.0
+                        + (3.0 * l - x) * x * x),
+            ]
+        };
+        let (mut worst, mut umax) = (0.0f64, 0.0f64);
+        for f in points(out) {
+            let ue = exact(f[1], f[2]);
+            worst = worst.max((f[3] - ue[0]).hypot(f[4] - ue[1]));
+            umax = umax.max(ue[0].hypot(ue[1]));
+        }
+        return worst / umax;
+    }
     if let Some(p) = q.get("particle").and_then(|v| v.as_array()) {
         let p: Vec<f64> = p
             .iter()
@@ -110,10 +138,8 @@ fn measure(q: &toml::Value, out: &Path) -> f64 {
             Some("uy") => 4,
             other => panic!("component must be ux or uy, got {other:?}"),
         };
-        let text = std::fs::read_to_string(out.join("particles.csv")).unwrap();
         let mut best = (f64::INFINITY, f64::NAN);
-        for line in text.lines().skip(1) {
-            let f: Vec<f64> = line.split(',').map(|v| v.parse().unwrap()).collect();
+        for f in points(out) {
             let d = (f[1] - p[0]).hypot(f[2] - p[1]);
             if d < best.0 {
                 best = (d, f[comp]);
@@ -122,6 +148,22 @@ fn measure(q: &toml::Value, out: &Path) -> f64 {
         return best.1;
     }
     panic!("quantity must be {{ summary = KEY }} or {{ particle = [x, y], component = ux|uy }}");
+}
+
+/// The rows `id, x, y, ux, uy` of a run's particles.csv (FEM: nodes.csv).
+fn points(out: &Path) -> Vec<[f64; 5]> {
+    let file = ["particles.csv", "nodes.csv"]
+        .iter()
+        .map(|f| out.join(f))
+        .find(|p| p.is_file());
+    let text = std::fs::read_to_string(file.expect("particles.csv or nodes.csv")).unwrap();
+    text.lines()
+        .skip(1)
+        .map(|line| {
+            let f: Vec<f64> = line.split(',').map(|v| v.parse().unwrap()).collect();
+            [f[0], f[1], f[2], f[3], f[4]]
+        })
+        .collect()
 }
 
 #[test]
@@ -143,8 +185,16 @@ fn verification_cases() {
         args.extend(c.args.iter().map(String::as_str));
         args.extend(["-out", out.to_str().unwrap()]);
         let t = std::time::Instant::now();
-        run_ok(c.ranks, &args);
+        let o = run(c.ranks, &args);
         let secs = t.elapsed().as_secs_f64();
+        if !o.status.success() {
+            failed.push(format!("{}: the run failed: {}", c.name, stderr(&o)));
+            rows.push(format!(
+                "| {} | {} | {} | - | - | - | {} | RUN FAILED | {secs:.1} |",
+                c.name, c.description, c.ranks, c.reference_source
+            ));
+            continue;
+        }
         let got = measure(&c.quantity, &out);
         let (pass, target, off) = match c.check {
             Check::Max(m) => (got <= m, format!("<= {m:e}"), format!("{:.3}", got / m)),

@@ -54,14 +54,10 @@ pub(crate) fn run(
             Selector::Part(name) => mesh.parts.get(name).map(|p| p.0.clone()).ok_or_else(|| {
                 Error::Input(format!("{}: no boundary part '{name}'", scene.source.display()))
             })?,
-            Selector::Point(x) => {
-                let k = crate::bc::select(&tri, &bc.on, h).map_err(|e| match e {
-                    Error::Input(m) => Error::Input(format!("{}: {m}", scene.source.display())),
-                    o => o,
-                })?;
-                let _ = x;
-                k
-            }
+            Selector::Point(_) => crate::bc::select(&tri, &bc.on, h).map_err(|e| match e {
+                Error::Input(m) => Error::Input(format!("{}: {m}", scene.source.display())),
+                o => o,
+            })?,
         };
         for (c, prof) in [(0usize, &bc.ux), (1, &bc.uy)] {
             if let Some(p) = prof {
