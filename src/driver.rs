@@ -1,16 +1,13 @@
 //! The application: reads the options, picks the runner the scene's
 //! effects need, and turns every failure into one agreed exit code.
 
-use crate::bc;
 use crate::comm::{agree, Exit};
 use crate::error::{Error, Result};
 use crate::io::Staged;
 use crate::options::{self, Settings};
 use crate::petsc::{Options, Petsc};
-use crate::problem::{build_lattice, distribute, in_file, Setup};
 use crate::report::{cached_reference, load_reference, version_text};
 use crate::scene::{self, plan, Effect, Geometry, Plan, Scene};
-use crate::stages::Stages;
 use mpi::traits::*;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -152,54 +149,14 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
         return Ok(());
     }
 
-    let mut times = Stages::new();
-
-    // Lattice: every rank builds the same lattice (deterministic for a seed).
-    let lattice = build_lattice(world, &scene, &mut times)?;
-    let t = crate::stages::Stage::start("loading")?;
-    let loading = bc::loading(&lattice, &scene.bcs, scene.h).map_err(|e| in_file(&scene, e))?;
-    for l in &scene.lines {
-        if !lattice.parts.contains_key(&l.on) {
-            return Err(Error::Input(format!(
-                "{}: output line '{}': no boundary part '{}'",
-                scene.source.display(),
-                l.name,
-                l.on
-            )));
-        }
-    }
-    times.end(t);
-
-    // Partition on rank 0, broadcast.
-    let t = crate::stages::Stage::start("partition")?;
-    let map = distribute(world, &lattice, rank, ranks)?;
-    times.end(t);
-
-    // Springs from the lattice (Eq. 29 alpha, Eq. 27/28), per bond under
-    // the scene's rule, calibrated if asked.
-    let chosen = crate::calibrate::choose(world, &scene, &lattice, rank, ranks, &mut times)?;
-    let own = map.owned(rank);
-    let owned_old: Vec<u32> = own.clone().map(|p| map.old_of_new[p as usize]).collect();
-    let setup = Setup {
+    let setup = crate::prepare::setup(
+        world,
         scene,
-        lattice,
-        loading,
-        map,
-        sp: chosen.sp,
-        springs: chosen.springs,
-        bulk: chosen.bulk,
-        springs_info: chosen.info,
-        alpha: chosen.alpha,
-        rank,
-        ranks,
-        own,
-        owned_old,
         out_dir,
-        restart: settings.restart.clone(),
-        times,
-        t_total,
+        settings.restart.clone(),
         reference,
-    };
+        t_total,
+    )?;
     let (n1, n2) = setup.lattice.bond_type_counts();
     setup.say(&format!(
         "dlsm-petsc: case {} ({}), model {}, {} particles, {} bonds ({} type-I, {} type-II), {} ranks",

@@ -23,6 +23,7 @@ pub mod options;
 pub mod partition;
 pub mod petsc;
 pub mod physics;
+mod prepare;
 pub mod problem;
 pub mod report;
 pub mod resources;

@@ -21,6 +21,7 @@ const LAYERS: &[(&str, &[&str])] = &[
     ("configuration", &["scene", "fracture::crack"]),
     ("problem", &["problem"]),
     ("solver", &["solver", "calibrate"]),
+    ("set-up", &["prepare"]),
     ("report", &["report"]),
     (
         "runners",

@@ -1,0 +1,76 @@
+//! What a lattice run solves, built once for every runner: the scene's
+//! lattice, its loading (checked against the output lines), the partition
+//! and the springs (calibrated if the scene asks), in a [`Setup`]. Above
+//! `calibrate` (which it calls) and below the runners.
+
+use crate::bc;
+use crate::error::{Error, Result};
+use crate::problem::{build_lattice, distribute, in_file, Setup};
+use crate::scene::Scene;
+use crate::stages::Stages;
+use mpi::traits::*;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// Builds the [`Setup`] of `scene` on every rank of `world` (stages
+/// lattice, triangulation, loading, partition and calibration timed).
+pub(crate) fn setup(
+    world: &mpi::topology::SimpleCommunicator,
+    scene: Scene,
+    out_dir: PathBuf,
+    restart: Option<PathBuf>,
+    reference: Option<(crate::fem::mesh::FemField, PathBuf)>,
+    t_total: Instant,
+) -> Result<Setup> {
+    let mut times = Stages::new();
+    let rank = world.rank() as usize;
+    let ranks = world.size() as usize;
+
+    // Lattice: every rank builds the same lattice (deterministic for a seed).
+    let lattice = build_lattice(world, &scene, &mut times)?;
+    let t = crate::stages::Stage::start("loading")?;
+    let loading = bc::loading(&lattice, &scene.bcs, scene.h).map_err(|e| in_file(&scene, e))?;
+    for l in &scene.lines {
+        if !lattice.parts.contains_key(&l.on) {
+            return Err(Error::Input(format!(
+                "{}: output line '{}': no boundary part '{}'",
+                scene.source.display(),
+                l.name,
+                l.on
+            )));
+        }
+    }
+    times.end(t);
+
+    // Partition on rank 0, broadcast.
+    let t = crate::stages::Stage::start("partition")?;
+    let map = distribute(world, &lattice, rank, ranks)?;
+    times.end(t);
+
+    // Springs from the lattice (Eq. 29 alpha, Eq. 27/28), per bond under
+    // the scene's rule, calibrated if asked.
+    let chosen = crate::calibrate::choose(world, &scene, &lattice, rank, ranks, &mut times)?;
+    let own = map.owned(rank);
+    let owned_old: Vec<u32> = own.clone().map(|p| map.old_of_new[p as usize]).collect();
+    let setup = Setup {
+        scene,
+        lattice,
+        loading,
+        map,
+        sp: chosen.sp,
+        springs: chosen.springs,
+        bulk: chosen.bulk,
+        springs_info: chosen.info,
+        alpha: chosen.alpha,
+        rank,
+        ranks,
+        own,
+        owned_old,
+        out_dir,
+        restart,
+        times,
+        t_total,
+        reference,
+    };
+    Ok(setup)
+}
