@@ -274,7 +274,19 @@ fn a_signal_removes_the_work_directory() {
     let before = snapshot(&d);
     for (np, every) in [(1usize, "0"), (2, "0"), (2, "2")] {
         let mut child = command(np, &[])
-            .args(["-case", "notched_tension", "-checkpoint_every", every, "-out", ds])
+            // 1000 steps: the steps before the crack starts converge at
+            // once from the scaled last solution, and with 100 of them a
+            // run could finish before the signal had reached every rank.
+            .args([
+                "-case",
+                "notched_tension",
+                "-fracture_steps",
+                "1000",
+                "-checkpoint_every",
+                every,
+                "-out",
+                ds,
+            ])
             .stdout(std::process::Stdio::null())
             .stderr(std::process::Stdio::piped())
             .spawn()
@@ -282,7 +294,8 @@ fn a_signal_removes_the_work_directory() {
         let w = partial(&d);
         let t0 = std::time::Instant::now();
         // Until the run is stepping (frames appear in its work directory).
-        while !w.join("frames").join("step_000004.vtu").exists() {
+        // (With 1000 steps a frame is written every 20 steps.)
+        while !w.join("frames").join("step_000020.vtu").exists() {
             assert!(t0.elapsed().as_secs() < 120, "no frame appeared");
             assert!(child.try_wait().unwrap().is_none(), "finished before the signal");
             std::thread::sleep(std::time::Duration::from_millis(5));
