@@ -9,7 +9,9 @@
 # condition number of the preconditioned operator (k_s >= 0: CG + GAMG) or
 # the LDL^T inertia (k_s < 0: MUMPS), and the solver used. Writes
 # docs/results/stability.csv and docs/STABILITY.md.
-# Usage: scripts/stability_sweep.sh [BIN] ; NP=2 by default.
+# Usage: scripts/stability_sweep.sh [BIN] ; NP=2 by default. STRUCTURES="b d"
+# re-runs only those structures' lattice runs (the others' results in
+# out/stability are kept, and the document is made from all of them).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN=${1:-target/release/dlsm-petsc}
@@ -24,7 +26,7 @@ for scene in square_hole beam_bending; do
     for nu in $NUS; do
       ref="$OUT/${scene}_${plane}_${nu}_fem2"
       [ -f "$ref/fem_solution.json" ] || run -case $scene -model fem2 -fem_h $fem_h -nu $nu -plane $plane -out "$ref" > "$ref.log" 2>&1 || true
-      for s in a b c d; do
+      for s in ${STRUCTURES:-a b c d}; do
         for sp in default paper; do
           d="$OUT/${scene}_${plane}_${nu}_${s}_$sp"
           extra=""; [ "$sp" = paper ] && extra="-springs paper -calibrate 0 -bulk 0"

@@ -43,6 +43,10 @@ fn strip(l: &Lattice, shares: &[f64], a: [f64; 2], b: [f64; 2]) -> f64 {
 
 /// Straight cuts through the middle of a plate of 120 h (away from its
 /// edges), averaged over 9 parallel lines 4.37 h apart, in three directions.
+/// The lines start 0.31 h off 40 h so that none runs along a row of the
+/// regular lattices (rows 120 / 138 h apart: row 46 is at y = 40): a line
+/// through a row of perturbed particles (d) crosses that row's own bonds at
+/// random, which is not the crossing of a crack between rows.
 #[test]
 fn a_straight_cut_costs_the_fracture_energy() {
     let h = 1.0;
@@ -58,7 +62,7 @@ fn a_straight_cut_costs_the_fracture_energy() {
         let mean = |f: &dyn Fn(f64) -> ([f64; 2], [f64; 2])| -> f64 {
             (0..9)
                 .map(|k| {
-                    let (a, b) = f(40.0 + 4.37 * k as f64);
+                    let (a, b) = f(40.31 + 4.37 * k as f64);
                     strip(&l, &shares, a, b)
                 })
                 .sum::<f64>()

@@ -120,10 +120,17 @@ fn interior_gradient(dir: &std::path::Path) -> [[f64; 2]; 2] {
 /// is loaded by tractions (uniaxial in x, uniaxial in y, pure shear) and the
 /// strains are read off the displacements, so the check is independent of
 /// the calibration's own measurement (and bounds the stiffness from the
-/// other side). Tolerance: E and G within 1.5 %, nu within 0.01: the
-/// realization's own anisotropy is about 1 % (the calibration reports it;
-/// measured here: structure c at E_x / E = 1.009, E_y / E = 0.997,
-/// G / G_0 = 0.997, nu 0.305 and 0.296).
+/// other side). Checked:
+/// - the isotropic part: the mean of E_x and E_y within 1 % of E, the mean
+///   of nu_x and nu_y within 0.01 of nu, G within 1.5 % of G_0 (the
+///   calibration fits the rotation average; its windows and this plate's
+///   interior are different samples of the lattice, about 0.5 % apart);
+/// - the anisotropy E_y / E_x within 3 % of 1. A single realization is
+///   anisotropic by 0.5-2 % (the windows report it as `anisotropy_after`;
+///   structure d, seeds 1-5: C_yy / C_xx = 1.020, 1.005, 1.013, 1.007,
+///   1.005), which two scalar springs cannot remove, and the regions the
+///   windows and this plate sample differ in it by about 1 % (structure a:
+///   windows 0.991 / 0.998, plate 1.004 / 0.988 for E_x / E_y).
 #[test]
 fn calibrated_lattices_recover_e_nu_and_g_in_three_states() {
     let (e, nu) = (1000.0, 0.3);
@@ -144,20 +151,30 @@ fn calibrated_lattices_recover_e_nu_and_g_in_three_states() {
                     dir.to_str().unwrap(),
                 ],
             );
-            interior_gradient(&dir)
+            (interior_gradient(&dir), summary(&dir))
         };
-        let gx = solve("plate_x");
-        let gy = solve("plate_y");
-        let gs = solve("plate_shear");
+        let (gx, sx) = solve("plate_x");
+        let (gy, _) = solve("plate_y");
+        let (gs, _) = solve("plate_shear");
         let (ex, nux) = (1.0 / gx[0][0] / e, -gx[1][1] / gx[0][0]);
         let (ey, nuy) = (1.0 / gy[1][1] / e, -gy[0][0] / gy[1][1]);
         let g = 1.0 / (gs[0][1] + gs[1][0]) / g0;
-        println!("structure {s}: E_x / E = {ex:.4}, nu_x = {nux:.4}, E_y / E = {ey:.4}, nu_y = {nuy:.4}, G / G0 = {g:.4}");
-        for (what, v) in [("E_x / E", ex), ("E_y / E", ey), ("G / G0", g)] {
-            assert!((v - 1.0).abs() < 0.015, "structure {s}: {what} = {v}");
-        }
-        for (what, v) in [("nu_x", nux), ("nu_y", nuy)] {
-            assert!((v - nu).abs() < 0.01, "structure {s}: {what} = {v}");
-        }
+        println!(
+            "structure {s}: E_x / E = {ex:.4}, nu_x = {nux:.4}, E_y / E = {ey:.4}, nu_y = {nuy:.4}, G / G0 = {g:.4}, windows' anisotropy {}",
+            sx["springs"]["calibration"]["anisotropy_after"]
+        );
+        let e_mean = 0.5 * (ex + ey);
+        assert!(
+            (e_mean - 1.0).abs() < 0.01,
+            "structure {s}: (E_x + E_y) / 2E = {e_mean}"
+        );
+        let nu_mean = 0.5 * (nux + nuy);
+        assert!(
+            (nu_mean - nu).abs() < 0.01,
+            "structure {s}: (nu_x + nu_y) / 2 = {nu_mean}"
+        );
+        assert!((g - 1.0).abs() < 0.015, "structure {s}: G / G0 = {g}");
+        let ratio = ey / ex;
+        assert!((ratio - 1.0).abs() < 0.03, "structure {s}: E_y / E_x = {ratio}");
     }
 }

@@ -736,8 +736,9 @@ mod tests {
         for s in [Structure::A, Structure::B, Structure::C, Structure::D] {
             let l = Lattice::generate(&beam(), 4.0, s, 1).unwrap();
             let n = l.points.len();
-            // docs/SCENES.md: about 1000-1250 particles at h = 4.
-            assert!((1000..=1300).contains(&n), "structure {s:?}: {n} particles");
+            // docs/SCENES.md: about 1050-1340 particles at h = 4 (the
+            // regular rows are an even count, 24 here, 3.33 apart).
+            assert!((1000..=1350).contains(&n), "structure {s:?}: {n} particles");
             // Irregular sets and perturbation shorten the nearest neighbour:
             // measured 3.3-3.9 for a nominal 4.
             let h = l.mean_nearest_neighbour();

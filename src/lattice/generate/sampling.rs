@@ -57,8 +57,18 @@ pub(super) fn boundary_particles(loops: &[Vec<Edge>], h: f64, hx: f64, hy: f64) 
 /// `(nx, ny, dx, dy)`.
 pub(super) fn row_layout(domain: &Domain, h: f64) -> (usize, usize, f64, f64) {
     let o = domain.outer;
-    let ny = ((o.height() / (h * 3f64.sqrt() / 2.0)).round() as usize).max(1);
-    let nx = ((o.width() / h).round() as usize).max(1);
+    // An even number of row spacings: the boundary particles of the top
+    // edge sit at the bottom edge's x positions, so the row below the top
+    // must be shifted as the row above the bottom is. With an odd count it
+    // is not, and the top layer is right triangles, a boundary layer of a
+    // different stiffness (a cantilever at D/32 came out 0.5 % too soft on
+    // structure b, against 0.1 % at the even counts either side).
+    let ny = (2 * ((o.height() / (h * 3f64.sqrt())).round() as usize)).max(2);
+    // Columns from the rows' spacing, so that the triangles stay as close
+    // to equilateral as the width allows (a stretched lattice is
+    // anisotropic, which calibration's isotropic fit cannot remove).
+    let dy = o.height() / ny as f64;
+    let nx = ((o.width() / (2.0 * dy / 3f64.sqrt())).round() as usize).max(1);
     (nx, ny, o.width() / nx as f64, o.height() / ny as f64)
 }
 
