@@ -12,15 +12,6 @@ fn load(dir: &Path) -> Vec<Vec<f64>> {
     rows
 }
 
-fn broken_order(dir: &Path) -> Vec<(u64, u64)> {
-    summary(dir)["fracture"]["broken_order"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|p| (p[0].as_u64().unwrap(), p[1].as_u64().unwrap()))
-        .collect()
-}
-
 /// Once the crack has crossed the whole width the top is free: the
 /// reaction falls below 1 % of its peak (it is zero up to solver
 /// tolerance once the halves separate). Also checks the outputs.
@@ -136,45 +127,13 @@ fn killed_run_restarts_to_the_same_result() {
         ],
     );
     let part = out_dir("restart_part");
-    let mut child = std::process::Command::new(BIN)
-        .args([
-            "-case",
-            "notched_tension",
-            "-out",
-            part.to_str().unwrap(),
-            "-checkpoint_every",
-            "10",
-        ])
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
-    // A running job writes into DIR.partial; DIR appears only at the end.
-    let cp = Path::new(&format!("{}.partial", part.display())).join("checkpoint.json");
-    let t0 = std::time::Instant::now();
-    let killed_at = loop {
-        if let Ok(text) = std::fs::read_to_string(&cp) {
-            let v: serde_json::Value = serde_json::from_str(&text).unwrap();
-            let step = v["step"].as_u64().unwrap();
-            if step >= 20 {
-                child.kill().unwrap();
-                break step;
-            }
-        }
-        assert!(
-            child.try_wait().unwrap().is_none(),
-            "the run finished before it could be killed"
-        );
-        assert!(t0.elapsed().as_secs() < 120, "no checkpoint appeared");
-        std::thread::sleep(std::time::Duration::from_millis(5));
-    };
-    let _ = child.wait();
-    assert!(killed_at < 100);
-    assert!(
-        !part.join("summary.json").exists(),
-        "a killed run leaves no result"
+    let killed_at = kill_after_checkpoint(
+        &["-case", "notched_tension", "-checkpoint_every", "10"],
+        &part,
+        20,
+        120,
     );
+    assert!(killed_at < 100);
     run_ok(
         1,
         &[

@@ -162,6 +162,24 @@ impl Crack {
         }
     }
 
+    /// The most critical intact bond under normal deformations `u_n` and
+    /// the factor on them at which it reaches its limit: the smallest
+    /// strength / u_n over the bonds in tension (ties: the lowest bond id).
+    /// None if no intact bond is stretched.
+    pub fn critical(&self, u_n: &[f64]) -> Option<(usize, f64)> {
+        let mut best: Option<(usize, f64)> = None;
+        for (b, &d) in u_n.iter().enumerate() {
+            if self.broken[b] || !(d > 0.0) {
+                continue;
+            }
+            let f = self.strength[b] / d;
+            if best.is_none_or(|(_, bf)| f < bf) {
+                best = Some((b, f));
+            }
+        }
+        best
+    }
+
     /// Breaks bond `b` at load step `step`: removes it and, in crack mode,
     /// moves every bond whose stencil used one of its triangles onto what is
     /// left (`stencil_with_intact`); a bond with no intact triangle left is
@@ -537,8 +555,9 @@ pub struct Checkpoint {
 impl Checkpoint {
     /// Whether this checkpoint can be replayed onto `crack` (as
     /// [`Crack::new`] made it for this run: nothing broken) over `lattice`
-    /// in a run of `steps` load steps whose stages are recorded at
-    /// `stage_steps` (percent, step). Checks every index against the
+    /// in a run of `steps` load steps (or events) whose stages are recorded
+    /// at `stage_steps` (percent, step), with at most `rows_per_step` load
+    /// rows per step (1; 2 for events: before and after the break). Checks every index against the
     /// lattice, every step against the run, every value for finiteness, and
     /// replays the breaks and detachments on the triangles alone (no
     /// stencil or matrix work), so that the replay cannot meet a bond
@@ -551,6 +570,7 @@ impl Checkpoint {
         lattice: &Lattice,
         steps: usize,
         stage_steps: &[(u32, usize)],
+        rows_per_step: usize,
     ) -> Result<(), String> {
         let (np, nb) = (lattice.points.len(), lattice.bonds.len());
         let field = |f: &str, k: usize, m: String| format!("checkpoint field `{f}` entry {k}: {m}");
@@ -664,10 +684,11 @@ impl Checkpoint {
                 ));
             }
         }
-        let mut last = 0;
+        let (mut last, mut repeats) = (0, 0);
         for (k, &(s, top, react, n)) in self.load.iter().enumerate() {
             step_in("load", k, s)?;
-            if s <= last {
+            repeats = if s == last { repeats + 1 } else { 1 };
+            if s < last || repeats > rows_per_step {
                 return Err(field("load", k, format!("step {s} does not follow step {last}")));
             }
             last = s;
@@ -751,6 +772,7 @@ mod tests {
         FractureSpec {
             criterion: Criterion::Stretch(1e-3),
             calibrate: false,
+            control: crate::scene::Control::Steps,
             steps: 10,
             policy: BreakPolicy::All,
             stencils: StencilUpdate::Crack,
@@ -868,7 +890,7 @@ mod tests {
     #[test]
     fn a_real_checkpoint_validates_and_replays_like_the_run() {
         let (l, fresh, cp) = checkpoint();
-        assert_eq!(cp.validate(&fresh, &l, 10, &STAGE_STEPS), Ok(()));
+        assert_eq!(cp.validate(&fresh, &l, 10, &STAGE_STEPS, 1), Ok(()));
         // The dry replay on the triangles detaches what the real one does.
         let (mut broken, mut intact) = (fresh.broken.clone(), fresh.triangle_intact.clone());
         for &(_, b) in &cp.order {
@@ -891,7 +913,7 @@ mod tests {
         let check = |f: &dyn Fn(&mut Checkpoint), words: &[&str]| {
             let mut cp = good.clone();
             f(&mut cp);
-            let e = cp.validate(&fresh, &l, 10, &STAGE_STEPS).unwrap_err();
+            let e = cp.validate(&fresh, &l, 10, &STAGE_STEPS, 1).unwrap_err();
             for w in words {
                 assert!(e.contains(w), "'{w}' not in: {e}");
             }

@@ -14,7 +14,7 @@ use crate::io::{fnv1a, Staged, FNV1A_START};
 use crate::petsc::Mat;
 use crate::problem::{mean_diagonal, PetscSink, Setup};
 use crate::report::{material_text, solve_line, summary_json};
-use crate::scene::{BreakPolicy, Criterion, FractureSpec, StencilUpdate};
+use crate::scene::{BreakPolicy, Control, Criterion, FractureSpec, StencilUpdate};
 use crate::solver::{LinearSolver, SolveInfo, Strategy};
 use std::io::{IsTerminal, Write};
 use std::path::Path;
@@ -121,6 +121,257 @@ fn stage_steps(steps: usize) -> Vec<(u32, usize)> {
         .collect()
 }
 
+/// The assembled operator, the solver and its reuse state: what both load
+/// controls solve with.
+struct Engine {
+    /// Unconstrained stiffness K (kept; each solve copies it).
+    k: Mat,
+    /// The constrained system matrix.
+    a: Mat,
+    b: crate::petsc::PVec,
+    x: crate::petsc::PVec,
+    ky: crate::petsc::PVec,
+    coords: crate::petsc::PVec,
+    diag: f64,
+    strategy: Strategy,
+    solver: LinearSolver,
+    iterative: bool,
+    since_build: usize,
+    fresh_its: usize,
+    last: Option<SolveInfo>,
+    costs: Costs,
+    /// The load part's particles.
+    part: Vec<u32>,
+    mallocs: f64,
+    nonzeros: f64,
+    t_assembly: f64,
+}
+
+impl Engine {
+    fn new(setup: &Setup, crack: &Crack, spec: &FractureSpec) -> Result<Engine> {
+        let t = Instant::now();
+        let log = crate::petsc::LogStage::push("assembly")?;
+        let k = setup.stiffness(Some(&crack.broken))?;
+        let (mallocs, nonzeros) = k.assembly_info()?;
+        let a = k.duplicate()?;
+        let b = setup.vector()?;
+        let x = setup.vector()?;
+        let ky = setup.vector()?;
+        let coords = setup.coordinates()?;
+        let diag = mean_diagonal(&k, &b)?;
+        drop(log);
+        let t_assembly = t.elapsed().as_secs_f64();
+        let strategy = Strategy::for_springs(setup.weakest_springs());
+        let solver = LinearSolver::new(&a, &coords, strategy, setup.scene.rtol)?;
+        let iterative = solver.is_iterative()?;
+        // Each solve starts from the last one: after a break the field
+        // changes near the crack only, and at a new step, loaded in
+        // proportion, the last field scaled to the new load already solves
+        // it unless fragments are held.
+        if iterative {
+            solver.initial_guess_nonzero(true)?;
+        }
+        Ok(Engine {
+            k,
+            a,
+            b,
+            x,
+            ky,
+            coords,
+            diag,
+            strategy,
+            solver,
+            iterative,
+            since_build: usize::MAX,
+            fresh_its: 0,
+            last: None,
+            costs: Costs::default(),
+            part: setup.lattice.parts[&spec.load_part].nodes.clone(),
+            mallocs,
+            nonzeros,
+            t_assembly,
+        })
+    }
+
+    /// Solves at load factor `lambda` with the crack's held dofs; returns
+    /// the displacement of every particle.
+    fn solve(&mut self, setup: &Setup, crack: &Crack, lambda: f64, pc_reuse: usize) -> Result<Vec<[f64; 2]>> {
+        let held = crack.held_dofs();
+        let t = Instant::now();
+        setup.system(&self.k, &self.a, &self.b, lambda, &held, self.diag)?;
+        self.costs.t_system += t.elapsed().as_secs_f64();
+        // Preconditioner reuse: keep it for at most pc_reuse solves, and
+        // rebuild as soon as the iterations grow past twice a fresh build's.
+        let reuse = self.iterative
+            && self.since_build < pc_reuse
+            && self
+                .last
+                .as_ref()
+                .is_none_or(|l| (l.iterations as usize) <= 2 * self.fresh_its.max(1));
+        self.solver.reuse_preconditioner(reuse)?;
+        let t = Instant::now();
+        let info = match self.solver.solve(&self.a, &self.b, &self.x) {
+            Ok(i) => i,
+            Err(Error::Numerical(_)) if reuse => {
+                // A stale preconditioner may fail where a fresh one works.
+                self.solver.reuse_preconditioner(false)?;
+                self.since_build = 0;
+                self.solver.solve(&self.a, &self.b, &self.x)?
+            }
+            Err(e) => return Err(e),
+        };
+        self.costs.t_solve += t.elapsed().as_secs_f64();
+        crate::solver::check_definite(&info, &material_text(setup))?;
+        if reuse {
+            self.since_build += 1;
+        } else {
+            self.since_build = 1;
+            self.fresh_its = info.iterations as usize;
+            self.costs.pc_builds += 1;
+        }
+        self.costs.solves += 1;
+        self.costs.iterations += info.iterations.max(0) as usize;
+        self.last = Some(info);
+        Ok(setup.to_particles(&self.x.gather_to_all()?))
+    }
+
+    /// Reaction on the load part, (K u) summed over its particles, and the
+    /// part's mean displacement, for the last solution `u`.
+    fn reaction(&self, setup: &Setup, u: &[[f64; 2]]) -> Result<(f64, f64)> {
+        self.k.mult(&self.x, &self.ky)?;
+        let kys = self.ky.gather_to_all()?;
+        let react: f64 = self
+            .part
+            .iter()
+            .map(|&p| kys[2 * setup.map.new_of_old[p as usize] as usize + 1])
+            .sum();
+        let top = self.part.iter().map(|&p| u[p as usize][1]).sum::<f64>() / self.part.len() as f64;
+        Ok((top, react))
+    }
+
+    /// Breaks `chosen` (at `step`: the load step or event), takes floating
+    /// fragments out and updates the matrix (or rebuilds it all with
+    /// full_reassembly).
+    #[allow(clippy::too_many_arguments)]
+    fn break_bonds(
+        &mut self,
+        setup: &mut Setup,
+        crack: &mut Crack,
+        spec: &FractureSpec,
+        chosen: &[usize],
+        u: &[[f64; 2]],
+        step: usize,
+        unit: &str,
+    ) -> Result<()> {
+        let t = Instant::now();
+        let mut changes: Vec<Change> = Vec::new();
+        for &bnd in chosen {
+            // An earlier break in this round may have detached it.
+            if !crack.broken[bnd] {
+                changes.extend(crack.break_bond(&mut setup.lattice, bnd, step));
+            }
+        }
+        // Keep the system solvable (floating or dangling bodies, free
+        // modes); its detachments join the breaks in one matrix update.
+        let (events, more) = crack.stabilise(&mut setup.lattice, &setup.loading.constraints, u, step);
+        changes.extend(more);
+        if spec.full_reassembly {
+            // The comparison baseline: build K, the system matrix and the
+            // solver from scratch.
+            self.k = setup.stiffness(Some(&crack.broken))?;
+            self.a = self.k.duplicate()?;
+            self.solver = LinearSolver::new(&self.a, &self.coords, self.strategy, setup.scene.rtol)?;
+            if self.iterative {
+                self.solver.initial_guess_nonzero(true)?;
+            }
+            self.since_build = usize::MAX;
+        } else {
+            update_in_place(setup, &self.k, &changes)?;
+        }
+        self.costs.t_update += t.elapsed().as_secs_f64();
+        self.costs.updates += 1;
+        for e in events {
+            let what = match e.what {
+                EventKind::Floating => {
+                    "lost every path to a support: taken out of the solve, held at their last displacement"
+                }
+                EventKind::Dangling => {
+                    "hang from the rest by one particle: held, and cut off at that particle"
+                }
+                EventKind::Pinned => "pinned in one dof: the crack left their body a free rigid-body mode",
+            };
+            setup.say(&format!(
+                "dlsm-petsc: {unit} {step}: {} particle(s) (e.g. {}) {what}",
+                e.particles.len(),
+                e.particles[0]
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Where a run stands: what load.csv, the stages and a checkpoint hold.
+struct History {
+    /// load.csv rows: step (or event), top displacement, reaction, broken bonds.
+    load_rows: Vec<(usize, f64, f64, usize)>,
+    /// Broken-bond sets at the recorded stages.
+    stages: Vec<(u32, Vec<u32>)>,
+    /// The first step (or event) this run computes.
+    first: usize,
+}
+
+/// Rank 0 writes a frame and/or a checkpoint after `step`; every rank
+/// agrees on the outcome before the next collective.
+#[allow(clippy::too_many_arguments)]
+fn write_step_files(
+    world: &mpi::topology::SimpleCommunicator,
+    staged: &mut Staged,
+    setup: &Setup,
+    crack: &Crack,
+    u: &[[f64; 2]],
+    history: &History,
+    fp: &str,
+    step: usize,
+    frame: bool,
+    checkpoint: bool,
+) -> Result<()> {
+    let control = setup
+        .scene
+        .fracture
+        .as_ref()
+        .map_or(Control::Steps, |f| f.control);
+    if !(frame || checkpoint) {
+        return Ok(());
+    }
+    let written = if setup.rank != 0 {
+        Ok(())
+    } else {
+        let r = if frame {
+            staged.write(&frame_name(control, step), |w| write_frame(w, setup, crack, u))
+        } else {
+            Ok(())
+        };
+        r.and_then(|()| {
+            if !checkpoint {
+                return Ok(());
+            }
+            staged.write_checkpoint(&Checkpoint {
+                version: CHECKPOINT_VERSION,
+                case: setup.scene.name.clone(),
+                fingerprint: fp.to_string(),
+                step,
+                order: crack.order.clone(),
+                strength: crack.strength.clone(),
+                held: crack.held_dofs(),
+                detached: crack.detached.clone(),
+                load: history.load_rows.clone(),
+                stages: history.stages.clone(),
+            })
+        })
+    };
+    agree(world, written)
+}
+
 /// Runs the fracture effect (every rank; rank 0 writes).
 pub(crate) fn run(
     world: &mpi::topology::SimpleCommunicator,
@@ -153,9 +404,21 @@ pub(crate) fn run(
         }
         _ => None,
     };
-    let mut load_rows: Vec<(usize, f64, f64, usize)> = Vec::new();
-    let mut stages: Vec<(u32, Vec<u32>)> = Vec::new();
-    let mut first = 1;
+    // Events are at most one per bond; steps are the scene's.
+    let last_index = match spec.control {
+        Control::Steps => spec.steps,
+        Control::Events => setup.lattice.bonds.len(),
+    };
+    let stage_at = match spec.control {
+        Control::Steps => stage_steps(spec.steps),
+        // Recorded at the end, from the breaks' order.
+        Control::Events => Vec::new(),
+    };
+    let mut history = History {
+        load_rows: Vec::new(),
+        stages: Vec::new(),
+        first: 1,
+    };
     if let Some(dir) = setup.restart.clone() {
         let cp = crate::comm::agree(world, read_checkpoint(staged.work_dir()))?;
         if cp.fingerprint != fp {
@@ -165,8 +428,17 @@ pub(crate) fn run(
                 cp.fingerprint
             )));
         }
-        cp.validate(&crack, &setup.lattice, spec.steps, &stage_steps(spec.steps))
-            .map_err(|m| Error::Input(format!("{}: {m}", dir.join("checkpoint.json").display())))?;
+        cp.validate(
+            &crack,
+            &setup.lattice,
+            last_index,
+            &stage_at,
+            match spec.control {
+                Control::Steps => 1,
+                Control::Events => 2,
+            },
+        )
+        .map_err(|m| Error::Input(format!("{}: {m}", dir.join("checkpoint.json").display())))?;
         crack.strength = cp.strength.clone();
         for &(step, b) in &cp.order {
             crack.break_bond(&mut setup.lattice, b as usize, step);
@@ -181,225 +453,105 @@ pub(crate) fn run(
         for &(p, c, v) in &cp.held {
             crack.held.insert((p, c), v);
         }
-        load_rows = cp.load.clone();
-        stages = cp.stages.clone();
-        first = cp.step + 1;
+        history.load_rows = cp.load.clone();
+        history.stages = cp.stages.clone();
+        history.first = cp.step + 1;
         setup.say(&format!(
-            "dlsm-petsc: restart from {} after step {} ({} broken bonds)",
+            "dlsm-petsc: restart from {} after {} {} ({} broken bonds)",
             dir.display(),
+            control_unit(spec.control),
             cp.step,
             cp.order.len()
         ));
     }
 
-    // Assembly of the unconstrained stiffness K (kept; each solve copies it).
-    let t = Instant::now();
-    let log = crate::petsc::LogStage::push("assembly")?;
-    let mut k = setup.stiffness(Some(&crack.broken))?;
-    let (mallocs, nonzeros) = k.assembly_info()?;
-    let mut a = k.duplicate()?;
-    let b = setup.vector()?;
-    let x = setup.vector()?;
-    let ky = setup.vector()?;
-    let coords = setup.coordinates()?;
-    let diag = mean_diagonal(&k, &b)?;
-    drop(log);
-    let t_assembly = t.elapsed().as_secs_f64();
-    setup.times.push(("assembly", t_assembly));
-
-    let strategy = Strategy::for_springs(setup.weakest_springs());
-    let mut solver = LinearSolver::new(&a, &coords, strategy, setup.scene.rtol)?;
-    let iterative = solver.is_iterative()?;
-    // Each solve starts from the last one: after a break the field changes
-    // near the crack only, and at a new step, loaded in proportion, the
-    // last field scaled to the new load (below) already solves it unless
-    // fragments are held.
-    if iterative {
-        solver.initial_guess_nonzero(true)?;
-    }
-    let part = setup.lattice.parts[&spec.load_part].nodes.clone();
-    let frame_every = spec.steps.div_ceil(MAX_FRAMES).max(1);
-    let stage_at = stage_steps(spec.steps);
+    let mut engine = Engine::new(&setup, &crack, &spec)?;
+    setup.times.push(("assembly", engine.t_assembly));
     if setup.rank == 0 {
         // Frames after the checkpoint that a stopped run wrote are its, not ours.
-        for step in first..=spec.steps {
-            let _ = std::fs::remove_file(staged.work_dir().join(frame_name(step)));
+        if let Ok(rd) = std::fs::read_dir(staged.work_dir().join("frames")) {
+            for e in rd.flatten() {
+                let name = e.file_name().to_string_lossy().to_string();
+                let n = name
+                    .strip_prefix("step_")
+                    .or_else(|| name.strip_prefix("event_"))
+                    .and_then(|r| r.strip_suffix(".vtu"))
+                    .and_then(|r| r.parse::<usize>().ok());
+                if n.is_some_and(|n| n >= history.first) {
+                    let _ = std::fs::remove_file(e.path());
+                }
+            }
         }
     }
-    let mut costs = Costs::default();
-    let mut since_build = usize::MAX;
-    let mut fresh_its = 0usize;
-    let mut last: Option<SolveInfo> = None;
-    let mut u = vec![[0.0; 2]; setup.lattice.points.len()];
-    let progress = Progress::new(setup.rank == 0, spec.steps);
     let t_loop = Instant::now();
     let log = crate::petsc::LogStage::push("solve")?;
-
-    for step in first..=spec.steps {
-        let lambda = step as f64 / spec.steps as f64;
-        if step > first {
-            x.scale(step as f64 / (step - 1) as f64)?;
-        }
-        loop {
-            let held = crack.held_dofs();
-            let t = Instant::now();
-            setup.system(&k, &a, &b, lambda, &held, diag)?;
-            costs.t_system += t.elapsed().as_secs_f64();
-            // Preconditioner reuse: keep it for at most pc_reuse solves, and
-            // rebuild as soon as the iterations grow past twice a fresh build's.
-            let reuse = iterative
-                && since_build < spec.pc_reuse
-                && last
-                    .as_ref()
-                    .is_none_or(|l| (l.iterations as usize) <= 2 * fresh_its.max(1));
-            solver.reuse_preconditioner(reuse)?;
-            let t = Instant::now();
-            let info = match solver.solve(&a, &b, &x) {
-                Ok(i) => i,
-                Err(Error::Numerical(_)) if reuse => {
-                    // A stale preconditioner may fail where a fresh one works.
-                    solver.reuse_preconditioner(false)?;
-                    since_build = 0;
-                    solver.solve(&a, &b, &x)?
-                }
-                Err(e) => return Err(e),
-            };
-            costs.t_solve += t.elapsed().as_secs_f64();
-            crate::solver::check_definite(&info, &material_text(&setup))?;
-            if reuse {
-                since_build += 1;
-            } else {
-                since_build = 1;
-                fresh_its = info.iterations as usize;
-                costs.pc_builds += 1;
-            }
-            costs.solves += 1;
-            costs.iterations += info.iterations.max(0) as usize;
-            last = Some(info);
-            u = setup.to_particles(&x.gather_to_all()?);
-            let un = crack.normal_deformations(&setup.lattice, &u);
-            let chosen = crack.select(&un, spec.policy);
-            if chosen.is_empty() {
-                break;
-            }
-            let t = Instant::now();
-            let mut changes: Vec<Change> = Vec::new();
-            for bnd in chosen {
-                // An earlier break in this round may have detached it.
-                if !crack.broken[bnd] {
-                    changes.extend(crack.break_bond(&mut setup.lattice, bnd, step));
-                }
-            }
-            // Keep the system solvable (floating or dangling bodies, free
-            // modes); its detachments join the breaks in one matrix update.
-            let (events, more) = crack.stabilise(&mut setup.lattice, &setup.loading.constraints, &u, step);
-            changes.extend(more);
-            if spec.full_reassembly {
-                // The comparison baseline: build K, the system matrix and the
-                // solver from scratch.
-                k = setup.stiffness(Some(&crack.broken))?;
-                a = k.duplicate()?;
-                solver = LinearSolver::new(&a, &coords, strategy, setup.scene.rtol)?;
-                if iterative {
-                    solver.initial_guess_nonzero(true)?;
-                }
-                since_build = usize::MAX;
-            } else {
-                update_in_place(&setup, &k, &changes)?;
-            }
-            costs.t_update += t.elapsed().as_secs_f64();
-            costs.updates += 1;
-            for e in events {
-                let what = match e.what {
-                    EventKind::Floating => {
-                        "lost every path to a support: taken out of the solve, held at their last displacement"
-                    }
-                    EventKind::Dangling => "hang from the rest by one particle: held, and cut off at that particle",
-                    EventKind::Pinned => "pinned in one dof: the crack left their body a free rigid-body mode",
-                };
-                setup.say(&format!(
-                    "dlsm-petsc: step {step}: {} particle(s) (e.g. {}) {what}",
-                    e.particles.len(),
-                    e.particles[0]
-                ));
-            }
-        }
-        // Reaction on the load part: (K u) summed over its particles.
-        k.mult(&x, &ky)?;
-        let kys = ky.gather_to_all()?;
-        let react: f64 = part
-            .iter()
-            .map(|&p| kys[2 * setup.map.new_of_old[p as usize] as usize + 1])
-            .sum();
-        let top = part.iter().map(|&p| u[p as usize][1]).sum::<f64>() / part.len() as f64;
-        load_rows.push((step, top, react, crack.n_broken()));
-        for &(pct, at) in &stage_at {
-            if at == step {
-                stages.push((pct, crack.order.iter().map(|&(_, b)| b).collect()));
-            }
-        }
-        // Rank 0's files of this step (a frame, a checkpoint), agreed before
-        // the next step's collectives.
-        let frame = step % frame_every == 0 || step == spec.steps;
-        let checkpoint = spec.checkpoint_every > 0 && step % spec.checkpoint_every == 0;
-        if frame || checkpoint {
-            let written = if setup.rank != 0 {
-                Ok(())
-            } else {
-                let r = if frame {
-                    staged.write(&frame_name(step), |w| write_frame(w, &setup, &crack, &u))
-                } else {
-                    Ok(())
-                };
-                r.and_then(|()| {
-                    if !checkpoint {
-                        return Ok(());
-                    }
-                    staged.write_checkpoint(&Checkpoint {
-                        version: CHECKPOINT_VERSION,
-                        case: setup.scene.name.clone(),
-                        fingerprint: fp.clone(),
-                        step,
-                        order: crack.order.clone(),
-                        strength: crack.strength.clone(),
-                        held: crack.held_dofs(),
-                        detached: crack.detached.clone(),
-                        load: load_rows.clone(),
-                        stages: stages.clone(),
-                    })
-                })
-            };
-            agree(world, written)?;
-        }
-        progress.update(step, crack.n_broken());
-    }
+    let control_loop = match spec.control {
+        Control::Steps => step_loop,
+        Control::Events => event_loop,
+    };
+    let (u, done) = control_loop(
+        world,
+        &mut setup,
+        &mut staged,
+        &spec,
+        &mut crack,
+        &mut engine,
+        &mut history,
+        &fp,
+    )?;
     drop(log);
+    let mut costs = std::mem::take(&mut engine.costs);
     costs.t_steps = t_loop.elapsed().as_secs_f64();
-    progress.finish();
     setup.times.push(("solve", costs.t_steps));
-    let info = last
+    let info = engine
+        .last
         .clone()
         .ok_or_else(|| Error::Input("nothing to do: the checkpoint is already at the last step".into()))?;
     setup.say(&solve_line(&info));
+    if spec.control == Control::Events {
+        // Stages at a quarter, half, three quarters and all of the breaks.
+        let n = crack.order.len();
+        history.stages = STAGES
+            .iter()
+            .map(|&p| {
+                (
+                    p,
+                    crack.order[..(p as usize * n).div_ceil(100)]
+                        .iter()
+                        .map(|&(_, b)| b)
+                        .collect(),
+                )
+            })
+            .collect();
+    }
 
     if setup.rank != 0 {
         staged.release();
         return Ok(());
     }
+    let History {
+        load_rows,
+        stages,
+        first,
+    } = history;
     let t = Instant::now();
-    write_results(&mut staged, &setup, &spec, &crack, &u, &load_rows, &stages)?;
+    write_results(&mut staged, &setup, &spec, &crack, &u, &load_rows, &stages, done)?;
     setup.times.push(("output", t.elapsed().as_secs_f64()));
     setup.times.push(("total", setup.t_total.elapsed().as_secs_f64()));
     let energy = crack_energy(&setup, &crack, &u);
     let stats = setup.lattice.stats();
-    let mut summary = summary_json(&setup, &info, energy, &u, mallocs, nonzeros, &stats);
+    let mut summary = summary_json(&setup, &info, energy, &u, engine.mallocs, engine.nonzeros, &stats);
     let (peak_i, peak) = load_rows
         .iter()
         .enumerate()
         .map(|(i, r)| (i, r.2))
         .fold((0, f64::NEG_INFINITY), |m, v| if v.1 > m.1 { v } else { m });
-    let steps_run = spec.steps + 1 - first;
-    let resolves = costs.solves.saturating_sub(steps_run);
+    let steps_run = done + 1 - first;
+    let resolves = match spec.control {
+        Control::Steps => costs.solves.saturating_sub(steps_run),
+        // One solve per event, and one at the full load to end.
+        Control::Events => 0,
+    };
     let (criterion, gamma_t, g_f) = match spec.criterion {
         Criterion::Stretch(g) => ("stretch", Some(g), None),
         Criterion::Energy(g) => ("energy", None, Some(g)),
@@ -416,6 +568,16 @@ pub(crate) fn run(
         .fold((f64::INFINITY, f64::NEG_INFINITY), |m, &g| {
             (m.0.min(g), m.1.max(g))
         });
+    let stage_rows: Vec<serde_json::Value> = stages
+        .iter()
+        .map(|(p, bonds)| {
+            let at = match spec.control {
+                Control::Steps => stage_at.iter().find(|s| s.0 == *p).map(|s| s.1).unwrap_or(0),
+                Control::Events => bonds.len(),
+            };
+            serde_json::json!({"percent": p, control_unit(spec.control): at, "broken_bonds": bonds.len()})
+        })
+        .collect();
     summary["fracture"] = serde_json::json!({
         "criterion": criterion,
         "gamma_t": gamma_t,
@@ -426,7 +588,9 @@ pub(crate) fn run(
         "external_work": work,
         "dissipated_energy": dissipated,
         "broken_bond_energy": broken_energy,
-        "steps": spec.steps,
+        "control": match spec.control { Control::Steps => "steps", Control::Events => "events" },
+        "steps": match spec.control { Control::Steps => Some(spec.steps), Control::Events => None },
+        "events": match spec.control { Control::Steps => None, Control::Events => Some(crack.order.len()) },
         "first_step": first,
         "policy": match spec.policy { BreakPolicy::MostOverloaded => "most_overloaded", BreakPolicy::All => "all" },
         "stencils": match spec.stencils { StencilUpdate::Crack => "crack", StencilUpdate::Delete => "delete" },
@@ -441,16 +605,14 @@ pub(crate) fn run(
         "peak_reaction": peak,
         "displacement_at_peak": load_rows.get(peak_i).map(|r| r.1),
         "final_reaction": load_rows.last().map(|r| r.2),
-        "stages": stages.iter().map(|(p, bonds)| {
-            let at = stage_at.iter().find(|s| s.0 == *p).map(|s| s.1).unwrap_or(0);
-            serde_json::json!({"percent": p, "step": at, "broken_bonds": bonds.len()})
-        }).collect::<Vec<_>>(),
+        "final_displacement": load_rows.last().map(|r| r.1),
+        "stages": stage_rows,
         "solves": costs.solves,
         "resolves": resolves,
         "iterations_total": costs.iterations,
         "pc_builds": costs.pc_builds,
         "full_reassembly": spec.full_reassembly,
-        "seconds_initial_assembly": t_assembly,
+        "seconds_initial_assembly": engine.t_assembly,
         "seconds_per_step": costs.t_steps / steps_run.max(1) as f64,
         "seconds_per_solve": costs.t_solve / costs.solves.max(1) as f64,
         "seconds_per_system_copy": costs.t_system / costs.solves.max(1) as f64,
@@ -470,6 +632,207 @@ pub(crate) fn run(
         setup.out_dir.display()
     );
     Ok(())
+}
+
+/// "step" or "event".
+fn control_unit(c: Control) -> &'static str {
+    match c {
+        Control::Steps => "step",
+        Control::Events => "event",
+    }
+}
+
+/// Equal load steps: at each, solve, break what the criterion says and
+/// solve the same step again until nothing breaks. Returns the last
+/// displacement and the last step.
+#[allow(clippy::too_many_arguments)]
+fn step_loop(
+    world: &mpi::topology::SimpleCommunicator,
+    setup: &mut Setup,
+    staged: &mut Staged,
+    spec: &FractureSpec,
+    crack: &mut Crack,
+    engine: &mut Engine,
+    history: &mut History,
+    fp: &str,
+) -> Result<(Vec<[f64; 2]>, usize)> {
+    let frame_every = spec.steps.div_ceil(MAX_FRAMES).max(1);
+    let stage_at = stage_steps(spec.steps);
+    let progress = Progress::new(setup.rank == 0, spec.steps);
+    let mut u = vec![[0.0; 2]; setup.lattice.points.len()];
+    let first = history.first;
+    for step in first..=spec.steps {
+        let lambda = step as f64 / spec.steps as f64;
+        if step > first {
+            engine.x.scale(step as f64 / (step - 1) as f64)?;
+        }
+        loop {
+            u = engine.solve(setup, crack, lambda, spec.pc_reuse)?;
+            let un = crack.normal_deformations(&setup.lattice, &u);
+            let chosen = crack.select(&un, spec.policy);
+            if chosen.is_empty() {
+                break;
+            }
+            engine.break_bonds(setup, crack, spec, &chosen, &u, step, "step")?;
+        }
+        let (top, react) = engine.reaction(setup, &u)?;
+        history.load_rows.push((step, top, react, crack.n_broken()));
+        for &(pct, at) in &stage_at {
+            if at == step {
+                history
+                    .stages
+                    .push((pct, crack.order.iter().map(|&(_, b)| b).collect()));
+            }
+        }
+        let frame = step % frame_every == 0 || step == spec.steps;
+        let checkpoint = spec.checkpoint_every > 0 && step % spec.checkpoint_every == 0;
+        write_step_files(
+            world, staged, setup, crack, &u, history, fp, step, frame, checkpoint,
+        )?;
+        progress.update(step, crack.n_broken());
+    }
+    progress.finish();
+    Ok((u, spec.steps))
+}
+
+/// Event by event (sequentially linear analysis): solve at the scene's
+/// full load; the bond with the smallest ratio of limit to normal
+/// deformation sets the load factor at which it, and nothing else, reaches
+/// its limit; record the load point there, break it, and go on with the
+/// damaged lattice. A factor above 1 (the next break needs more than the
+/// scene's load) ends the run, with a last point at the full load. Each
+/// event gives two load.csv rows at its displacement: the reaction before
+/// and after the break (the saw tooth), so that the work done along the
+/// path less the energy stored is what the breaks released. The solution
+/// is linear in the load between breaks, so one solve per event serves:
+/// everything is solved at the full load and scaled. Held dofs of floating
+/// fragments are held in that unit field (they carry no load).
+#[allow(clippy::too_many_arguments)]
+fn event_loop(
+    world: &mpi::topology::SimpleCommunicator,
+    setup: &mut Setup,
+    staged: &mut Staged,
+    spec: &FractureSpec,
+    crack: &mut Crack,
+    engine: &mut Engine,
+    history: &mut History,
+    fp: &str,
+) -> Result<(Vec<[f64; 2]>, usize)> {
+    let most = setup.lattice.bonds.len();
+    let progress = EventProgress::new(setup.rank == 0);
+    let mut frames = FrameThinning::new();
+    let mut event = history.first;
+    let mut pending: Option<f64> = None;
+    // After a restart, the last event's point after its break is still to
+    // come (a checkpoint is written right after the break): its load
+    // factor is that of the event's row.
+    let mut resumed = history.first > 1 && history.load_rows.last().is_some();
+    loop {
+        let u1 = engine.solve(setup, crack, 1.0, spec.pc_reuse)?;
+        let (top1, react1) = engine.reaction(setup, &u1)?;
+        if std::mem::take(&mut resumed) {
+            let r = history.load_rows[history.load_rows.len() - 1];
+            pending = Some(if top1 != 0.0 { r.1 / top1 } else { 1.0 });
+        }
+        if let Some(l) = pending.take() {
+            // The same displacement just after the last break.
+            history
+                .load_rows
+                .push((event - 1, l * top1, l * react1, crack.n_broken()));
+        }
+        let un = crack.normal_deformations(&setup.lattice, &u1);
+        let next = crack.critical(&un).filter(|&(_, l)| l <= 1.0);
+        let Some((bond, l)) = next.filter(|_| event <= most) else {
+            // Nothing breaks up to the full load: the last point is there.
+            history.load_rows.push((event, top1, react1, crack.n_broken()));
+            let done = event - 1;
+            if done > 0 {
+                write_step_files(world, staged, setup, crack, &u1, history, fp, done, true, false)?;
+            }
+            progress.finish(done, crack.n_broken());
+            return Ok((u1, done));
+        };
+        history
+            .load_rows
+            .push((event, l * top1, l * react1, crack.n_broken()));
+        engine.break_bonds(setup, crack, spec, &[bond], &u1, event, "event")?;
+        pending = Some(l);
+        let u: Vec<[f64; 2]> = u1.iter().map(|v| [l * v[0], l * v[1]]).collect();
+        let frame = frames.take(event);
+        let checkpoint = spec.checkpoint_every > 0 && event.is_multiple_of(spec.checkpoint_every);
+        write_step_files(
+            world, staged, setup, crack, &u, history, fp, event, frame, checkpoint,
+        )?;
+        progress.update(event, crack.n_broken(), l);
+        event += 1;
+    }
+}
+
+/// Which events get a ParaView frame: every 5th at first, the interval
+/// doubling each time 25 frames have been written at it, so that a run of
+/// any length writes a few dozen frames, spread over the run.
+struct FrameThinning {
+    every: usize,
+    written_at_this: usize,
+}
+
+impl FrameThinning {
+    fn new() -> FrameThinning {
+        FrameThinning {
+            every: 5,
+            written_at_this: 0,
+        }
+    }
+    fn take(&mut self, event: usize) -> bool {
+        if !event.is_multiple_of(self.every) {
+            return false;
+        }
+        self.written_at_this += 1;
+        if self.written_at_this >= 25 {
+            self.every *= 2;
+            self.written_at_this = 0;
+        }
+        true
+    }
+}
+
+/// Progress over the events on rank 0's stderr: redrawn in place on a
+/// terminal, a line every 50 events otherwise.
+struct EventProgress {
+    on: bool,
+    tty: bool,
+}
+
+impl EventProgress {
+    fn new(on: bool) -> EventProgress {
+        EventProgress {
+            on,
+            tty: std::io::stderr().is_terminal(),
+        }
+    }
+    fn update(&self, event: usize, broken: usize, load: f64) {
+        if !self.on {
+            return;
+        }
+        let line = format!(
+            "event {event}: load {:.1} % of the scene's, broken bonds {broken}",
+            100.0 * load
+        );
+        if self.tty {
+            eprint!("\r{line}   ");
+        } else if event.is_multiple_of(50) {
+            eprintln!("{line}");
+        }
+    }
+    fn finish(&self, events: usize, broken: usize) {
+        if !self.on {
+            return;
+        }
+        if self.tty {
+            eprintln!();
+        }
+        eprintln!("{events} events, broken bonds {broken}: nothing more breaks up to the scene's full load");
+    }
 }
 
 /// Subtracts the old and adds the new contribution of every changed bond
@@ -549,9 +912,14 @@ fn write_results(
     u: &[[f64; 2]],
     load_rows: &[(usize, f64, f64, usize)],
     stages: &[(u32, Vec<u32>)],
+    done: usize,
 ) -> Result<()> {
     staged.write("load.csv", |w| {
-        writeln!(w, "step,top_displacement,reaction_force,broken_bonds")?;
+        writeln!(
+            w,
+            "{},top_displacement,reaction_force,broken_bonds",
+            control_unit(spec.control)
+        )?;
         for r in load_rows {
             writeln!(w, "{},{},{},{}", r.0, r.1, r.2, r.3)?;
         }
@@ -584,18 +952,26 @@ fn write_results(
                 )
             })
             .collect();
-        let title = format!("{pct}% OF FINAL DISPLACEMENT: {} BROKEN BONDS", bonds.len());
+        let title = match spec.control {
+            Control::Steps => format!("{pct}% OF FINAL DISPLACEMENT: {} BROKEN BONDS", bonds.len()),
+            Control::Events => format!("{pct}% OF THE BREAKS: {} BROKEN BONDS", bonds.len()),
+        };
         staged.write(&format!("crack_{pct:03}.png"), |w| {
             crack_picture(w, &title, &l.points, &segs)
         })?;
     }
     // The ParaView series lists every frame written (by this run or, after
     // a restart, by the run that was stopped).
+    // Time: the load fraction of a step, the number of an event.
     let mut frames: Vec<(f64, String)> = Vec::new();
-    for step in 1..=spec.steps {
-        let name = frame_name(step);
+    for i in 1..=done {
+        let name = frame_name(spec.control, i);
         if staged.work_dir().join(&name).is_file() {
-            frames.push((step as f64 / spec.steps as f64, name));
+            let time = match spec.control {
+                Control::Steps => i as f64 / spec.steps as f64,
+                Control::Events => i as f64,
+            };
+            frames.push((time, name));
         }
     }
     staged.write("fracture.pvd", |w| write_pvd(w, &frames))?;
@@ -640,7 +1016,8 @@ impl Progress {
     }
 }
 
-/// The ParaView frame of load step `step`, relative to the result directory.
-fn frame_name(step: usize) -> String {
-    format!("frames/step_{step:06}.vtu")
+/// The ParaView frame of load step (or event) `i`, relative to the
+/// result directory.
+fn frame_name(control: Control, i: usize) -> String {
+    format!("frames/{}_{i:06}.vtu", control_unit(control))
 }

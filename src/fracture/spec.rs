@@ -11,6 +11,21 @@ pub enum BreakPolicy {
     All,
 }
 
+/// How the load is applied.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Control {
+    /// Equal displacement steps from 0 to the scene's values; at each step
+    /// the overloaded bonds break (one or all at a time) until none is.
+    Steps,
+    /// Event by event (sequentially linear): the load is scaled so that
+    /// exactly one bond, the most critical, reaches its limit; it breaks,
+    /// and the next event's load follows from the damaged lattice (lower
+    /// where the crack runs unstably: the load path snaps back, and each
+    /// break dissipates what it releases at criticality). Ends when the
+    /// next break would need more than the scene's full load.
+    Events,
+}
+
 /// What a broken bond does to its neighbours' strain stencils.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum StencilUpdate {
@@ -52,7 +67,10 @@ pub struct FractureSpec {
     /// measured toughness is sqrt(G_f E') (`fracture.calibrate`,
     /// `-fracture_calibrate`; default on).
     pub calibrate: bool,
-    /// Number of equal load steps from 0 to the full prescribed values.
+    /// How the load is applied.
+    pub control: Control,
+    /// Number of equal load steps from 0 to the full prescribed values
+    /// (steps control).
     pub steps: usize,
     /// Breaking policy.
     pub policy: BreakPolicy,

@@ -60,6 +60,8 @@ pub(super) struct RawFracture {
     #[serde(default)]
     pub(super) policy: Option<String>,
     #[serde(default)]
+    pub(super) control: Option<String>,
+    #[serde(default)]
     pub(super) stencils: Option<String>,
     #[serde(default)]
     pub(super) weibull_modulus: Option<f64>,

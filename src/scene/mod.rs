@@ -9,7 +9,7 @@ use crate::lattice::Structure;
 use crate::physics::Plane;
 
 pub use crate::bc::{BoundaryCondition, Profile, Selector};
-pub use crate::fracture::spec::{BreakPolicy, Criterion, FractureSpec, StencilUpdate, Weibull};
+pub use crate::fracture::spec::{BreakPolicy, Control, Criterion, FractureSpec, StencilUpdate, Weibull};
 pub use crate::physics::Model;
 use std::path::{Path, PathBuf};
 
@@ -122,6 +122,8 @@ pub struct FractureOverrides {
     pub steps: Option<i64>,
     /// `-fracture_policy`.
     pub policy: Option<String>,
+    /// `-fracture_control`.
+    pub control: Option<String>,
     /// `-fracture_stencils`.
     pub stencils: Option<String>,
     /// `-weibull_modulus`.

@@ -553,6 +553,33 @@ fn fracture_spec(
             ))
         }
     };
+    let control = match ov
+        .control
+        .clone()
+        .or(rf.control.clone())
+        .as_deref()
+        // Events for the fracture energy (each break at criticality
+        // releases what it dissipates); the paper's criterion keeps the
+        // paper's load steps.
+        .unwrap_or(match criterion {
+            Criterion::Energy(_) => "events",
+            Criterion::Stretch(_) => "steps",
+        }) {
+        "steps" => Control::Steps,
+        "events" => Control::Events,
+        o => {
+            return Err(bad(
+                "fracture.control",
+                format!("'{o}' is not one of steps, events"),
+            ))
+        }
+    };
+    if control == Control::Events && policy == BreakPolicy::All {
+        return Err(bad(
+            "fracture.policy",
+            "'all' breaks every overloaded bond of a load step; with control = events one bond breaks per event: use most_overloaded or control = steps".into(),
+        ));
+    }
     let stencils = match ov
         .stencils
         .clone()
@@ -614,6 +641,7 @@ fn fracture_spec(
     Ok(FractureSpec {
         criterion,
         calibrate: ov.calibrate.or(rf.calibrate).unwrap_or(true),
+        control,
         steps: steps as usize,
         policy,
         stencils,

@@ -214,3 +214,55 @@ pub fn read_binary_vtu(path: &Path) -> VtuPiece {
         arrays,
     }
 }
+
+/// Starts the program on 1 rank with `args` writing to `out`, waits until
+/// its checkpoint (in `out`.partial, where a running job writes) records a
+/// step (or event) of at least `min_step`, kills it there and returns that
+/// step. Fails if the run ends first or no checkpoint appears in `secs`.
+pub fn kill_after_checkpoint(args: &[&str], out: &Path, min_step: u64, secs: u64) -> u64 {
+    let mut child = Command::new(BIN)
+        .args(args)
+        .args(["-out", out.to_str().unwrap()])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let cp = Path::new(&format!("{}.partial", out.display())).join("checkpoint.json");
+    let t0 = std::time::Instant::now();
+    let killed_at = loop {
+        // A checkpoint being replaced may be read half-written: try again.
+        if let Ok(v) = std::fs::read_to_string(&cp)
+            .map_err(|_| ())
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).map_err(|_| ()))
+        {
+            let step = v["step"].as_u64().unwrap();
+            if step >= min_step {
+                child.kill().unwrap();
+                break step;
+            }
+        }
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the run finished before it could be killed"
+        );
+        assert!(t0.elapsed().as_secs() < secs, "no checkpoint appeared");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    };
+    let _ = child.wait();
+    assert!(
+        !out.join("summary.json").exists(),
+        "a killed run leaves no result"
+    );
+    killed_at
+}
+
+/// summary.json's fracture.broken_order: (step or event, bond).
+pub fn broken_order(dir: &Path) -> Vec<(u64, u64)> {
+    summary(dir)["fracture"]["broken_order"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| (p[0].as_u64().unwrap(), p[1].as_u64().unwrap()))
+        .collect()
+}

@@ -1,0 +1,250 @@
+//! Event-by-event load control (`-fracture_control events`, the default
+//! with `-fracture_energy`): the load is scaled so that exactly one bond
+//! reaches its limit, it breaks, and the next event follows from the
+//! damaged lattice (sequentially linear analysis).
+//!
+//! What is checked, each from the run's own rows (load.csv) against the
+//! property the method must have, not against its own summary alone:
+//! - between two events the lattice is linear: an event's reaction over
+//!   its displacement is the secant of the previous event's state after
+//!   its break (to 1e-6, the solver's relative tolerance is 1e-8);
+//! - each event is two rows at one displacement, the reaction not higher
+//!   after the break; the dissipated energy in summary.json is the sum of
+//!   the saw tooth's triangles, u (F_before - F_after) / 2 (to 1e-9);
+//! - the first break of a load-stepped run happens in the step where the
+//!   event run's first event lies (the two controls agree on when the
+//!   first bond reaches its limit);
+//! - the same breaks, in the same order, on 1 and 3 ranks; a killed run
+//!   continued with -restart ends as an uninterrupted one.
+mod common;
+use common::*;
+use std::path::Path;
+
+fn load(dir: &Path, unit: &str) -> Vec<Vec<f64>> {
+    let (h, rows) = read_csv(&dir.join("load.csv"));
+    assert_eq!(h, [unit, "top_displacement", "reaction_force", "broken_bonds"]);
+    rows
+}
+
+/// G_f and E not those of the scene or the study.
+const MATERIAL: [&str; 4] = ["-fracture_energy", "0.003", "-E", "1500"];
+
+#[test]
+fn events_trace_a_saw_tooth_whose_area_is_the_dissipated_energy() {
+    let d = out_dir("events_saw_tooth");
+    let mut args = vec!["-case", "notched_tension", "-out", d.to_str().unwrap()];
+    args.extend(MATERIAL);
+    run_ok(2, &args);
+    let rows = load(&d, "event");
+    let s = summary(&d);
+    let f = &s["fracture"];
+    assert_eq!(f["control"], "events");
+    let events = f["events"].as_u64().unwrap() as usize;
+    assert!(events > 20, "the crack must grow: {events} events");
+    // Two rows per event and a last one at the full load.
+    assert_eq!(rows.len(), 2 * events + 1);
+    let mut dissipated = 0.0;
+    for e in 0..events {
+        let (before, after) = (&rows[2 * e], &rows[2 * e + 1]);
+        assert_eq!(before[0] as usize, e + 1);
+        assert_eq!(after[0] as usize, e + 1);
+        assert_eq!(after[3], before[3] + 1.0, "one break per event");
+        // The load part's mean displacement (its particles' y is
+        // prescribed; the scaled solves agree to round-off).
+        assert!(
+            (before[1] - after[1]).abs() <= 1e-9 * before[1].abs(),
+            "{} vs {}",
+            before[1],
+            after[1]
+        );
+        assert!(
+            after[2] <= before[2] * (1.0 + 1e-9),
+            "event {}: the reaction rose across a break",
+            e + 1
+        );
+        dissipated += 0.5 * before[1] * (before[2] - after[2]);
+        if e > 0 {
+            // Linear between events: same secant as the last state.
+            let prev = &rows[2 * e - 1];
+            let (k0, k1) = (prev[2] / prev[1], before[2] / before[1]);
+            assert!(
+                (k1 / k0 - 1.0).abs() < 1e-6,
+                "event {}: secant {k1} after {k0}",
+                e + 1
+            );
+        }
+    }
+    let last = rows.last().unwrap();
+    assert!(
+        (last[1] - 0.01).abs() < 1e-9,
+        "ends at the full load: {}",
+        last[1]
+    );
+    let peak = f["peak_reaction"].as_f64().unwrap();
+    assert!(
+        last[2].abs() < 0.01 * peak,
+        "not cracked through: {} vs {peak}",
+        last[2]
+    );
+    let reported = f["dissipated_energy"].as_f64().unwrap();
+    assert!(
+        (reported / dissipated - 1.0).abs() < 1e-9,
+        "summary {reported} vs the saw tooth {dissipated}"
+    );
+    // The snap-back is traced: some event needs less load than the one
+    // before it.
+    assert!(
+        (1..events).any(|e| rows[2 * e][1] < rows[2 * e - 2][1]),
+        "the load path never snaps back"
+    );
+    for name in ["crack_050.png", "fracture.pvd", "result.vtu", "particles.csv"] {
+        assert!(d.join(name).is_file(), "{name} missing");
+    }
+    let pvd = std::fs::read_to_string(d.join("fracture.pvd")).unwrap();
+    assert!(pvd.contains("frames/event_"), "{pvd}");
+}
+
+/// The bar of tests/fracture.rs (paper criterion): the stepped run's first
+/// break happens in the step that holds the event run's first event.
+#[test]
+fn first_event_lies_in_the_step_of_the_first_break() {
+    let ds = out_dir("events_bar_steps");
+    run_ok(
+        1,
+        &[
+            "-case",
+            "tests/scenes/bar_fracture.toml",
+            "-out",
+            ds.to_str().unwrap(),
+        ],
+    );
+    let de = out_dir("events_bar_events");
+    run_ok(
+        1,
+        &[
+            "-case",
+            "tests/scenes/bar_fracture.toml",
+            "-fracture_control",
+            "events",
+            "-fracture_policy",
+            "most_overloaded",
+            "-out",
+            de.to_str().unwrap(),
+        ],
+    );
+    let steps = load(&ds, "step");
+    let events = load(&de, "event");
+    let k = steps.iter().position(|r| r[3] > 0.0).expect("the bar must break");
+    let u_event = events[0][1];
+    let lower = if k == 0 { 0.0 } else { steps[k - 1][1] };
+    assert!(
+        u_event > lower && u_event <= steps[k][1] * (1.0 + 1e-9),
+        "first event at {u_event}, first break in the step ({lower}, {}]",
+        steps[k][1]
+    );
+}
+
+#[test]
+fn events_same_on_one_and_three_ranks() {
+    let mut args: Vec<&str> = MATERIAL.to_vec();
+    args.extend(["-structure", "a"]);
+    let d1 = run_case(1, "events_np1", "notched_tension", &args);
+    let d3 = run_case(3, "events_np3", "notched_tension", &args);
+    let (a, b) = (broken_order(&d1), broken_order(&d3));
+    assert!(a.len() > 20, "the crack must grow: {} bonds", a.len());
+    assert_eq!(a, b);
+    let p = |d: &Path| summary(d)["fracture"]["peak_reaction"].as_f64().unwrap();
+    assert!((p(&d1) / p(&d3) - 1.0).abs() < 1e-6, "{} vs {}", p(&d1), p(&d3));
+}
+
+/// Killed after a checkpoint and continued: the same rows and breaks.
+#[test]
+fn killed_event_run_restarts_to_the_same_result() {
+    let base: Vec<&str> = [
+        "-case",
+        "notched_tension",
+        "-h",
+        "0.01",
+        "-checkpoint_every",
+        "10",
+    ]
+    .into_iter()
+    .chain(MATERIAL)
+    .collect();
+    let full = out_dir("events_restart_full");
+    let mut args = base.clone();
+    args.extend(["-out", full.to_str().unwrap()]);
+    run_ok(1, &args);
+    let part = out_dir("events_restart_part");
+    let killed_at = kill_after_checkpoint(&base, &part, 20, 300);
+    let mut args = base.clone();
+    args.extend(["-restart", part.to_str().unwrap()]);
+    run_ok(1, &args);
+    let (a, b) = (load(&full, "event"), load(&part, "event"));
+    assert_eq!(a.len(), b.len());
+    // Displacements and reactions to 1e-6 of their largest (the last
+    // reaction is zero to solver tolerance).
+    let scale = |i: usize| a.iter().map(|r| r[i].abs()).fold(0.0, f64::max);
+    for (x, y) in a.iter().zip(&b) {
+        assert_eq!((x[0], x[3]), (y[0], y[3]), "event and broken count");
+        for i in [1, 2] {
+            assert!(
+                (x[i] - y[i]).abs() <= 1e-6 * scale(i),
+                "event {}: column {i}: {} vs {}",
+                x[0],
+                x[i],
+                y[i]
+            );
+        }
+    }
+    assert_eq!(broken_order(&full), broken_order(&part));
+    let f = &summary(&part)["fracture"];
+    assert_eq!(f["first_step"].as_u64().unwrap(), killed_at + 1);
+    let e = |d: &Path| summary(d)["fracture"]["dissipated_energy"].as_f64().unwrap();
+    assert!((e(&full) / e(&part) - 1.0).abs() < 1e-6);
+}
+
+/// A control that is not one, and 'all' with events, are refused naming
+/// the option and the key, before anything is written.
+#[test]
+fn bad_controls_are_refused() {
+    let d = out_dir("events_bad");
+    let o = run(
+        1,
+        &[
+            "-case",
+            "notched_tension",
+            "-fracture_control",
+            "arc_length",
+            "-out",
+            d.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("fracture.control") && stderr(&o).contains("arc_length"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!d.exists());
+    let o = run(
+        1,
+        &[
+            "-case",
+            "notched_tension",
+            "-fracture_energy",
+            "0.002",
+            "-fracture_policy",
+            "all",
+            "-out",
+            d.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("fracture.policy") && stderr(&o).contains("events"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!d.exists());
+}
