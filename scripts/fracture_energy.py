@@ -37,8 +37,12 @@ def run(tag, args):
     out = os.path.join(OUT, tag)
     if REUSE and os.path.isfile(os.path.join(out, "summary.json")):
         s = json.load(open(os.path.join(out, "summary.json")))
-        s["_wall"] = s.get("_wall", s["wall_seconds"]["total"])
-        return s
+        # Only a run of the same load control: the default changed once.
+        want = "steps" if ("-fracture_control" in args and args[args.index("-fracture_control") + 1] == "steps") \
+            or "-fracture_energy" not in args else "events"
+        if "fracture" not in s or s["fracture"].get("control", "steps") == want:
+            s["_wall"] = s.get("_wall", s["wall_seconds"]["total"])
+            return s
     cmd = [LAUNCH, str(NP), BIN] + args + ["-out", out]
     t = time.time()
     p = subprocess.run(cmd, env=ENV, capture_output=True, text=True)

@@ -256,6 +256,21 @@ if ratios and fine:
            f"DLSM error is {100*min(q[3] for q in fine):.2f}-{100*max(q[3] for q in fine):.2f} % for h <= 1."]
 md += ["Orders are left out where an error is within 5x of the reference's own estimated error.", ""]
 
+# ---------------------------------------- beam, every structure (default)
+print("beam structures")
+ref = refs[("beam_bending", 0.2)]["file"]
+bhs = [2, 1] if MODE == "quick" else [4, 2, 1, 0.5]
+md += ["## Clamped beam, every structure, default springs", "",
+       "Err against the P2 reference (nu = 0.2) of the default springs (local, calibrated) on each structure,",
+       "seed 1, and of the paper's springs beside them.", "",
+       "| structure | springs | " + " | ".join("h = %g" % h for h in bhs) + " |", "| --- | --- | " + " | ".join("---" for _ in bhs) + " |"]
+for st in "abcd":
+    for name, extra in [("default", []), ("paper", PAPER)]:
+        es = [err(run(f"beam_{name}_{st}_{h}", ["-case", "beam_bending", "-h", str(h), "-structure", st, "-reference", ref] + extra))
+              for h in bhs]
+        md.append(f"| {st} | {name} | " + " | ".join(fmt(e) for e in es) + " |")
+md.append("")
+
 # ------------------------------------------------------- cantilever (exact)
 print("cantilever")
 D = 12.0

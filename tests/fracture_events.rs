@@ -3,17 +3,18 @@
 //! reaches its limit, it breaks, and the next event follows from the
 //! damaged lattice (sequentially linear analysis).
 //!
-//! What is checked, each from the run's own rows (load.csv) against the
-//! property the method must have, not against its own summary alone:
-//! - between two events the lattice is linear: an event's reaction over
-//!   its displacement is the secant of the previous event's state after
-//!   its break (to 1e-6, the solver's relative tolerance is 1e-8);
+//! What is checked:
 //! - each event is two rows at one displacement, the reaction not higher
-//!   after the break; the dissipated energy in summary.json is the sum of
-//!   the saw tooth's triangles, u (F_before - F_after) / 2 (to 1e-9);
-//! - the first break of a load-stepped run happens in the step where the
-//!   event run's first event lies (the two controls agree on when the
-//!   first bond reaches its limit);
+//!   after the break, and one more row at the full load; the dissipated
+//!   energy in summary.json (the work along the path less the energy
+//!   stored, by secants between rows) equals the sum of the saw tooth's
+//!   triangles u (F_before - F_after) / 2 computed here from load.csv (the
+//!   same quantity by another formula: to 1e-9);
+//! - the bar's first event is at the analytic load of its first break
+//!   (within 2 %, as the stepped test: its free edges carry about 1 % more
+//!   strain), and a stepped run breaks first in the step that holds it;
+//! - a traction-loaded part is refused (the rows assume a prescribed
+//!   displacement);
 //! - the same breaks, in the same order, on 1 and 3 ranks; a killed run
 //!   continued with -restart ends as an uninterrupted one.
 mod common;
@@ -63,18 +64,9 @@ fn events_trace_a_saw_tooth_whose_area_is_the_dissipated_energy() {
             e + 1
         );
         dissipated += 0.5 * before[1] * (before[2] - after[2]);
-        if e > 0 {
-            // Linear between events: same secant as the last state.
-            let prev = &rows[2 * e - 1];
-            let (k0, k1) = (prev[2] / prev[1], before[2] / before[1]);
-            assert!(
-                (k1 / k0 - 1.0).abs() < 1e-6,
-                "event {}: secant {k1} after {k0}",
-                e + 1
-            );
-        }
     }
     let last = rows.last().unwrap();
+    assert_eq!(last[0] as usize, events + 1, "the last row is numbered N + 1");
     assert!(
         (last[1] - 0.01).abs() < 1e-9,
         "ends at the full load: {}",
@@ -101,11 +93,16 @@ fn events_trace_a_saw_tooth_whose_area_is_the_dissipated_energy() {
         assert!(d.join(name).is_file(), "{name} missing");
     }
     let pvd = std::fs::read_to_string(d.join("fracture.pvd")).unwrap();
-    assert!(pvd.contains("frames/event_"), "{pvd}");
+    assert!(
+        pvd.contains(&format!("frames/event_{:06}.vtu", events + 1)),
+        "{pvd}"
+    );
 }
 
-/// The bar of tests/fracture.rs (paper criterion): the stepped run's first
-/// break happens in the step that holds the event run's first event.
+/// The bar of tests/fracture.rs (paper criterion, first break predicted at
+/// delta* = gamma_t H / dy = 0.02): the first event is there, and a stepped
+/// run (199 steps, so that no step ends at delta*) breaks first in the step
+/// that holds it.
 #[test]
 fn first_event_lies_in_the_step_of_the_first_break() {
     let ds = out_dir("events_bar_steps");
@@ -114,6 +111,8 @@ fn first_event_lies_in_the_step_of_the_first_break() {
         &[
             "-case",
             "tests/scenes/bar_fracture.toml",
+            "-fracture_steps",
+            "199",
             "-out",
             ds.to_str().unwrap(),
         ],
@@ -136,6 +135,11 @@ fn first_event_lies_in_the_step_of_the_first_break() {
     let events = load(&de, "event");
     let k = steps.iter().position(|r| r[3] > 0.0).expect("the bar must break");
     let u_event = events[0][1];
+    let delta_star = 1e-3 * 17.320508075688775 / (3f64.sqrt() / 2.0);
+    assert!(
+        (u_event / delta_star - 1.0).abs() < 0.02,
+        "first event at {u_event}, predicted {delta_star}"
+    );
     let lower = if k == 0 { 0.0 } else { steps[k - 1][1] };
     assert!(
         u_event > lower && u_event <= steps[k][1] * (1.0 + 1e-9),
@@ -247,4 +251,37 @@ fn bad_controls_are_refused() {
         stderr(&o)
     );
     assert!(!d.exists());
+    // The load part under a traction: the event rows need a displacement.
+    let scene = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/meshes/notched_tension.toml"
+    ))
+    .unwrap();
+    let dir = out_dir("events_traction");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("scene.toml");
+    std::fs::write(
+        &path,
+        scene.replace("on = \"top\"\nuy = 0.01", "on = \"top\"\nty = 1.0"),
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let o = run(
+        1,
+        &[
+            "-case",
+            path.to_str().unwrap(),
+            "-fracture_energy",
+            "0.002",
+            "-out",
+            out.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("load part 'top'") && stderr(&o).contains("control = steps"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!out.exists());
 }

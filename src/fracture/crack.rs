@@ -165,11 +165,17 @@ impl Crack {
     /// The most critical intact bond under normal deformations `u_n` and
     /// the factor on them at which it reaches its limit: the smallest
     /// strength / u_n over the bonds in tension (ties: the lowest bond id).
-    /// None if no intact bond is stretched.
-    pub fn critical(&self, u_n: &[f64]) -> Option<(usize, f64)> {
+    /// Bonds with both ends held (inside a fragment taken out of the solve)
+    /// carry no load and are left out: their deformation is frozen, not
+    /// proportional to the load. None if no other intact bond is stretched.
+    pub fn critical(&self, lattice: &Lattice, u_n: &[f64]) -> Option<(usize, f64)> {
         let mut best: Option<(usize, f64)> = None;
         for (b, &d) in u_n.iter().enumerate() {
             if self.broken[b] || !(d > 0.0) {
+                continue;
+            }
+            let bond = &lattice.bonds[b];
+            if self.is_held(bond.i) && self.is_held(bond.j) {
                 continue;
             }
             let f = self.strength[b] / d;
@@ -691,6 +697,19 @@ impl Checkpoint {
             if s < last || repeats > rows_per_step {
                 return Err(field("load", k, format!("step {s} does not follow step {last}")));
             }
+            // Events: every event but the last has its two rows (before
+            // and after its break); the checkpoint is written after the
+            // last event's break, before its second row.
+            if rows_per_step == 2 && s != last && last != 0 && repeats == 1 && k >= 1 {
+                let before = self.load[..k].iter().filter(|r| r.0 == last).count();
+                if before != 2 {
+                    return Err(field(
+                        "load",
+                        k,
+                        format!("event {last} has {before} rows (each event before the last has two)"),
+                    ));
+                }
+            }
             last = s;
             if !(top.is_finite() && react.is_finite()) {
                 return Err(field(
@@ -704,6 +723,35 @@ impl Checkpoint {
                     "load",
                     k,
                     format!("{n} broken bonds is more than the lattice has ({nb})"),
+                ));
+            }
+        }
+        if rows_per_step == 2 {
+            // One break per event, numbered 1, 2, ..., the last the
+            // checkpoint's, whose one row (before its break) is the last.
+            if let Some(k) = self.order.iter().enumerate().position(|(k, o)| o.0 != k + 1) {
+                return Err(field(
+                    "order",
+                    k,
+                    format!(
+                        "event {} where event {} breaks (one bond per event)",
+                        self.order[k].0,
+                        k + 1
+                    ),
+                ));
+            }
+            if self.order.len() != self.step {
+                return Err(format!(
+                    "checkpoint field `order`: {} breaks for {} events",
+                    self.order.len(),
+                    self.step
+                ));
+            }
+            let last_rows = self.load.iter().filter(|r| r.0 == self.step).count();
+            if self.load.last().map(|r| r.0) != Some(self.step) || last_rows != 1 {
+                return Err(format!(
+                    "checkpoint field `load`: the last event ({}) must end it with one row (before its break), found {last_rows}",
+                    self.step
                 ));
             }
         }

@@ -1,8 +1,13 @@
-//! The fracture runner: ramp the prescribed loads in equal steps; at each
-//! step solve, break what the criterion says, update the matrix in place,
-//! take floating fragments out, and solve the same step again until no bond
-//! breaks. Then record the step (load.csv), and now and then a frame, a
-//! stage picture and a checkpoint.
+//! The fracture runner, under one of two load controls.
+//! - Steps: ramp the prescribed loads in equal steps; at each step solve,
+//!   break what the criterion says, update the matrix in place, take
+//!   floating fragments out, and solve the same step again until no bond
+//!   breaks. Then record the step (load.csv), and now and then a frame, a
+//!   stage picture and a checkpoint.
+//! - Events (sequentially linear): solve at the full load, scale it so
+//!   that the most critical bond just reaches its limit, record that point,
+//!   break the bond, and go on with the damaged lattice; the load path may
+//!   snap back. Ends when the next break needs more than the full load.
 
 use super::crack::{Change, Checkpoint, Crack, EventKind};
 use crate::assembly::{self, add_kernel};
@@ -21,8 +26,9 @@ use std::path::Path;
 use std::time::Instant;
 
 /// Checkpoint format version.
-const CHECKPOINT_VERSION: u32 = 3;
-/// Loading stages (percent of the final displacement) with crack pictures.
+const CHECKPOINT_VERSION: u32 = 4;
+/// Loading stages with crack pictures: percent of the final displacement
+/// (steps), of the breaks (events).
 const STAGES: [u32; 4] = [25, 50, 75, 100];
 /// At most this many ParaView frames per run.
 const MAX_FRAMES: usize = 50;
@@ -55,6 +61,10 @@ fn fingerprint(setup: &Setup, spec: &FractureSpec) -> String {
         f.checkpoint_every = 0;
         f.pc_reuse = 0;
         f.full_reassembly = false;
+        if f.control == Control::Events {
+            // Events do not read the step count.
+            f.steps = 0;
+        }
     }
     let mut text = format!("{resolved:?}");
     for name in [
@@ -69,7 +79,7 @@ fn fingerprint(setup: &Setup, spec: &FractureSpec) -> String {
         }
     }
     format!(
-        "case={} model={} particles={} bonds={} E={:e} nu={} plane={} h={} structure={} seed={} criterion={:?} steps={} scene-hash={:016x}",
+        "case={} model={} particles={} bonds={} E={:e} nu={} plane={} h={} structure={} seed={} criterion={:?} control={} steps={} scene-hash={:016x}",
         s.name,
         s.model.name(),
         setup.lattice.points.len(),
@@ -81,7 +91,11 @@ fn fingerprint(setup: &Setup, spec: &FractureSpec) -> String {
         s.structure.name(),
         s.seed,
         spec.criterion,
-        spec.steps,
+        control_unit(spec.control),
+        match spec.control {
+            Control::Steps => spec.steps,
+            Control::Events => 0,
+        },
         {
             let h = fnv1a(FNV1A_START, text.as_bytes());
             match &s.geometry {
@@ -404,6 +418,9 @@ pub(crate) fn run(
         }
         _ => None,
     };
+    if spec.control == Control::Events {
+        displacement_controlled(&setup, &spec)?;
+    }
     // Events are at most one per bond; steps are the scene's.
     let last_index = match spec.control {
         Control::Steps => spec.steps,
@@ -613,7 +630,14 @@ pub(crate) fn run(
         "pc_builds": costs.pc_builds,
         "full_reassembly": spec.full_reassembly,
         "seconds_initial_assembly": engine.t_assembly,
-        "seconds_per_step": costs.t_steps / steps_run.max(1) as f64,
+        "seconds_per_step": match spec.control {
+            Control::Steps => Some(costs.t_steps / steps_run.max(1) as f64),
+            Control::Events => None,
+        },
+        "seconds_per_event": match spec.control {
+            Control::Steps => None,
+            Control::Events => Some(costs.t_steps / steps_run.max(1) as f64),
+        },
         "seconds_per_solve": costs.t_solve / costs.solves.max(1) as f64,
         "seconds_per_system_copy": costs.t_system / costs.solves.max(1) as f64,
         "seconds_per_update": if costs.updates > 0 { costs.t_update / costs.updates as f64 } else { 0.0 },
@@ -631,6 +655,37 @@ pub(crate) fn run(
         files.len(),
         setup.out_dir.display()
     );
+    Ok(())
+}
+
+/// Events need the load part held at a prescribed, non-zero displacement
+/// (y): the two rows of an event are then at one displacement, the load
+/// factor of a row is its displacement over the full one, and the work
+/// less the stored energy is the saw tooth's area. Under a traction the
+/// displacement would change across a break.
+fn displacement_controlled(setup: &Setup, spec: &FractureSpec) -> Result<()> {
+    let part = &setup.lattice.parts[&spec.load_part].nodes;
+    let mut prescribed = vec![None; setup.lattice.points.len()];
+    for c in &setup.loading.constraints {
+        if c.component == 1 {
+            prescribed[c.particle as usize] = Some(c.value);
+        }
+    }
+    let moved = part
+        .iter()
+        .any(|&p| prescribed[p as usize].is_some_and(|v| v != 0.0));
+    let bad = part
+        .iter()
+        .find(|&&p| prescribed[p as usize].is_none())
+        .or(if moved { None } else { part.first() });
+    if let Some(&p) = bad {
+        return Err(Error::Input(format!(
+            "{}: fracture.control = events needs the load part '{}' held at a prescribed, non-zero displacement u_y (particle {p} is {}); use control = steps for loads given as tractions",
+            setup.scene.source.display(),
+            spec.load_part,
+            if prescribed[p as usize].is_none() { "not held in y" } else { "held at 0" }
+        )));
+    }
     Ok(())
 }
 
@@ -721,6 +776,11 @@ fn event_loop(
     let most = setup.lattice.bonds.len();
     let progress = EventProgress::new(setup.rank == 0);
     let mut frames = FrameThinning::new();
+    // After a restart, the frames the stopped run took (so the spacing
+    // goes on as in an uninterrupted run).
+    for e in 1..history.first {
+        frames.take(e);
+    }
     let mut event = history.first;
     let mut pending: Option<f64> = None;
     // After a restart, the last event's point after its break is still to
@@ -741,16 +801,15 @@ fn event_loop(
                 .push((event - 1, l * top1, l * react1, crack.n_broken()));
         }
         let un = crack.normal_deformations(&setup.lattice, &u1);
-        let next = crack.critical(&un).filter(|&(_, l)| l <= 1.0);
+        let next = crack.critical(&setup.lattice, &un).filter(|&(_, l)| l <= 1.0);
         let Some((bond, l)) = next.filter(|_| event <= most) else {
-            // Nothing breaks up to the full load: the last point is there.
+            // Nothing breaks up to the full load: the last point is there,
+            // numbered as the event that does not happen (N + 1 after N
+            // events), and so is the last frame.
             history.load_rows.push((event, top1, react1, crack.n_broken()));
-            let done = event - 1;
-            if done > 0 {
-                write_step_files(world, staged, setup, crack, &u1, history, fp, done, true, false)?;
-            }
-            progress.finish(done, crack.n_broken());
-            return Ok((u1, done));
+            write_step_files(world, staged, setup, crack, &u1, history, fp, event, true, false)?;
+            progress.finish(event - 1, crack.n_broken());
+            return Ok((u1, event - 1));
         };
         history
             .load_rows
@@ -964,7 +1023,12 @@ fn write_results(
     // a restart, by the run that was stopped).
     // Time: the load fraction of a step, the number of an event.
     let mut frames: Vec<(f64, String)> = Vec::new();
-    for i in 1..=done {
+    let listed = match spec.control {
+        Control::Steps => done,
+        // The last frame, at the full load, is numbered N + 1.
+        Control::Events => done + 1,
+    };
+    for i in 1..=listed {
         let name = frame_name(spec.control, i);
         if staged.work_dir().join(&name).is_file() {
             let time = match spec.control {

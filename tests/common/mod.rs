@@ -254,7 +254,12 @@ pub fn kill_after_checkpoint(args: &[&str], out: &Path, min_step: u64, secs: u64
         !out.join("summary.json").exists(),
         "a killed run leaves no result"
     );
-    killed_at
+    // It may have written a later checkpoint between the read and the kill.
+    std::fs::read_to_string(&cp)
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|v| v["step"].as_u64())
+        .unwrap_or(killed_at)
 }
 
 /// summary.json's fracture.broken_order: (step or event, bond).
