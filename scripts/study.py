@@ -250,9 +250,11 @@ for r in fit:
 fine = [r for r in fit if r[1] <= 1 and r[3] is not None]
 if ratios and fine:
     x, r, best = min(ratios, key=lambda t: t[0])
-    md += [f"At equal error the lattice is at best {x:.1f}x slower than FEM P1: fitted DLSM reaches {100*r[3]:.2f} % at h = {r[1]:g} "
+    # One run each on a shared machine: within 10 % is a tie.
+    speed = f"{x:.1f}x slower than" if x > 1.1 else (f"{1 / x:.1f}x faster than" if x < 0.9 else "as fast as (within 10 %)")
+    md += [f"At equal error the lattice is at best {speed} FEM P1: fitted DLSM reaches {100*r[3]:.2f} % at h = {r[1]:g} "
            f"({r[2]} particles, {r[4]:.3f} s), P1 reaches {100*best[3]:.2f} % at h = {best[1]:g} ({best[2]} nodes, {best[4]:.3f} s). "
-           "That is the price of a lattice on an elastic problem (its bonds can break; P1's elements cannot); the fitted",
+           "Where the lattice is slower, that is the price of a lattice on an elastic problem (its bonds can break; P1's elements cannot); the fitted",
            f"DLSM error is {100*min(q[3] for q in fine):.2f}-{100*max(q[3] for q in fine):.2f} % for h <= 1."]
 md += ["Orders are left out where an error is within 5x of the reference's own estimated error.", ""]
 

@@ -38,3 +38,51 @@ fn strong_and_weak_scaling_scripts_run_without_slurm() {
     let ratio = weak[1][1] / weak[0][1];
     assert!((ratio - 2.0).abs() < 0.2, "particles on 2 ranks / on 1: {ratio}");
 }
+
+/// As sbatch runs them: a copy of the script in a spool directory of its
+/// own, run from another directory, stdin not a terminal. Without a way to
+/// find the project it stops at once, naming DLSM_ROOT (exit 2, no CSV);
+/// with SLURM_SUBMIT_DIR (what sbatch sets) or DLSM_ROOT it runs; a run that
+/// fails stops the job with its log named (exit 1), not with an empty CSV.
+#[test]
+fn a_spooled_copy_finds_the_project_or_fails_loudly() {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let tmp = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("spool");
+    let _ = std::fs::remove_dir_all(&tmp);
+    std::fs::create_dir_all(&tmp).unwrap();
+    let copy = tmp.join("slurm_script");
+    std::fs::copy(format!("{root}/scripts/slurm/strong_scaling.sbatch"), &copy).unwrap();
+    let out = tmp.join("out");
+    let run = |env: &[(&str, &str)]| {
+        let mut c = Command::new("bash");
+        c.arg(&copy)
+            .current_dir(&tmp)
+            .stdin(std::process::Stdio::null())
+            .env_remove("DLSM_ROOT")
+            .env_remove("SLURM_SUBMIT_DIR")
+            .env("OUT", &out)
+            .env("N", "2e4")
+            .env("MAX_RANKS", "1");
+        for (k, v) in env {
+            c.env(k, v);
+        }
+        c.output().expect("bash")
+    };
+    let err = |o: &std::process::Output| String::from_utf8_lossy(&o.stderr).into_owned();
+    let o = run(&[]);
+    assert_eq!(o.status.code(), Some(2), "{}", err(&o));
+    assert!(err(&o).contains("DLSM_ROOT"), "{}", err(&o));
+    assert!(!out.join("strong.csv").exists(), "nothing may run");
+    let bin = env!("CARGO_BIN_EXE_dlsm-petsc");
+    for var in ["SLURM_SUBMIT_DIR", "DLSM_ROOT"] {
+        let _ = std::fs::remove_dir_all(&out);
+        let o = run(&[(var, root), ("BIN", bin)]);
+        assert!(o.status.success(), "{var}: {}", err(&o));
+        let csv = std::fs::read_to_string(out.join("strong.csv")).unwrap();
+        assert_eq!(csv.lines().count(), 2, "{var}: {csv}");
+    }
+    let _ = std::fs::remove_dir_all(&out);
+    let o = run(&[("DLSM_ROOT", root), ("BIN", "/bin/false")]);
+    assert_eq!(o.status.code(), Some(1), "{}", err(&o));
+    assert!(err(&o).contains("failed") && err(&o).contains("np1.log"), "{}", err(&o));
+}

@@ -11,3 +11,12 @@ launch() { # ranks args...  (scripts/launch: srun under Slurm, mpirun otherwise)
 }
 # h that gives about N particles on AREA (structure c: 0.98 h^2 per particle, measured).
 h_for() { python3 -c "print('%.6g' % ((0.98 * $2 / $1) ** 0.5))"; }
+# A run that failed stops the job with its log named (set -e alone would
+# stop it silently); a CSV without result rows is a failure too.
+run_logged() { # log ranks args...
+  local log=$1; shift
+  launch "$@" > "$log" 2>&1 || { echo "$0: the run on $1 rank(s) failed (exit $?): see $log" >&2; tail -5 "$log" >&2; exit 1; }
+}
+require_rows() { # csv
+  [ "$(wc -l < "$1")" -gt 1 ] || { echo "$0: $1 has no result rows" >&2; exit 1; }
+}

@@ -6,7 +6,13 @@
 # The full accuracy study (make study-full) on the job's ranks. Output:
 # docs/results/ and docs/ACCURACY.md of the checkout it runs in.
 # Here without Slurm: NP=2 MODE=quick scripts/slurm/convergence.sbatch
-source "$(dirname "$0")/common.sh"
+set -euo pipefail
+# The project: DLSM_ROOT, else the directory sbatch was run from (sbatch runs
+# a copy of this script from its spool, where the script's own path says
+# nothing), else this script's tree. common.sh must be there.
+for ROOT in "${DLSM_ROOT:-}" "${SLURM_SUBMIT_DIR:-}" "$(dirname "$0")/../.."; do [ -f "$ROOT/scripts/slurm/common.sh" ] && break; done
+[ -f "$ROOT/scripts/slurm/common.sh" ] || { echo "$0: cannot find the dlsm-petsc project (scripts/slurm/common.sh) in DLSM_ROOT='${DLSM_ROOT:-}', SLURM_SUBMIT_DIR='${SLURM_SUBMIT_DIR:-}' or beside the script: set DLSM_ROOT to the repository's directory, or submit from it" >&2; exit 2; }
+source "$ROOT/scripts/slurm/common.sh"
 NP=${NP:-${SLURM_NTASKS:-2}}
 MODE=${MODE:-full}
 cd "$ROOT"

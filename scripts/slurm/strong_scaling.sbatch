@@ -7,7 +7,13 @@
 # up to MAX_RANKS ranks. Output: $OUT/strong.csv (ranks, particles, stage
 # times, iterations, memory) and one directory per run.
 # Here without Slurm: MAX_RANKS=2 N=1e5 scripts/slurm/strong_scaling.sbatch
-source "$(dirname "$0")/common.sh"
+set -euo pipefail
+# The project: DLSM_ROOT, else the directory sbatch was run from (sbatch runs
+# a copy of this script from its spool, where the script's own path says
+# nothing), else this script's tree. common.sh must be there.
+for ROOT in "${DLSM_ROOT:-}" "${SLURM_SUBMIT_DIR:-}" "$(dirname "$0")/../.."; do [ -f "$ROOT/scripts/slurm/common.sh" ] && break; done
+[ -f "$ROOT/scripts/slurm/common.sh" ] || { echo "$0: cannot find the dlsm-petsc project (scripts/slurm/common.sh) in DLSM_ROOT='${DLSM_ROOT:-}', SLURM_SUBMIT_DIR='${SLURM_SUBMIT_DIR:-}' or beside the script: set DLSM_ROOT to the repository's directory, or submit from it" >&2; exit 2; }
+source "$ROOT/scripts/slurm/common.sh"
 N=${N:-4e6}
 MAX_RANKS=${MAX_RANKS:-${SLURM_NTASKS:-2}}
 OUT=${OUT:-$ROOT/out/strong}
@@ -16,7 +22,7 @@ H=$(h_for "$N" 8400)
 echo "ranks,particles,lattice,partition,assembly,solve,output,total,iterations,peak_rss_bytes_total" > "$OUT/strong.csv"
 r=1
 while [ "$r" -le "$MAX_RANKS" ]; do
-  launch "$r" -case square_hole -h "$H" -options_file "$OPTS" -log_view ":$OUT/np$r.log_view.txt" -out "$OUT/np$r" > "$OUT/np$r.log" 2>&1
+  run_logged "$OUT/np$r.log" "$r" -case square_hole -h "$H" -options_file "$OPTS" -log_view ":$OUT/np$r.log_view.txt" -out "$OUT/np$r"
   python3 - "$OUT/np$r/summary.json" "$r" >> "$OUT/strong.csv" <<'PY'
 import json, sys
 s = json.load(open(sys.argv[1])); w = s["wall_seconds"]
@@ -24,4 +30,5 @@ print(",".join(str(v) for v in [sys.argv[2], s["n_particles"], w["lattice"], w["
 PY
   r=$((r * 2))
 done
+require_rows "$OUT/strong.csv"
 cat "$OUT/strong.csv"

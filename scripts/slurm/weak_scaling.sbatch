@@ -6,7 +6,13 @@
 # Weak scaling: N_PER_RANK particles per rank of square_hole on 1, 2, 4, ...
 # up to MAX_RANKS ranks. Output: $OUT/weak.csv.
 # Here without Slurm: MAX_RANKS=2 N_PER_RANK=5e4 scripts/slurm/weak_scaling.sbatch
-source "$(dirname "$0")/common.sh"
+set -euo pipefail
+# The project: DLSM_ROOT, else the directory sbatch was run from (sbatch runs
+# a copy of this script from its spool, where the script's own path says
+# nothing), else this script's tree. common.sh must be there.
+for ROOT in "${DLSM_ROOT:-}" "${SLURM_SUBMIT_DIR:-}" "$(dirname "$0")/../.."; do [ -f "$ROOT/scripts/slurm/common.sh" ] && break; done
+[ -f "$ROOT/scripts/slurm/common.sh" ] || { echo "$0: cannot find the dlsm-petsc project (scripts/slurm/common.sh) in DLSM_ROOT='${DLSM_ROOT:-}', SLURM_SUBMIT_DIR='${SLURM_SUBMIT_DIR:-}' or beside the script: set DLSM_ROOT to the repository's directory, or submit from it" >&2; exit 2; }
+source "$ROOT/scripts/slurm/common.sh"
 N_PER_RANK=${N_PER_RANK:-1e6}
 MAX_RANKS=${MAX_RANKS:-${SLURM_NTASKS:-2}}
 OUT=${OUT:-$ROOT/out/weak}
@@ -15,7 +21,7 @@ echo "ranks,particles,lattice,partition,assembly,solve,output,total,iterations,p
 r=1
 while [ "$r" -le "$MAX_RANKS" ]; do
   H=$(h_for "$(python3 -c "print($N_PER_RANK * $r)")" 8400)
-  launch "$r" -case square_hole -h "$H" -options_file "$OPTS" -log_view ":$OUT/np$r.log_view.txt" -out "$OUT/np$r" > "$OUT/np$r.log" 2>&1
+  run_logged "$OUT/np$r.log" "$r" -case square_hole -h "$H" -options_file "$OPTS" -log_view ":$OUT/np$r.log_view.txt" -out "$OUT/np$r"
   python3 - "$OUT/np$r/summary.json" "$r" >> "$OUT/weak.csv" <<'PY'
 import json, sys
 s = json.load(open(sys.argv[1])); w = s["wall_seconds"]
@@ -23,4 +29,5 @@ print(",".join(str(v) for v in [sys.argv[2], s["n_particles"], w["lattice"], w["
 PY
   r=$((r * 2))
 done
+require_rows "$OUT/weak.csv"
 cat "$OUT/weak.csv"
