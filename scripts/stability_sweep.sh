@@ -52,7 +52,9 @@ for scene in ["square_hole", "beam_bending"]:
               for sp in ["default", "paper"]:
                 tag = f"{scene}_{plane}_{nu!r}_{s}_{sp}" if nu != 1/3 else f"{scene}_{plane}_0.3333333333333333_{s}_{sp}"
                 d = os.path.join(out, tag)
-                code = int(open(d + ".exit").read().strip()) if os.path.exists(d + ".exit") else -1
+                if not os.path.exists(d + ".exit"):
+                    continue  # not run (STRUCTURES left it out on a fresh out/)
+                code = int(open(d + ".exit").read().strip())
                 row = dict(scene=scene, plane=plane, nu=nu, structure=s, springs=sp, exit=code)
                 if code == 0:
                     j = json.load(open(os.path.join(d, "summary.json")))

@@ -84,5 +84,9 @@ fn a_spooled_copy_finds_the_project_or_fails_loudly() {
     let _ = std::fs::remove_dir_all(&out);
     let o = run(&[("DLSM_ROOT", root), ("BIN", "/bin/false")]);
     assert_eq!(o.status.code(), Some(1), "{}", err(&o));
-    assert!(err(&o).contains("failed") && err(&o).contains("np1.log"), "{}", err(&o));
+    assert!(
+        err(&o).contains("failed") && err(&o).contains("np1.log"),
+        "{}",
+        err(&o)
+    );
 }

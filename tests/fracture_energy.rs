@@ -78,7 +78,8 @@ fn a_straight_cut_costs_the_fracture_energy() {
         let across = std::f64::consts::FRAC_PI_2 * 2.0 / 3.0;
         let (want_h, want_v, tol) = match st {
             // Regular: exact values of the three bond directions, to the
-            // lattice's row compression (rows fitted to the plate, < 0.2 %).
+            // lattice's shape (rows and columns fitted to the plate: its
+            // triangles are 0.4 % taller than equilateral here).
             Structure::B => (along, across, 0.005),
             // Perturbed regular: the same bonds (topology) as b, so the same
             // crossings, to the perturbation's scatter.

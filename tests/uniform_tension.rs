@@ -125,12 +125,15 @@ fn interior_gradient(dir: &std::path::Path) -> [[f64; 2]; 2] {
 ///   of nu_x and nu_y within 0.01 of nu, G within 1.5 % of G_0 (the
 ///   calibration fits the rotation average; its windows and this plate's
 ///   interior are different samples of the lattice, about 0.5 % apart);
-/// - the anisotropy E_y / E_x within 3 % of 1. A single realization is
-///   anisotropic by 0.5-2 % (the windows report it as `anisotropy_after`;
-///   structure d, seeds 1-5: C_yy / C_xx = 1.020, 1.005, 1.013, 1.007,
-///   1.005), which two scalar springs cannot remove, and the regions the
-///   windows and this plate sample differ in it by about 1 % (structure a:
-///   windows 0.991 / 0.998, plate 1.004 / 0.988 for E_x / E_y).
+/// - the anisotropy E_y / E_x within 3 % of 1. On d it has two parts that
+///   two scalar springs cannot remove: the regular rows fitted to this
+///   plate (70 x 61, triangles 0.6 % taller than equilateral: about +0.8 %
+///   in C_yy / C_xx, 1.3 times the shape error as measured on b) and the
+///   realization's own scatter (the windows' tensor `stiffness_after`, d
+///   seeds 1-5: C_yy / C_xx = 1.020, 1.005, 1.013, 1.007, 1.005); on the
+///   Poisson-disc sets the regions the windows and this plate sample differ
+///   by about 1 % (structure a: windows 0.991 / 0.998, plate 1.004 / 0.988
+///   for E_x / E_y).
 #[test]
 fn calibrated_lattices_recover_e_nu_and_g_in_three_states() {
     let (e, nu) = (1000.0, 0.3);
@@ -160,8 +163,9 @@ fn calibrated_lattices_recover_e_nu_and_g_in_three_states() {
         let (ey, nuy) = (1.0 / gy[1][1] / e, -gy[0][0] / gy[1][1]);
         let g = 1.0 / (gs[0][1] + gs[1][0]) / g0;
         println!(
-            "structure {s}: E_x / E = {ex:.4}, nu_x = {nux:.4}, E_y / E = {ey:.4}, nu_y = {nuy:.4}, G / G0 = {g:.4}, windows' anisotropy {}",
-            sx["springs"]["calibration"]["anisotropy_after"]
+            "structure {s}: E_x / E = {ex:.4}, nu_x = {nux:.4}, E_y / E = {ey:.4}, nu_y = {nuy:.4}, G / G0 = {g:.4}, windows' C_yy / C_xx {:.4}",
+            sx["springs"]["calibration"]["stiffness_after"][1][1].as_f64().unwrap()
+                / sx["springs"]["calibration"]["stiffness_after"][0][0].as_f64().unwrap()
         );
         let e_mean = 0.5 * (ex + ey);
         assert!(

@@ -8,10 +8,11 @@
 # times, iterations, memory) and one directory per run.
 # Here without Slurm: MAX_RANKS=2 N=1e5 scripts/slurm/strong_scaling.sbatch
 set -euo pipefail
-# The project: DLSM_ROOT, else the directory sbatch was run from (sbatch runs
-# a copy of this script from its spool, where the script's own path says
-# nothing), else this script's tree. common.sh must be there.
-for ROOT in "${DLSM_ROOT:-}" "${SLURM_SUBMIT_DIR:-}" "$(dirname "$0")/../.."; do [ -f "$ROOT/scripts/slurm/common.sh" ] && break; done
+# The project: DLSM_ROOT if set (it must hold it), else this script's tree,
+# else the directory sbatch was run from (sbatch runs a copy of the script
+# from its spool, where the script's own path says nothing).
+[ -z "${DLSM_ROOT:-}" ] || [ -f "$DLSM_ROOT/scripts/slurm/common.sh" ] || { echo "$0: DLSM_ROOT='$DLSM_ROOT' does not hold scripts/slurm/common.sh" >&2; exit 2; }
+for ROOT in "${DLSM_ROOT:-}" "$(dirname "$0")/../.." "${SLURM_SUBMIT_DIR:-}"; do [ -n "$ROOT" ] && [ -f "$ROOT/scripts/slurm/common.sh" ] && break; done
 [ -f "$ROOT/scripts/slurm/common.sh" ] || { echo "$0: cannot find the dlsm-petsc project (scripts/slurm/common.sh) in DLSM_ROOT='${DLSM_ROOT:-}', SLURM_SUBMIT_DIR='${SLURM_SUBMIT_DIR:-}' or beside the script: set DLSM_ROOT to the repository's directory, or submit from it" >&2; exit 2; }
 source "$ROOT/scripts/slurm/common.sh"
 N=${N:-4e6}

@@ -731,6 +731,33 @@ mod tests {
         }
     }
 
+    /// A strip too thin for an even row count keeps columns of spacing h
+    /// (the even count there would have crowded them without bound), and a
+    /// plate of many rows gets an even count with near-equilateral
+    /// triangles.
+    #[test]
+    fn thin_strips_and_even_rows() {
+        for (height, rows) in [(0.5, 1), (1.2, 1), (1.8, 2)] {
+            let d = Domain {
+                outer: Rect::from_array([0.0, 0.0, 100.0, height]),
+                holes: vec![],
+                notches: vec![],
+            };
+            let (_, ny, dx, _) = super::generate::row_layout(&d, 1.0);
+            assert_eq!(ny, rows, "height {height}");
+            // Columns no closer than 0.9 h (1.8: two rows, 0.96 h apart).
+            assert!((0.9..=1.1).contains(&dx), "height {height}: dx {dx}");
+        }
+        let d = Domain {
+            outer: Rect::from_array([0.0, 0.0, 60.0, 60.0]),
+            holes: vec![],
+            notches: vec![],
+        };
+        let (_, ny, dx, dy) = super::generate::row_layout(&d, 1.0);
+        assert_eq!(ny % 2, 0);
+        assert!((dy / dx / (3f64.sqrt() / 2.0) - 1.0).abs() < 0.01, "{dx} {dy}");
+    }
+
     #[test]
     fn beam_lattice_sizes_and_spacing() {
         for s in [Structure::A, Structure::B, Structure::C, Structure::D] {

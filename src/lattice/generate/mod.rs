@@ -14,6 +14,7 @@ mod smoothing;
 
 use ordering::*;
 use perturbation::*;
+pub(crate) use sampling::row_layout;
 use sampling::*;
 use smoothing::*;
 
@@ -23,7 +24,8 @@ use smoothing::*;
 pub enum Structure {
     /// Slightly irregular: a Poisson-disc point set of spacing h.
     A,
-    /// Regular: equilateral triangular lattice of spacing h.
+    /// Regular: a triangular lattice of spacing close to h, an even number of
+    /// rows fitted to the plate (docs/SCENES.md).
     B,
     /// Structure a with interior particles moved by up to 0.2 h.
     C,
@@ -56,9 +58,9 @@ impl Structure {
 /// Radius of the random offset of structures c and d, in units of h.
 pub const PERTURBATION: f64 = 0.2;
 
-/// Poisson-disc radius of structure a in units of h. With 0.8 the particle
-/// count matches the regular lattice of spacing h to within ~10 % (the beam
-/// at h = 4 has 1000-1250 particles, as docs/SCENES.md says); the mean
+/// Poisson-disc radius of structure a in units of h. With 0.8 the beam at
+/// h = 4 has about 1050 particles (the regular lattice, whose even row count
+/// puts its spacing at 3.85 there, 1337; docs/SCENES.md); the mean
 /// nearest-neighbour distance then comes out near 0.9 h (reported as
 /// `h_mean_nn` in summary.json).
 pub const POISSON_RADIUS: f64 = 0.8;

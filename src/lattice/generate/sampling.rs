@@ -51,11 +51,9 @@ pub(super) fn boundary_particles(loops: &[Vec<Edge>], h: f64, hx: f64, hy: f64) 
     }
 }
 
-/// Regular triangular lattice: rows fitted to the plate's height, columns
-/// to its width, odd rows shifted by half a spacing.
 /// Rows and columns of the regular lattice fitted to the plate:
-/// `(nx, ny, dx, dy)`.
-pub(super) fn row_layout(domain: &Domain, h: f64) -> (usize, usize, f64, f64) {
+/// `(nx, ny, dx, dy)`; odd rows are shifted by half a spacing.
+pub(crate) fn row_layout(domain: &Domain, h: f64) -> (usize, usize, f64, f64) {
     let o = domain.outer;
     // An even number of row spacings: the boundary particles of the top
     // edge sit at the bottom edge's x positions, so the row below the top
@@ -63,7 +61,17 @@ pub(super) fn row_layout(domain: &Domain, h: f64) -> (usize, usize, f64, f64) {
     // is not, and the top layer is right triangles, a boundary layer of a
     // different stiffness (a cantilever at D/32 came out 0.5 % too soft on
     // structure b, against 0.1 % at the even counts either side).
+    let ideal = o.height() / (h * 3f64.sqrt() / 2.0);
     let ny = (2 * ((o.height() / (h * 3f64.sqrt())).round() as usize)).max(2);
+    if (ny as f64 / ideal - 1.0).abs() > 0.25 {
+        // A strip a few rows high, where the nearest even count would
+        // change the spacing by more than a quarter (and the columns with
+        // it, without bound as the strip thins): the nearest count, and
+        // columns of spacing h.
+        let ny = (ideal.round() as usize).max(1);
+        let nx = ((o.width() / h).round() as usize).max(1);
+        return (nx, ny, o.width() / nx as f64, o.height() / ny as f64);
+    }
     // Columns from the rows' spacing, so that the triangles stay as close
     // to equilateral as the width allows (a stretched lattice is
     // anisotropic, which calibration's isotropic fit cannot remove).
