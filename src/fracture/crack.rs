@@ -175,7 +175,7 @@ impl Crack {
                 continue;
             }
             let bond = &lattice.bonds[b];
-            if self.is_held(bond.i) && self.is_held(bond.j) {
+            if !self.held.is_empty() && self.is_held(bond.i) && self.is_held(bond.j) {
                 continue;
             }
             let f = self.strength[b] / d;
@@ -693,22 +693,22 @@ impl Checkpoint {
         let (mut last, mut repeats) = (0, 0);
         for (k, &(s, top, react, n)) in self.load.iter().enumerate() {
             step_in("load", k, s)?;
-            repeats = if s == last { repeats + 1 } else { 1 };
-            if s < last || repeats > rows_per_step {
-                return Err(field("load", k, format!("step {s} does not follow step {last}")));
-            }
-            // Events: every event but the last has its two rows (before
-            // and after its break); the checkpoint is written after the
-            // last event's break, before its second row.
-            if rows_per_step == 2 && s != last && last != 0 && repeats == 1 && k >= 1 {
-                let before = self.load[..k].iter().filter(|r| r.0 == last).count();
-                if before != 2 {
+            if s != last {
+                // Events: every event but the last has its two rows (before
+                // and after its break); the checkpoint is written after the
+                // last event's break, before its second row.
+                if rows_per_step == 2 && last != 0 && repeats != 2 {
                     return Err(field(
                         "load",
                         k,
-                        format!("event {last} has {before} rows (each event before the last has two)"),
+                        format!("event {last} has {repeats} rows (each event before the last has two)"),
                     ));
                 }
+                repeats = 0;
+            }
+            repeats += 1;
+            if s < last || repeats > rows_per_step {
+                return Err(field("load", k, format!("step {s} does not follow step {last}")));
             }
             last = s;
             if !(top.is_finite() && react.is_finite()) {

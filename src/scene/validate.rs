@@ -537,65 +537,50 @@ fn fracture_spec(
             format!("must be between 1 and 1e6, got {steps}"),
         ));
     }
-    let policy = match ov
-        .policy
-        .clone()
-        .or(rf.policy.clone())
-        .as_deref()
-        .unwrap_or("most_overloaded")
-    {
-        "most_overloaded" | "one" => BreakPolicy::MostOverloaded,
-        "all" => BreakPolicy::All,
-        o => {
-            return Err(bad(
-                "fracture.policy",
-                format!("'{o}' is not one of most_overloaded, all"),
-            ))
-        }
-    };
-    let control = match ov
-        .control
-        .clone()
-        .or(rf.control.clone())
-        .as_deref()
-        // Events for the fracture energy (each break at criticality
-        // releases what it dissipates); the paper's criterion keeps the
-        // paper's load steps.
-        .unwrap_or(match criterion {
-            Criterion::Energy(_) => "events",
-            Criterion::Stretch(_) => "steps",
-        }) {
-        "steps" => Control::Steps,
-        "events" => Control::Events,
-        o => {
-            return Err(bad(
-                "fracture.control",
-                format!("'{o}' is not one of steps, events"),
-            ))
-        }
-    };
+    let policy = pick(
+        bad,
+        "fracture.policy",
+        ov.policy
+            .as_deref()
+            .or(rf.policy.as_deref())
+            .unwrap_or("most_overloaded"),
+        &[
+            (&["most_overloaded", "one"], BreakPolicy::MostOverloaded),
+            (&["all"], BreakPolicy::All),
+        ],
+    )?;
+    // Events for the fracture energy (each break at criticality releases
+    // what it dissipates); the paper's criterion keeps the paper's steps.
+    let control = pick(
+        bad,
+        "fracture.control",
+        ov.control
+            .as_deref()
+            .or(rf.control.as_deref())
+            .unwrap_or(match criterion {
+                Criterion::Energy(_) => "events",
+                Criterion::Stretch(_) => "steps",
+            }),
+        &[(&["steps"], Control::Steps), (&["events"], Control::Events)],
+    )?;
     if control == Control::Events && policy == BreakPolicy::All {
         return Err(bad(
             "fracture.policy",
             "'all' breaks every overloaded bond of a load step; with control = events one bond breaks per event: use most_overloaded or control = steps".into(),
         ));
     }
-    let stencils = match ov
-        .stencils
-        .clone()
-        .or(rf.stencils.clone())
-        .as_deref()
-        .unwrap_or("crack")
-    {
-        "crack" => StencilUpdate::Crack,
-        "delete" => StencilUpdate::Delete,
-        o => {
-            return Err(bad(
-                "fracture.stencils",
-                format!("'{o}' is not one of crack, delete"),
-            ))
-        }
-    };
+    let stencils = pick(
+        bad,
+        "fracture.stencils",
+        ov.stencils
+            .as_deref()
+            .or(rf.stencils.as_deref())
+            .unwrap_or("crack"),
+        &[
+            (&["crack"], StencilUpdate::Crack),
+            (&["delete"], StencilUpdate::Delete),
+        ],
+    )?;
     let weibull = match ov.weibull_modulus.or(rf.weibull_modulus) {
         None if ov.weibull_seed.is_some() => {
             return Err(Error::Input(
@@ -651,6 +636,24 @@ fn fracture_spec(
         pc_reuse,
         full_reassembly: ov.full_reassembly.unwrap_or(false),
     })
+}
+
+/// The value `given` names among `choices` (each a list of names, the first
+/// the one an error lists, the others aliases), or an error naming `key`.
+fn pick<T: Copy>(
+    bad: &dyn Fn(&str, String) -> Error,
+    key: &str,
+    given: &str,
+    choices: &[(&[&str], T)],
+) -> Result<T> {
+    choices
+        .iter()
+        .find(|(names, _)| names.contains(&given))
+        .map(|&(_, v)| v)
+        .ok_or_else(|| {
+            let names: Vec<&str> = choices.iter().map(|(n, _)| n[0]).collect();
+            bad(key, format!("'{given}' is not one of {}", names.join(", ")))
+        })
 }
 
 /// Letters, digits, '_' or '-', at least one character.
