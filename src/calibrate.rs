@@ -526,6 +526,7 @@ pub(crate) fn window_setup(
         times: crate::stages::Stages::new(),
         t_total: Instant::now(),
         reference: None,
+        piece_triangles: Vec::new(),
     })
 }
 

@@ -25,12 +25,16 @@ pub fn main_with_args(args: Vec<String>) -> i32 {
     // SIGINT, SIGTERM and SIGHUP are ours (they clean the work directory
     // up); PETSc's handler would abort the job first.
     crate::io::install_signal_cleanup(rank);
+    crate::stages::start_progress(rank);
     let mut args = args;
     // -version and -help print and end the run: nothing is read or written.
     let version = args.iter().skip(1).any(|a| a == "-version" || a == "--version");
     let help = args.iter().skip(1).any(|a| a == "-help" || a == "--help");
-    args.retain(|a| a != "-version" && a != "--version" && a != "--help");
-    if help && !args.iter().any(|a| a == "-help") {
+    args.retain(|a| a != "-version" && a != "--version" && a != "--help" && a != "-help");
+    // PETSc prints -help on the first rank of each object's communicator:
+    // the other ranks' sequential blocks would print their lists in the
+    // middle of rank 0's. Only rank 0 gets -help.
+    if help && rank == 0 {
         args.push("-help".into());
     }
     args.push("-no_signal_handler".into());
@@ -87,6 +91,7 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
         )));
     }
     let settings: Settings = options::read()?;
+    crate::io::vtk::Compression::choose(settings.vtk_compression);
     if let Some((spec, out)) = &settings.plot_load {
         return if rank == 0 {
             plot_load_curves(spec, out.as_deref())

@@ -7,8 +7,8 @@ use crate::io::Staged;
 use crate::lattice::LatticeStats;
 use crate::problem::{mean_diagonal, Setup};
 use crate::report::{
-    gather_particle_rows, material_text, piece_name, reference_errors, solve_line, summary_json,
-    write_outputs, write_piece,
+    gather_particle_rows, material_text, reference_errors, solve_line, summary_json, write_outputs,
+    write_piece,
 };
 use crate::solver::{self, SolveInfo, Strategy};
 use crate::stages::peak_rss;
@@ -38,6 +38,14 @@ pub(crate) fn run(
     let t = Instant::now();
     let x = b.duplicate()?;
     let log = crate::petsc::LogStage::push("solve")?;
+    crate::stages::note(&format!(
+        "solving {} unknowns ({})",
+        2 * setup.lattice.points.len(),
+        match strategy {
+            Strategy::CgGamg => "CG + GAMG",
+            Strategy::MumpsCholesky => "MUMPS LDL^T",
+        }
+    ));
     let info = solver::solve(&a, &b, &x, &coords, strategy, setup.scene.rtol)?;
     if let Some(why) = &info.fallback {
         setup.say(&format!(
@@ -45,10 +53,13 @@ pub(crate) fn run(
         ));
     }
     solver::check_definite(&info, &material_text(&setup))?;
-    setup.times.push(("solver_setup", info.setup_seconds));
-    setup
-        .times
-        .push(("solve", t.elapsed().as_secs_f64() - info.setup_seconds));
+    setup.times.push_quiet(("solver_setup", info.setup_seconds));
+    let t_solve = t.elapsed().as_secs_f64();
+    setup.times.push_quiet(("solve", t_solve - info.setup_seconds));
+    crate::stages::note(&format!(
+        "solve done in {t_solve:.2} s (solver set-up {:.2} s)",
+        info.setup_seconds
+    ));
     setup.say(&solve_line(&info));
     drop(log);
 
@@ -75,10 +86,7 @@ pub(crate) fn run(
     world.all_reduce_into(&piece, &mut energy, mpi::collective::SystemOperation::sum());
     let rows = gather_particle_rows(world, &setup.lattice, &u);
     let written = if setup.rank == 0 {
-        let names: Vec<String> = (0..setup.ranks).map(piece_name).collect();
-        staged
-            .write("result.pvtu", |w| crate::io::vtk::write_pvtu(w, &names, false))
-            .and_then(|()| write_outputs(&mut staged, &setup.scene, &setup.lattice, &u, rows))
+        write_outputs(&mut staged, &setup.scene, &setup.lattice, &u, rows)
     } else {
         Ok(())
     };

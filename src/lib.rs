@@ -23,6 +23,7 @@ pub mod options;
 pub mod partition;
 pub mod petsc;
 pub mod physics;
+pub mod post;
 mod prepare;
 pub mod problem;
 pub mod report;

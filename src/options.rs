@@ -120,6 +120,7 @@ pub const OPTIONS: &[OptionSpec] = &[
     spec("-bulk", Flag, "true for DLSM elastic runs", Lattice, "where nu needs k_s < 0, keep k_s >= 0 and add a triangle bulk term kappa (tr eps)^2 / 2 instead (positive semi-definite by construction)"),
     spec("-supports", Text, "scene's", Run, "support variant of the scene, one of its support_variants (e.g. clamped | paper for beam_bending)"),
     spec("-out", Directory, "out/NAME", Run, "output directory (not ., .. or /), replaced whole by the run's result"),
+    spec("-vtk_compression", Integer, "1", Run, "zlib level of the ParaView files, 1 (fastest) to 9 (smallest); 0: uncompressed"),
     spec("-solver_fallback", Flag, "true, false if -ksp_type or -pc_type is given", Run, "retry a failed iterative solve with MUMPS LDL^T (summary.json fallback says why)"),
     spec("-memory_check", Flag, "true", Run, "refuse a run whose estimated memory exceeds what the node or ulimit -v allows"),
     spec("-gamma_t", Real, "scene's", Fracture, "limit normal deformation of a bond (m), > 0 (the paper's criterion)"),
@@ -132,6 +133,7 @@ pub const OPTIONS: &[OptionSpec] = &[
     spec("-weibull_modulus", Real, "none", Fracture, "Weibull modulus of per-bond strength (mean: the bond's limit)"),
     spec("-weibull_seed", Integer, "1", Fracture, "seed of the strength draw"),
     spec("-checkpoint_every", Integer, "0", Fracture, "write a checkpoint every N steps or events (0: never)"),
+    spec("-fracture_frames", Integer, "50", Fracture, "at most N ParaView frames, spread over the run (0: none)"),
     spec("-fracture_pc_reuse", Integer, "5", Fracture, "reuse the preconditioner for at most N solves"),
     spec("-fracture_full_reassembly", Flag, "false", Fracture, "re-assemble everything after each break (for comparison)"),
     spec("-restart", Directory, "none", Fracture, "continue from the checkpoint in this output directory"),
@@ -264,6 +266,8 @@ pub struct Settings {
     pub fem_h: Option<f64>,
     /// `-plot_load` and `-plot_out`.
     pub plot_load: Option<(String, Option<PathBuf>)>,
+    /// `-vtk_compression` (checked: 0 to 9).
+    pub vtk_compression: crate::io::vtk::Compression,
     /// Every option of the table that was given.
     pub given: Given,
 }
@@ -504,6 +508,7 @@ pub fn read() -> Result<Settings> {
             weibull_modulus: g.real("-weibull_modulus"),
             weibull_seed: g.integer("-weibull_seed"),
             checkpoint_every: g.integer("-checkpoint_every"),
+            frames: g.integer("-fracture_frames"),
             pc_reuse: g.integer("-fracture_pc_reuse"),
             full_reassembly: g.flag("-fracture_full_reassembly"),
             // The per-effect check (scene.rs) refuses these on a scene
@@ -514,6 +519,15 @@ pub fn read() -> Result<Settings> {
     check_solver_options()?;
     check_matrix_type()?;
     let plot_load = g.text("-plot_load").map(|s| (s, g.file("-plot_out")));
+    let vtk_compression = match g.integer("-vtk_compression").unwrap_or(1) {
+        0 => crate::io::vtk::Compression::None,
+        l @ 1..=9 => crate::io::vtk::Compression::Zlib(l as u32),
+        l => {
+            return Err(Error::Input(format!(
+                "-vtk_compression {l}: must be 0 (uncompressed) or a zlib level 1 to 9"
+            )))
+        }
+    };
     Ok(Settings {
         case,
         overrides,
@@ -524,6 +538,7 @@ pub fn read() -> Result<Settings> {
         reference_cache: g.directory("-reference_cache"),
         fem_h: g.real("-fem_h"),
         plot_load,
+        vtk_compression,
         given: g,
     })
 }

@@ -71,6 +71,7 @@ pub(crate) fn setup(
         times,
         t_total,
         reference,
+        piece_triangles: Vec::new(),
     };
     Ok(setup)
 }

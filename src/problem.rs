@@ -55,6 +55,10 @@ pub(crate) struct Setup {
     pub t_total: Instant,
     /// A FEM field to measure the result against (`-reference FILE`).
     pub reference: Option<(crate::fem::mesh::FemField, PathBuf)>,
+    /// After [`Setup::keep_own_bonds`]: the triangles around this rank's
+    /// piece of the result (its particles and the other ends of its bonds),
+    /// for the particles' strain.
+    pub piece_triangles: Vec<[u32; 3]>,
 }
 
 impl Setup {
@@ -102,6 +106,23 @@ impl Setup {
             .map(|b| assembly::is_owned(&self.lattice, &self.map, self.rank, b))
             .collect();
         crate::lattice::retain_marked(&mut self.springs, &keep);
+        let mut in_piece = vec![false; self.lattice.points.len()];
+        for &p in &self.owned_old {
+            in_piece[p as usize] = true;
+        }
+        for (b, bond) in self.lattice.bonds.iter().enumerate() {
+            if keep[b] {
+                in_piece[bond.i as usize] = true;
+                in_piece[bond.j as usize] = true;
+            }
+        }
+        self.piece_triangles = self
+            .lattice
+            .triangles
+            .iter()
+            .filter(|t| t.iter().any(|&p| in_piece[p as usize]))
+            .copied()
+            .collect();
         self.lattice.retain_bonds(&keep);
         let (map, rank) = (&self.map, self.rank);
         self.bulk

@@ -4,7 +4,6 @@
 use crate::assembly;
 use crate::comm::offsets;
 use crate::error::{Error, Result};
-use crate::io::vtk::VtuData;
 use crate::io::Staged;
 use crate::lattice::{Lattice, LatticeStats};
 use crate::problem::Setup;
@@ -252,9 +251,143 @@ pub(crate) fn piece_name(r: usize) -> String {
     format!("result_{r}.vtu")
 }
 
+/// The arrays of a lattice grid (one rank's piece of result.pvtu, or a
+/// whole fracture frame): per point the displacement, the particle's id,
+/// its ghost flag, strain, stress and von Mises stress (and damage in
+/// fracture runs); per bond (a line cell) its type, spring forces (and
+/// damage).
+pub(crate) struct LatticeArrays {
+    /// Points of the grid.
+    pub points: Vec<[f64; 2]>,
+    displacement: Vec<f64>,
+    ids: Vec<u32>,
+    ghost: Vec<u8>,
+    fields: crate::post::ParticleFields,
+    particle_damage: Option<Vec<f64>>,
+    connectivity: Vec<u32>,
+    bond_type: Vec<u8>,
+    normal_force: Vec<f64>,
+    shear_force: Vec<f64>,
+    bond_damage: Option<Vec<f64>>,
+    /// Field data: one value per grid.
+    pub field_data: Vec<(&'static str, f64)>,
+}
+
+/// Per bond of a lattice grid: its two ends (in the grid's numbering),
+/// type, spring forces and (fracture) whether it is broken.
+pub(crate) struct BondCells {
+    pub pairs: Vec<[u32; 2]>,
+    pub bond_type: Vec<u8>,
+    pub normal_force: Vec<f64>,
+    pub shear_force: Vec<f64>,
+    pub broken: Option<Vec<bool>>,
+}
+
+impl LatticeArrays {
+    /// The grid of the particles `ids` (owned first, then `ghosts` more)
+    /// of `setup`'s lattice under `u` (every particle's displacement), and
+    /// `cells` on them. Strain and stress come from the triangles that no
+    /// broken bond crosses (`broken` by lattice bond index, fracture).
+    pub(crate) fn new(
+        setup: &Setup,
+        u: &[[f64; 2]],
+        ids: Vec<u32>,
+        ghosts: usize,
+        cells: BondCells,
+        broken: Option<&[bool]>,
+    ) -> LatticeArrays {
+        let l = &setup.lattice;
+        let s = &setup.scene;
+        let intact = |t: &[u32; 3]| {
+            let Some(broken) = broken else { return true };
+            (0..3).all(|k| {
+                let (a, b) = (t[k].min(t[(k + 1) % 3]), t[k].max(t[(k + 1) % 3]));
+                let at = l.bonds.partition_point(|bd| (bd.i, bd.j) < (a, b));
+                !(at < l.bonds.len() && (l.bonds[at].i, l.bonds[at].j) == (a, b) && broken[at])
+            })
+        };
+        // The whole triangulation, or (once each rank keeps only its own
+        // bonds) the triangles around this rank's piece.
+        let triangles = if l.triangles.is_empty() {
+            &setup.piece_triangles
+        } else {
+            &l.triangles
+        };
+        let fields = crate::post::particle_fields(&l.points, triangles, u, &ids, s.e, s.nu, s.plane, intact);
+        let particle_damage = cells
+            .broken
+            .as_ref()
+            .map(|b| crate::post::particle_damage(ids.len(), &cells.pairs, b));
+        let bond_damage = cells
+            .broken
+            .as_ref()
+            .map(|b| b.iter().map(|&x| f64::from(u8::from(x))).collect());
+        let n_owned = ids.len() - ghosts;
+        LatticeArrays {
+            points: ids.iter().map(|&p| l.points[p as usize]).collect(),
+            displacement: ids
+                .iter()
+                .flat_map(|&p| [u[p as usize][0], u[p as usize][1], 0.0])
+                .collect(),
+            ghost: (0..ids.len()).map(|k| u8::from(k >= n_owned)).collect(),
+            ids,
+            fields,
+            particle_damage,
+            connectivity: cells.pairs.iter().flatten().copied().collect(),
+            bond_type: cells.bond_type,
+            normal_force: cells.normal_force,
+            shear_force: cells.shear_force,
+            bond_damage,
+            field_data: Vec::new(),
+        }
+    }
+
+    /// The VTK grid of these arrays.
+    pub(crate) fn grid(&self) -> crate::io::vtk::Grid<'_> {
+        use crate::io::vtk::{Array, Grid, Values, VTK_LINE};
+        fn flat9(v: &[[f64; 9]]) -> &[f64] {
+            v.as_flattened()
+        }
+        let a = |name, components, values| Array {
+            name,
+            components,
+            values,
+        };
+        let mut point_data = vec![
+            a("displacement", 3, Values::F64(&self.displacement)),
+            a("particle_id", 1, Values::U32(&self.ids)),
+            a("vtkGhostType", 1, Values::U8(&self.ghost)),
+            a("strain", 9, Values::F64(flat9(&self.fields.strain))),
+            a("stress", 9, Values::F64(flat9(&self.fields.stress))),
+            a("von_mises", 1, Values::F64(&self.fields.von_mises)),
+        ];
+        if let Some(d) = &self.particle_damage {
+            point_data.push(a("damage", 1, Values::F64(d)));
+        }
+        let mut cell_data = vec![
+            a("bond_type", 1, Values::U8(&self.bond_type)),
+            a("normal_force", 1, Values::F64(&self.normal_force)),
+            a("shear_force", 1, Values::F64(&self.shear_force)),
+        ];
+        if let Some(d) = &self.bond_damage {
+            cell_data.push(a("damage", 1, Values::F64(d)));
+        }
+        Grid {
+            points: &self.points,
+            cell_type: VTK_LINE,
+            nodes_per_cell: 2,
+            connectivity: &self.connectivity,
+            point_data,
+            cell_data,
+            field_data: self.field_data.clone(),
+        }
+    }
+}
+
 /// Stages this rank's piece of result.pvtu: the bonds it assembles, with
 /// their type and spring forces, its particles and the ghost particles
-/// those bonds reach. Returns the strain energy of its bonds.
+/// those bonds reach; rank 0 also stages result.pvtu. Returns the strain
+/// energy of its bonds.
 pub(crate) fn write_piece(staged: &mut Staged, setup: &Setup, u: &[[f64; 2]]) -> Result<f64> {
     let (lattice, model) = (&setup.lattice, setup.scene.model);
     let mut local = vec![u32::MAX; lattice.points.len()];
@@ -263,7 +396,13 @@ pub(crate) fn write_piece(staged: &mut Staged, setup: &Setup, u: &[[f64; 2]]) ->
         local[p as usize] = k as u32;
     }
     let n_owned = ids.len();
-    let (mut pairs, mut types, mut normal, mut shear) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut cells = BondCells {
+        pairs: Vec::new(),
+        bond_type: Vec::new(),
+        normal_force: Vec::new(),
+        shear_force: Vec::new(),
+        broken: None,
+    };
     let mut energy = 0.0;
     for b in 0..lattice.bonds.len() {
         if !assembly::is_owned(lattice, &setup.map, setup.rank, b) {
@@ -271,8 +410,8 @@ pub(crate) fn write_piece(staged: &mut Staged, setup: &Setup, u: &[[f64; 2]]) ->
         }
         let s = assembly::bond_state(lattice, b, model, setup.springs[b], u);
         energy += s.energy;
-        normal.push(s.normal_force);
-        shear.push(s.shear_force);
+        cells.normal_force.push(s.normal_force);
+        cells.shear_force.push(s.shear_force);
         let bond = &lattice.bonds[b];
         let mut end = |p: u32| {
             if local[p as usize] == u32::MAX {
@@ -281,33 +420,25 @@ pub(crate) fn write_piece(staged: &mut Staged, setup: &Setup, u: &[[f64; 2]]) ->
             }
             local[p as usize]
         };
-        pairs.push([end(bond.i), end(bond.j)]);
-        types.push(if bond.is_type2() { 2u8 } else { 1 });
+        cells.pairs.push([end(bond.i), end(bond.j)]);
+        cells.bond_type.push(if bond.is_type2() { 2u8 } else { 1 });
     }
     energy += setup
         .bulk
         .iter()
         .map(|t| assembly::bulk_energy(&lattice.points, t, u))
         .sum::<f64>();
-    let points: Vec<[f64; 2]> = ids.iter().map(|&p| lattice.points[p as usize]).collect();
-    let disp: Vec<[f64; 2]> = ids.iter().map(|&p| u[p as usize]).collect();
-    let ghost: Vec<u8> = (0..ids.len()).map(|k| u8::from(k >= n_owned)).collect();
-    let piece = crate::io::vtk::Piece {
-        data: VtuData {
-            points: &points,
-            displacement: &disp,
-            bonds: &pairs,
-            bond_type: &types,
-            normal_force: &normal,
-            shear_force: &shear,
-            damage: None,
-        },
-        point_ids: &ids,
-        ghost: &ghost,
-    };
+    let ghosts = ids.len() - n_owned;
+    let arrays = LatticeArrays::new(setup, u, ids, ghosts, cells, None);
+    let grid = arrays.grid();
+    let z = crate::io::vtk::Compression::default();
     staged.write(&piece_name(setup.rank), |w| {
-        crate::io::vtk::write_piece(w, &piece)
+        crate::io::vtk::write_grid(w, &grid, z)
     })?;
+    if setup.rank == 0 {
+        let names: Vec<String> = (0..setup.ranks).map(piece_name).collect();
+        staged.write("result.pvtu", |w| crate::io::vtk::write_pvtu(w, &names, &grid, z))?;
+    }
     Ok(energy)
 }
 

@@ -18,6 +18,25 @@ pub fn local_peak_rss() -> u64 {
         * 1024
 }
 
+/// When the run started and whether this process prints progress (rank
+/// 0 only), set once by [`start_progress`].
+static PROGRESS: std::sync::OnceLock<(std::time::Instant, bool)> = std::sync::OnceLock::new();
+
+/// Starts the progress lines of this process: rank 0 prints a line on
+/// stderr as each stage ends (its name, its time and the time since the
+/// start), the other ranks print nothing.
+pub fn start_progress(rank: usize) {
+    let _ = PROGRESS.set((std::time::Instant::now(), rank == 0));
+}
+
+/// Prints `text` as a progress line, after the time since the start
+/// (rank 0; nothing before [`start_progress`]).
+pub fn note(text: &str) {
+    if let Some((t0, true)) = PROGRESS.get() {
+        eprintln!("dlsm-petsc: [{:8.2} s] {text}", t0.elapsed().as_secs_f64());
+    }
+}
+
 /// A stage that is running: its start and its PETSc log stage (popped when
 /// it ends).
 pub struct Stage {
@@ -56,6 +75,15 @@ impl Stages {
 
     /// Records a finished stage `(name, seconds)`.
     pub fn push(&mut self, (name, seconds): (&'static str, f64)) {
+        if name != "total" {
+            note(&format!("{name} done in {seconds:.2} s"));
+        }
+        self.entries.push((name, seconds, local_peak_rss()));
+    }
+
+    /// Records a finished stage without a progress line (a part of a
+    /// stage whose line comes later).
+    pub fn push_quiet(&mut self, (name, seconds): (&'static str, f64)) {
         self.entries.push((name, seconds, local_peak_rss()));
     }
 

@@ -12,7 +12,14 @@ const LAYERS: &[(&str, &[&str])] = &[
     ("base", &["petsc", "error", "comm", "stages", "io"]),
     (
         "kernels",
-        &["physics", "lattice", "fem::element", "fem::mesh", "resources"],
+        &[
+            "physics",
+            "lattice",
+            "fem::element",
+            "fem::mesh",
+            "post",
+            "resources",
+        ],
     ),
     (
         "discretisation",

@@ -204,6 +204,7 @@ pub(crate) fn run(
         })
         .collect();
     crate::io::write_points_csv(&mut staged, "nodes.csv", &mesh.nodes, &u, None)?;
+    staged.write("result.vtu", |w| write_fem_vtu(w, &mesh, &u, scene))?;
     for line in &scene.lines {
         if let Some(part) = mesh.parts.get(&line.on) {
             crate::io::write_line(&mut staged, &line.name, &part.0, &mesh.nodes, &u)?;
@@ -270,4 +271,56 @@ pub(crate) fn run(
         out_dir.display()
     );
     Ok(())
+}
+
+/// The FEM solution as one ParaView file: P1 or P2 triangles (VTK's linear
+/// or 6-node triangle, whose node order is the mesh's), the displacement,
+/// and the strain, stress and von Mises stress at the nodes (element
+/// values at the node, area-averaged over the elements around it).
+fn write_fem_vtu(
+    w: &mut dyn std::io::Write,
+    mesh: &FemMesh,
+    u: &[[f64; 2]],
+    scene: &crate::scene::Scene,
+) -> std::io::Result<()> {
+    use crate::io::vtk::{
+        tensor9, write_grid, Array, Compression, Grid, Values, VTK_QUADRATIC_TRIANGLE, VTK_TRIANGLE,
+    };
+    let strains = crate::post::nodal_strains(mesh, u);
+    let (mut strain, mut stress, mut mises) = (Vec::new(), Vec::new(), Vec::new());
+    for s in &strains {
+        let (sig, [ezz, szz]) = crate::physics::continuum_stress(scene.e, scene.nu, scene.plane, *s);
+        strain.extend(tensor9(*s, ezz));
+        stress.extend(tensor9(sig, szz));
+        mises.push(crate::physics::von_mises(sig, szz));
+    }
+    let disp: Vec<f64> = u.iter().flat_map(|v| [v[0], v[1], 0.0]).collect();
+    let conn: Vec<u32> = mesh.elements.iter().flatten().copied().collect();
+    let a = |name, components, values| Array {
+        name,
+        components,
+        values,
+    };
+    write_grid(
+        w,
+        &Grid {
+            points: &mesh.nodes,
+            cell_type: if mesh.order == 2 {
+                VTK_QUADRATIC_TRIANGLE
+            } else {
+                VTK_TRIANGLE
+            },
+            nodes_per_cell: if mesh.order == 2 { 6 } else { 3 },
+            connectivity: &conn,
+            point_data: vec![
+                a("displacement", 3, Values::F64(&disp)),
+                a("strain", 9, Values::F64(&strain)),
+                a("stress", 9, Values::F64(&stress)),
+                a("von_mises", 1, Values::F64(&mises)),
+            ],
+            cell_data: vec![],
+            field_data: vec![],
+        },
+        Compression::default(),
+    )
 }

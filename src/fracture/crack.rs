@@ -826,6 +826,7 @@ mod tests {
             stencils: StencilUpdate::Crack,
             weibull: None,
             checkpoint_every: 0,
+            frames: 50,
             load_part: "top".into(),
             pc_reuse: 5,
             full_reassembly: false,

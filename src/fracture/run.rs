@@ -14,11 +14,11 @@ use crate::assembly::{self, add_kernel};
 use crate::comm::agree;
 use crate::error::{Error, Result};
 use crate::io::plot::{crack_picture, line_plot, Series};
-use crate::io::vtk::{write_pvd, write_vtu, VtuData};
+use crate::io::vtk::{write_grid, write_pvd, Compression};
 use crate::io::{fnv1a, Staged, FNV1A_START};
 use crate::petsc::Mat;
 use crate::problem::{mean_diagonal, PetscSink, Setup};
-use crate::report::{material_text, solve_line, summary_json};
+use crate::report::{material_text, solve_line, summary_json, BondCells, LatticeArrays};
 use crate::scene::{BreakPolicy, Control, Criterion, FractureSpec, StencilUpdate};
 use crate::solver::{LinearSolver, SolveInfo, Strategy};
 use std::io::{IsTerminal, Write};
@@ -30,8 +30,6 @@ const CHECKPOINT_VERSION: u32 = 4;
 /// Loading stages with crack pictures: percent of the final displacement
 /// (steps), of the breaks (events).
 const STAGES: [u32; 4] = [25, 50, 75, 100];
-/// At most this many ParaView frames per run.
-const MAX_FRAMES: usize = 50;
 
 /// Counters of the run, for summary.json and the closing line.
 #[derive(Debug, Default)]
@@ -59,6 +57,7 @@ fn fingerprint(setup: &Setup, spec: &FractureSpec) -> String {
     resolved.source = std::path::PathBuf::new();
     if let Some(f) = resolved.fracture.as_mut() {
         f.checkpoint_every = 0;
+        f.frames = 0;
         f.pc_reuse = 0;
         f.full_reassembly = false;
         if f.control == Control::Events {
@@ -332,10 +331,14 @@ struct History {
     stages: Vec<(u32, Vec<u32>)>,
     /// The first step (or event) this run computes.
     first: usize,
+    /// Which steps or events have a ParaView frame.
+    frames: Frames,
 }
 
-/// Rank 0 writes a frame and/or a checkpoint after `step`; every rank
-/// agrees on the outcome before the next collective.
+/// Rank 0 writes a frame and/or a checkpoint after `step` and removes the
+/// frames thinned out since the last call; every rank agrees on the
+/// outcome before the next collective. A frame carries its load point
+/// (the last row of load.csv) as field data.
 #[allow(clippy::too_many_arguments)]
 fn write_step_files(
     world: &mpi::topology::SimpleCommunicator,
@@ -343,7 +346,7 @@ fn write_step_files(
     setup: &Setup,
     crack: &Crack,
     u: &[[f64; 2]],
-    history: &History,
+    history: &mut History,
     fp: &str,
     step: usize,
     frame: bool,
@@ -354,17 +357,25 @@ fn write_step_files(
         .fracture
         .as_ref()
         .map_or(Control::Steps, |f| f.control);
-    if !(frame || checkpoint) {
+    let dropped = std::mem::take(&mut history.frames.dropped);
+    if !(frame || checkpoint || !dropped.is_empty()) {
         return Ok(());
     }
     let written = if setup.rank != 0 {
         Ok(())
     } else {
-        let r = if frame {
-            staged.write(&frame_name(control, step), |w| write_frame(w, setup, crack, u))
-        } else {
-            Ok(())
-        };
+        let mut r = Ok(());
+        for &i in &dropped {
+            r = r.and_then(|()| staged.remove(&frame_name(control, i)));
+        }
+        if frame {
+            let fields = frame_fields(control, history.load_rows.last(), crack);
+            r = r.and_then(|()| {
+                staged.write(&frame_name(control, step), |w| {
+                    write_frame(w, setup, crack, u, &fields)
+                })
+            });
+        }
         r.and_then(|()| {
             if !checkpoint {
                 return Ok(());
@@ -435,6 +446,7 @@ pub(crate) fn run(
         load_rows: Vec::new(),
         stages: Vec::new(),
         first: 1,
+        frames: Frames::new(spec.control, spec.frames, spec.steps),
     };
     if let Some(dir) = setup.restart.clone() {
         let cp = crate::comm::agree(world, read_checkpoint(staged.work_dir()))?;
@@ -473,6 +485,11 @@ pub(crate) fn run(
         history.load_rows = cp.load.clone();
         history.stages = cp.stages.clone();
         history.first = cp.step + 1;
+        // The frames the stopped run kept (so the spacing goes on as in an
+        // uninterrupted run).
+        for i in 1..history.first {
+            history.frames.take(i);
+        }
         setup.say(&format!(
             "dlsm-petsc: restart from {} after {} {} ({} broken bonds)",
             dir.display(),
@@ -550,9 +567,20 @@ pub(crate) fn run(
         load_rows,
         stages,
         first,
+        frames,
     } = history;
     let t = Instant::now();
-    write_results(&mut staged, &setup, &spec, &crack, &u, &load_rows, &stages, done)?;
+    let pvd_time = write_results(
+        &mut staged,
+        &setup,
+        &spec,
+        &crack,
+        &u,
+        &load_rows,
+        &stages,
+        &frames,
+        done,
+    )?;
     setup.times.push(("output", t.elapsed().as_secs_f64()));
     setup.times.push(("total", setup.t_total.elapsed().as_secs_f64()));
     let energy = crack_energy(&setup, &crack, &u);
@@ -614,6 +642,8 @@ pub(crate) fn run(
         "weibull_modulus": spec.weibull.map(|w| w.modulus),
         "weibull_seed": spec.weibull.map(|w| w.seed),
         "load_part": spec.load_part,
+        "frames_cap": spec.frames,
+        "pvd_time": pvd_time,
         "broken_bonds": crack.n_broken(),
         "detached_bonds": crack.detached.len(),
         "broken_order": crack.order.iter().map(|&(s, b)| [s as u64, b as u64]).collect::<Vec<_>>(),
@@ -690,6 +720,69 @@ fn displacement_controlled(setup: &Setup, spec: &FractureSpec) -> Result<()> {
 }
 
 /// "step" or "event".
+/// The frames of fracture.pvd, `(time, file)`, for a run of `done` steps
+/// (events), and what the time is. Steps: the applied displacement of the
+/// step (load.csv's top displacement: what a user plots against), or the
+/// load fraction should it not grow from frame to frame (a traction-loaded
+/// part that no longer stiffens). Events: the event number, since the
+/// displacement snaps back between events and ParaView orders frames by
+/// time; each frame carries its displacement and reaction as field data.
+fn pvd_frames(
+    control: Control,
+    frames: &Frames,
+    load_rows: &[(usize, f64, f64, usize)],
+    done: usize,
+    exists: impl Fn(&str) -> bool,
+) -> (Vec<(f64, String)>, &'static str) {
+    let last = match control {
+        Control::Steps => done,
+        // The last frame, at the full load, is numbered N + 1.
+        Control::Events => done + 1,
+    };
+    let kept: Vec<usize> = (1..=last)
+        .filter(|&i| frames.keeps_at_end(i, done) && exists(&frame_name(control, i)))
+        .collect();
+    let named = |t: Vec<f64>| {
+        kept.iter()
+            .zip(t)
+            .map(|(&i, t)| (t, frame_name(control, i)))
+            .collect()
+    };
+    match control {
+        Control::Events => (named(kept.iter().map(|&i| i as f64).collect()), "event number"),
+        Control::Steps => {
+            let top = |i: usize| load_rows.iter().rev().find(|r| r.0 == i).map(|r| r.1.abs());
+            let t: Option<Vec<f64>> = kept.iter().map(|&i| top(i)).collect();
+            match t.filter(|t| t.windows(2).all(|w| w[1] > w[0]) && t.first().is_none_or(|&v| v > 0.0)) {
+                Some(t) => (named(t), "applied displacement (m)"),
+                None => (
+                    named(kept.iter().map(|&i| i as f64 / frames.steps as f64).collect()),
+                    "load fraction",
+                ),
+            }
+        }
+    }
+}
+
+/// The field data of a frame at the load point `row` of load.csv, with
+/// the number of bonds detached (not broken by the criterion: no intact
+/// triangle left around them, or cut at a hinge; marked damaged too).
+fn frame_fields(
+    control: Control,
+    row: Option<&(usize, f64, f64, usize)>,
+    crack: &Crack,
+) -> Vec<(&'static str, f64)> {
+    row.map_or_else(Vec::new, |&(i, top, react, broken)| {
+        vec![
+            (control_unit(control), i as f64),
+            ("applied_displacement", top),
+            ("reaction_force", react),
+            ("broken_bonds", broken as f64),
+            ("detached_bonds", crack.detached.len() as f64),
+        ]
+    })
+}
+
 fn control_unit(c: Control) -> &'static str {
     match c {
         Control::Steps => "step",
@@ -711,9 +804,8 @@ fn step_loop(
     history: &mut History,
     fp: &str,
 ) -> Result<(Vec<[f64; 2]>, usize)> {
-    let frame_every = spec.steps.div_ceil(MAX_FRAMES).max(1);
     let stage_at = stage_steps(spec.steps);
-    let progress = Progress::new(setup.rank == 0, spec.steps);
+    let progress = Progress::new(setup.rank == 0, spec.steps, history.first);
     let mut u = vec![[0.0; 2]; setup.lattice.points.len()];
     let first = history.first;
     for step in first..=spec.steps {
@@ -739,7 +831,7 @@ fn step_loop(
                     .push((pct, crack.order.iter().map(|&(_, b)| b).collect()));
             }
         }
-        let frame = step % frame_every == 0 || step == spec.steps;
+        let frame = history.frames.take(step);
         let checkpoint = spec.checkpoint_every > 0 && step % spec.checkpoint_every == 0;
         write_step_files(
             world, staged, setup, crack, &u, history, fp, step, frame, checkpoint,
@@ -775,12 +867,6 @@ fn event_loop(
 ) -> Result<(Vec<[f64; 2]>, usize)> {
     let most = setup.lattice.bonds.len();
     let progress = EventProgress::new(setup.rank == 0);
-    let mut frames = FrameThinning::new();
-    // After a restart, the frames the stopped run took (so the spacing
-    // goes on as in an uninterrupted run).
-    for e in 1..history.first {
-        frames.take(e);
-    }
     let mut event = history.first;
     let mut pending: Option<f64> = None;
     // After a restart, the last event's point after its break is still to
@@ -807,7 +893,8 @@ fn event_loop(
             // numbered as the event that does not happen (N + 1 after N
             // events), and so is the last frame.
             history.load_rows.push((event, top1, react1, crack.n_broken()));
-            write_step_files(world, staged, setup, crack, &u1, history, fp, event, true, false)?;
+            let frame = spec.frames > 0;
+            write_step_files(world, staged, setup, crack, &u1, history, fp, event, frame, false)?;
             progress.finish(event - 1, crack.n_broken());
             return Ok((u1, event - 1));
         };
@@ -817,7 +904,7 @@ fn event_loop(
         engine.break_bonds(setup, crack, spec, &[bond], &u1, event, "event")?;
         pending = Some(l);
         let u: Vec<[f64; 2]> = u1.iter().map(|v| [l * v[0], l * v[1]]).collect();
-        let frame = frames.take(event);
+        let frame = history.frames.take(event);
         let checkpoint = spec.checkpoint_every > 0 && event.is_multiple_of(spec.checkpoint_every);
         write_step_files(
             world, staged, setup, crack, &u, history, fp, event, frame, checkpoint,
@@ -827,39 +914,83 @@ fn event_loop(
     }
 }
 
-/// Which events get a ParaView frame: every 5th at first, the interval
-/// doubling each time 25 frames have been written at it, so that a run of
-/// any length writes a few dozen frames, spread over the run.
-struct FrameThinning {
+/// Which steps or events get a ParaView frame: at most `cap` of them,
+/// spread evenly over the run.
+/// - Steps: every `ceil(steps / cap)`-th step, and the last.
+/// - Events, whose number is not known in advance: every `every`-th event,
+///   `every` doubling whenever the next frame would pass the cap (the
+///   frames at its odd multiples are then dropped); one place is kept for
+///   the last frame, at the full load (event N + 1).
+#[derive(Debug, Clone)]
+struct Frames {
+    control: Control,
+    cap: usize,
     every: usize,
-    written_at_this: usize,
+    /// The last step (steps).
+    steps: usize,
+    /// Frames at multiples of `every` so far (events).
+    taken: usize,
+    /// Frames written earlier and dropped since, to be removed.
+    dropped: Vec<usize>,
 }
 
-impl FrameThinning {
-    fn new() -> FrameThinning {
-        FrameThinning {
-            every: 5,
-            written_at_this: 0,
+impl Frames {
+    fn new(control: Control, cap: usize, steps: usize) -> Frames {
+        Frames {
+            control,
+            cap,
+            every: match control {
+                Control::Steps => steps.div_ceil(cap.max(1)).max(1),
+                Control::Events => 1,
+            },
+            steps,
+            taken: 0,
+            dropped: Vec::new(),
         }
     }
-    fn take(&mut self, event: usize) -> bool {
-        if !event.is_multiple_of(self.every) {
-            return false;
+    /// Whether step (or event) `i` gets a frame, computed in order.
+    fn take(&mut self, i: usize) -> bool {
+        match self.control {
+            Control::Steps => self.keeps(i),
+            Control::Events => {
+                if self.cap < 2 || !i.is_multiple_of(self.every) {
+                    return false;
+                }
+                self.taken += 1;
+                if self.taken > self.cap - 1 {
+                    let old = self.every;
+                    self.every *= 2;
+                    self.dropped.extend((1..=i / old).step_by(2).map(|k| k * old));
+                    self.taken = i / self.every;
+                }
+                i.is_multiple_of(self.every)
+            }
         }
-        self.written_at_this += 1;
-        if self.written_at_this >= 25 {
-            self.every *= 2;
-            self.written_at_this = 0;
+    }
+    /// Whether step (or event) `i` has a frame at the end of a run of
+    /// `done` steps (events; the last frame is event `done + 1`).
+    fn keeps_at_end(&self, i: usize, done: usize) -> bool {
+        match self.control {
+            Control::Steps => self.keeps(i),
+            Control::Events => {
+                self.cap >= 1
+                    && (i == done + 1 || (self.cap >= 2 && i <= done && i.is_multiple_of(self.every)))
+            }
         }
-        true
+    }
+    fn keeps(&self, i: usize) -> bool {
+        self.cap > 0 && (i.is_multiple_of(self.every) || i == self.steps)
     }
 }
 
-/// Progress over the events on rank 0's stderr: redrawn in place on a
-/// terminal, a line every 50 events otherwise.
+/// Progress over the events on rank 0's stderr, with the elapsed time
+/// and the rate: redrawn in place on a terminal, a line every 50 events
+/// otherwise. (The number of events is not known in advance, so there is
+/// no time left to show.)
 struct EventProgress {
     on: bool,
     tty: bool,
+    start: Instant,
 }
 
 impl EventProgress {
@@ -867,15 +998,19 @@ impl EventProgress {
         EventProgress {
             on,
             tty: std::io::stderr().is_terminal(),
+            start: Instant::now(),
         }
     }
     fn update(&self, event: usize, broken: usize, load: f64) {
         if !self.on {
             return;
         }
+        let t = self.start.elapsed().as_secs_f64();
         let line = format!(
-            "event {event}: load {:.1} % of the scene's, broken bonds {broken}",
-            100.0 * load
+            "event {event}: load {:.1} % of the scene's, broken bonds {broken}, {:.2} events/s, elapsed {}",
+            100.0 * load,
+            event as f64 / t.max(1e-9),
+            clock(t)
         );
         if self.tty {
             eprint!("\r{line}   ");
@@ -890,7 +1025,21 @@ impl EventProgress {
         if self.tty {
             eprintln!();
         }
-        eprintln!("{events} events, broken bonds {broken}: nothing more breaks up to the scene's full load");
+        eprintln!(
+            "{events} events in {}, broken bonds {broken}: nothing more breaks up to the scene's full load",
+            clock(self.start.elapsed().as_secs_f64())
+        );
+    }
+}
+
+/// Seconds as `12.3 s`, `4 min 05 s` or `2 h 03 min`.
+fn clock(s: f64) -> String {
+    if s < 60.0 {
+        format!("{s:.1} s")
+    } else if s < 3600.0 {
+        format!("{} min {:02} s", (s / 60.0) as u64, s as u64 % 60)
+    } else {
+        format!("{} h {:02} min", (s / 3600.0) as u64, (s as u64 % 3600) / 60)
     }
 }
 
@@ -926,40 +1075,41 @@ fn crack_energy(setup: &Setup, crack: &Crack, u: &[[f64; 2]]) -> f64 {
         .sum()
 }
 
-fn write_frame(w: &mut dyn Write, setup: &Setup, crack: &Crack, u: &[[f64; 2]]) -> std::io::Result<()> {
+/// Writes the whole lattice under `u` as one ParaView frame (zlib
+/// compressed), with `fields` (the load point) as field data: bonds with
+/// their damage (0 intact, 1 broken) and forces, particles with their
+/// damage (fraction of their bonds broken), strain and stress.
+fn write_frame(
+    w: &mut dyn Write,
+    setup: &Setup,
+    crack: &Crack,
+    u: &[[f64; 2]],
+    fields: &[(&'static str, f64)],
+) -> std::io::Result<()> {
     let l = &setup.lattice;
     let nb = l.bonds.len();
-    let (mut normal, mut shear, mut damage) = (
-        Vec::with_capacity(nb),
-        Vec::with_capacity(nb),
-        Vec::with_capacity(nb),
-    );
+    let (mut normal, mut shear) = (Vec::with_capacity(nb), Vec::with_capacity(nb));
     for bnd in 0..nb {
         if crack.broken[bnd] {
             normal.push(0.0);
             shear.push(0.0);
-            damage.push(1.0);
             continue;
         }
         let s = assembly::bond_state(l, bnd, setup.scene.model, setup.springs[bnd], u);
         normal.push(s.normal_force);
         shear.push(s.shear_force);
-        damage.push(0.0);
     }
-    let pairs: Vec<[u32; 2]> = l.bonds.iter().map(|b| [b.i, b.j]).collect();
-    let types: Vec<u8> = l.bonds.iter().map(|b| if b.is_type2() { 2 } else { 1 }).collect();
-    write_vtu(
-        w,
-        &VtuData {
-            points: &l.points,
-            displacement: u,
-            bonds: &pairs,
-            bond_type: &types,
-            normal_force: &normal,
-            shear_force: &shear,
-            damage: Some(&damage),
-        },
-    )
+    let cells = BondCells {
+        pairs: l.bonds.iter().map(|b| [b.i, b.j]).collect(),
+        bond_type: l.bonds.iter().map(|b| if b.is_type2() { 2 } else { 1 }).collect(),
+        normal_force: normal,
+        shear_force: shear,
+        broken: Some(crack.broken.clone()),
+    };
+    let ids: Vec<u32> = (0..l.points.len() as u32).collect();
+    let mut arrays = LatticeArrays::new(setup, u, ids, 0, cells, Some(&crack.broken));
+    arrays.field_data = fields.to_vec();
+    write_grid(w, &arrays.grid(), Compression::default())
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -971,8 +1121,9 @@ fn write_results(
     u: &[[f64; 2]],
     load_rows: &[(usize, f64, f64, usize)],
     stages: &[(u32, Vec<u32>)],
+    frames: &Frames,
     done: usize,
-) -> Result<()> {
+) -> Result<&'static str> {
     staged.write("load.csv", |w| {
         writeln!(
             w,
@@ -1019,58 +1170,68 @@ fn write_results(
             crack_picture(w, &title, &l.points, &segs)
         })?;
     }
-    // The ParaView series lists every frame written (by this run or, after
-    // a restart, by the run that was stopped).
-    // Time: the load fraction of a step, the number of an event.
-    let mut frames: Vec<(f64, String)> = Vec::new();
-    let listed = match spec.control {
-        Control::Steps => done,
-        // The last frame, at the full load, is numbered N + 1.
-        Control::Events => done + 1,
-    };
-    for i in 1..=listed {
-        let name = frame_name(spec.control, i);
-        if staged.work_dir().join(&name).is_file() {
-            let time = match spec.control {
-                Control::Steps => i as f64 / spec.steps as f64,
-                Control::Events => i as f64,
-            };
-            frames.push((time, name));
+    // The ParaView series lists the frames kept (written by this run or,
+    // after a restart, by the run that was stopped); a frame the thinning
+    // dropped but a stopped run left behind is removed.
+    let (listed, time_is) = pvd_frames(spec.control, frames, load_rows, done, |name| {
+        staged.work_dir().join(name).is_file()
+    });
+    if let Ok(rd) = std::fs::read_dir(staged.work_dir().join("frames")) {
+        for e in rd.flatten() {
+            let name = format!("frames/{}", e.file_name().to_string_lossy());
+            if !listed.iter().any(|(_, f)| *f == name) {
+                staged.remove(&name)?;
+            }
         }
     }
-    staged.write("fracture.pvd", |w| write_pvd(w, &frames))?;
-    staged.write("result.vtu", |w| write_frame(w, setup, crack, u))?;
+    staged.write("fracture.pvd", |w| write_pvd(w, &listed))?;
+    let fields = frame_fields(spec.control, load_rows.last(), crack);
+    staged.write("result.vtu", |w| write_frame(w, setup, crack, u, &fields))?;
     crate::io::write_points_csv(staged, "particles.csv", &l.points, u, None)?;
-    Ok(())
+    Ok(time_is)
 }
 
-/// Progress over the load steps on rank 0's stderr: a bar redrawn in place
-/// on a terminal, a line every 10 % otherwise.
+/// Progress over the load steps on rank 0's stderr: a bar with the rate,
+/// the elapsed time and the time left (from the rate of the steps this
+/// run computed), redrawn in place on a terminal, a line every 10 %
+/// otherwise.
 struct Progress {
     on: bool,
     tty: bool,
     steps: usize,
+    first: usize,
+    start: Instant,
 }
 
 impl Progress {
-    fn new(on: bool, steps: usize) -> Progress {
+    fn new(on: bool, steps: usize, first: usize) -> Progress {
         Progress {
             on,
             tty: std::io::stderr().is_terminal(),
             steps,
+            first,
+            start: Instant::now(),
         }
     }
     fn update(&self, step: usize, broken: usize) {
         if !self.on {
             return;
         }
-        let width = 40;
+        let width = 30;
         let done = step * width / self.steps;
         let bar: String = (0..width).map(|i| if i < done { '#' } else { '.' }).collect();
+        let t = self.start.elapsed().as_secs_f64();
+        let rate = (step + 1 - self.first) as f64 / t.max(1e-9);
+        let line = format!(
+            "[{bar}] step {step}/{} broken bonds {broken}, {rate:.2} steps/s, elapsed {}, left {}",
+            self.steps,
+            clock(t),
+            clock((self.steps - step) as f64 / rate)
+        );
         if self.tty {
-            eprint!("\r[{bar}] step {step}/{} broken bonds {broken}", self.steps);
+            eprint!("\r{line}   ");
         } else if (step * 10) % self.steps < 10 || step == self.steps {
-            eprintln!("[{bar}] step {step}/{} broken bonds {broken}", self.steps);
+            eprintln!("{line}");
         }
     }
     fn finish(&self) {

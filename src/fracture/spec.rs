@@ -80,6 +80,8 @@ pub struct FractureSpec {
     pub weibull: Option<Weibull>,
     /// Checkpoint every N steps (0: never).
     pub checkpoint_every: usize,
+    /// At most this many ParaView frames (0: none), spread over the run.
+    pub frames: usize,
     /// The boundary part whose displacement and reaction go to load.csv.
     pub load_part: String,
     /// Reuse the preconditioner for at most this many solves.

@@ -429,6 +429,20 @@ impl Staged {
         write_file(&path, f).map_err(err)
     }
 
+    /// Removes `name` (relative to the result directory) from the work
+    /// directory, if it is there.
+    pub fn remove(&mut self, name: &str) -> Result<()> {
+        let path = self.work.join(name);
+        self.written.retain(|p| *p != path);
+        match std::fs::remove_file(&path) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(Error::Output(format!(
+                "{}: cannot remove a thinned-out frame: {e}",
+                self.dir.join(name).display()
+            ))),
+            _ => Ok(()),
+        }
+    }
+
     /// Writes `name` as pretty-printed JSON.
     pub fn write_json(&mut self, name: &str, value: &serde_json::Value) -> Result<()> {
         self.write(name, |w| {

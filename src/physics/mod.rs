@@ -13,7 +13,9 @@ pub mod strain;
 
 pub use springs::{spring_constants, Plane, Springs};
 pub use stiffness::{bond_stiffness, clsm_operator, dlsm_operator, volumetric_operator, BondOperator};
-pub use strain::{cst_gradients, mls_gradients, strain_from_gradients, t_matrix, Strain};
+pub use strain::{
+    continuum_stress, cst_gradients, mls_gradients, strain_from_gradients, t_matrix, von_mises, Strain,
+};
 
 /// The lattice model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

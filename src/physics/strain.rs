@@ -117,6 +117,39 @@ pub fn strain_from_gradients(grads: &[[f64; 2]], u: &[[f64; 2]]) -> Strain {
     s
 }
 
+/// The continuum stress of the strain `s` (in-plane, tensor shear) for
+/// Young's modulus `e` and Poisson's ratio `nu` in `plane`: returns the
+/// in-plane stress `(sigma_xx, sigma_yy, sigma_xy)` and the out-of-plane
+/// pair `(eps_zz, sigma_zz)`: plane stress has sigma_zz = 0 and eps_zz =
+/// -nu / (1 - nu) (eps_xx + eps_yy); plane strain has eps_zz = 0 and
+/// sigma_zz = nu (sigma_xx + sigma_yy).
+pub fn continuum_stress(e: f64, nu: f64, plane: super::Plane, s: Strain) -> ([f64; 3], [f64; 2]) {
+    let g2 = e / (1.0 + nu); // 2 G
+    let tr = s[0] + s[1];
+    match plane {
+        super::Plane::Stress => {
+            let lam = e * nu / (1.0 - nu * nu); // plane-stress lambda
+            (
+                [lam * tr + g2 * s[0], lam * tr + g2 * s[1], g2 * s[2]],
+                [-nu / (1.0 - nu) * tr, 0.0],
+            )
+        }
+        super::Plane::Strain => {
+            let lam = e * nu / ((1.0 + nu) * (1.0 - 2.0 * nu));
+            let sxx = lam * tr + g2 * s[0];
+            let syy = lam * tr + g2 * s[1];
+            ([sxx, syy, g2 * s[2]], [0.0, nu * (sxx + syy)])
+        }
+    }
+}
+
+/// The von Mises equivalent of a stress with in-plane part `s` (tensor
+/// shear) and out-of-plane normal stress `szz`.
+pub fn von_mises(s: [f64; 3], szz: f64) -> f64 {
+    let (a, b, c) = (s[0] - s[1], s[1] - szz, szz - s[0]);
+    (0.5 * (a * a + b * b + c * c) + 3.0 * s[2] * s[2]).sqrt()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -182,5 +215,32 @@ mod tests {
         // A bond along x sees u_n = l eps_xx and u_s = l eps_xy.
         let t = t_matrix([1.0, 0.0], 2.0);
         assert_eq!(t, nalgebra::Matrix2x3::new(2.0, 0.0, 0.0, 0.0, 0.0, 2.0));
+    }
+
+    /// Hand-worked states from 3D Hooke's law: uniaxial stress s in plane
+    /// stress (eps = s/E (1, -nu), eps_zz = -nu s/E); in plane strain the
+    /// strain (1 - nu^2, -nu (1 + nu)) s/E with eps_zz = 0 is uniaxial
+    /// sigma_xx = s with sigma_zz = nu s. Von Mises: |s| for uniaxial
+    /// stress, sqrt(3) tau for pure shear. Round-off tolerance.
+    #[test]
+    fn continuum_stress_of_hand_worked_states() {
+        use crate::physics::Plane;
+        let (e, nu, s) = (2.0e4, 0.3, 5.0);
+        let (st, zz) = continuum_stress(e, nu, Plane::Stress, [s / e, -nu * s / e, 0.0]);
+        for (a, b) in st.iter().zip([s, 0.0, 0.0]) {
+            assert!((a - b).abs() < 1e-12 * s, "{st:?}");
+        }
+        assert!((zz[0] + nu * s / e).abs() < 1e-15 && zz[1] == 0.0);
+        let eps = [(1.0 - nu * nu) * s / e, -nu * (1.0 + nu) * s / e, 0.0];
+        let (st, zz) = continuum_stress(e, nu, Plane::Strain, eps);
+        for (a, b) in st.iter().zip([s, 0.0, 0.0]) {
+            assert!((a - b).abs() < 1e-12 * s, "{st:?}");
+        }
+        assert!(zz[0] == 0.0 && (zz[1] - nu * s).abs() < 1e-12 * s);
+        assert!((von_mises([s, 0.0, 0.0], 0.0) - s).abs() < 1e-12);
+        assert!((von_mises([0.0, 0.0, 2.0], 0.0) - 2.0 * 3f64.sqrt()).abs() < 1e-12);
+        // Shear: tensor strain g gives sigma_xy = 2 G g.
+        let (st, _) = continuum_stress(e, nu, Plane::Stress, [0.0, 0.0, 1e-3]);
+        assert!((st[2] - e / (1.0 + nu) * 1e-3).abs() < 1e-12);
     }
 }

@@ -70,6 +70,8 @@ pub(super) struct RawFracture {
     #[serde(default)]
     pub(super) checkpoint_every: Option<i64>,
     #[serde(default)]
+    pub(super) frames: Option<i64>,
+    #[serde(default)]
     pub(super) load_part: Option<String>,
     #[serde(default)]
     pub(super) pc_reuse: Option<i64>,

@@ -132,6 +132,8 @@ pub struct FractureOverrides {
     pub weibull_seed: Option<i64>,
     /// `-checkpoint_every`.
     pub checkpoint_every: Option<i64>,
+    /// `-fracture_frames`.
+    pub frames: Option<i64>,
     /// `-fracture_pc_reuse`.
     pub pc_reuse: Option<i64>,
     /// `-fracture_full_reassembly`.

@@ -609,6 +609,9 @@ fn fracture_spec(
             format!("must be >= 0, got {checkpoint_every}"),
         )
     })?;
+    let frames = ov.frames.or(rf.frames).unwrap_or(50);
+    let frames =
+        usize::try_from(frames).map_err(|_| bad("fracture.frames", format!("must be >= 0, got {frames}")))?;
     let pc_reuse = ov.pc_reuse.or(rf.pc_reuse).unwrap_or(5);
     let pc_reuse = usize::try_from(pc_reuse)
         .ok()
@@ -632,6 +635,7 @@ fn fracture_spec(
         stencils,
         weibull,
         checkpoint_every,
+        frames,
         load_part,
         pc_reuse,
         full_reassembly: ov.full_reassembly.unwrap_or(false),

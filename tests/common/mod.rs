@@ -149,34 +149,50 @@ pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
-/// One piece of a binary (appended raw, UInt64 headers) VTU file: the
-/// point count and the named arrays, decoded by their declared type into
-/// f64. Written independently of the program's writer, from the VTK XML
-/// format description.
+/// One piece of a binary VTU file (appended data, raw or zlib-compressed,
+/// UInt64 headers): the point count and the named arrays, decoded by their
+/// declared type into f64, and the file's field data. Written independently
+/// of the program's writer, from the VTK XML format description.
 pub struct VtuPiece {
     pub n_points: usize,
     pub n_cells: usize,
     pub arrays: std::collections::BTreeMap<String, Vec<f64>>,
+    pub field_data: std::collections::BTreeMap<String, f64>,
+    pub compressed: bool,
 }
 
 pub fn read_binary_vtu(path: &Path) -> VtuPiece {
+    use std::io::Read;
     let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let start = bytes
-        .windows(32)
-        .position(|w| w.starts_with(b"<AppendedData encoding=\"raw\">"))
+        .windows(29)
+        .position(|w| w == b"<AppendedData encoding=\"raw\">")
         .expect("appended data");
     let head = String::from_utf8_lossy(&bytes[..start]).into_owned();
     assert!(head.contains("header_type=\"UInt64\"") && head.contains("byte_order=\"LittleEndian\""));
+    let compressed = head.contains("compressor=\"vtkZLibDataCompressor\"");
     let data_at = start + bytes[start..].iter().position(|&b| b == b'_').unwrap() + 1;
     let attr = |tag: &str, name: &str| -> Option<String> {
         let k = tag.find(&format!(" {name}=\""))? + name.len() + 3;
         Some(tag[k..k + tag[k..].find('"')?].to_string())
     };
+    let u64_at = |p: usize| u64::from_le_bytes(bytes[p..p + 8].try_into().unwrap()) as usize;
+    let mut field_data = std::collections::BTreeMap::new();
+    if let (Some(a), Some(b)) = (head.find("<FieldData>"), head.find("</FieldData>")) {
+        let mut rest = &head[a..b];
+        while let Some(k) = rest.find("<DataArray ") {
+            let tag = &rest[k..k + rest[k..].find('>').unwrap()];
+            let value = &rest[k + tag.len() + 1..];
+            let value = &value[..value.find('<').unwrap()];
+            field_data.insert(attr(tag, "Name").unwrap(), value.trim().parse::<f64>().unwrap());
+            rest = &rest[k + tag.len()..];
+        }
+    }
     let piece = &head[head.find("<Piece ").unwrap()..];
     let n_points = attr(piece, "NumberOfPoints").unwrap().parse().unwrap();
     let n_cells = attr(piece, "NumberOfCells").unwrap().parse().unwrap();
     let mut arrays = std::collections::BTreeMap::new();
-    let mut rest = head.as_str();
+    let mut rest = piece;
     let mut unnamed = 0;
     while let Some(k) = rest.find("<DataArray ") {
         let tag = &rest[k..k + rest[k..].find('>').unwrap()];
@@ -187,8 +203,26 @@ pub fn read_binary_vtu(path: &Path) -> VtuPiece {
         });
         let off: usize = attr(tag, "offset").unwrap().parse().unwrap();
         let p = data_at + off;
-        let nbytes = u64::from_le_bytes(bytes[p..p + 8].try_into().unwrap()) as usize;
-        let raw = &bytes[p + 8..p + 8 + nbytes];
+        // Raw: a byte count, then the bytes. zlib: block count, block
+        // size, last partial block size, the compressed sizes, the blocks.
+        let raw: Vec<u8> = if compressed {
+            let nb = u64_at(p);
+            let mut at = p + 8 * (3 + nb);
+            let mut out = Vec::new();
+            for k in 0..nb {
+                let c = u64_at(p + 8 * (3 + k));
+                flate2::read::ZlibDecoder::new(&bytes[at..at + c])
+                    .read_to_end(&mut out)
+                    .unwrap();
+                at += c;
+            }
+            let (bs, last) = (u64_at(p + 8), u64_at(p + 16));
+            assert_eq!(out.len(), if last == 0 { nb * bs } else { (nb - 1) * bs + last });
+            out
+        } else {
+            let n = u64_at(p);
+            bytes[p + 8..p + 8 + n].to_vec()
+        };
         let values: Vec<f64> = match attr(tag, "type").unwrap().as_str() {
             "Float64" => raw
                 .chunks(8)
@@ -205,13 +239,22 @@ pub fn read_binary_vtu(path: &Path) -> VtuPiece {
             "UInt8" => raw.iter().map(|&b| b as f64).collect(),
             t => panic!("unexpected type {t}"),
         };
-        arrays.insert(name, values);
+        // Point and cell arrays of the same name (damage): the cell one
+        // is known as NAME@cell.
+        let key = if arrays.contains_key(&name) {
+            format!("{name}@cell")
+        } else {
+            name
+        };
+        arrays.insert(key, values);
     }
     assert!(unnamed <= 1);
     VtuPiece {
         n_points,
         n_cells,
         arrays,
+        field_data,
+        compressed,
     }
 }
 
