@@ -1,6 +1,7 @@
-//! Property test: the scene and mesh loaders never panic, whatever text
-//! they are given. Inputs are the real scene files and a small Gmsh file,
-//! mutated at random (seeded, so a failure reproduces): bytes deleted,
+//! Property test: the scene and mesh loaders never panic, whatever bytes
+//! they are given. Inputs are the real scene files, a small Gmsh file and
+//! the files Gmsh wrote in tests/data/gmsh (MSH 4.1 and 2.2, ASCII and
+//! binary, second order), mutated at random (seeded, so a failure reproduces): bytes deleted,
 //! duplicated or replaced, lines dropped or swapped, numbers replaced by
 //! extreme or malformed values, truncation. Each loader must return Ok or
 //! Err, never unwind.
@@ -37,7 +38,11 @@ const TOKENS: &[&str] = &[
 ];
 
 fn mutate(text: &str, rng: &mut Rng) -> String {
-    let mut s: Vec<u8> = text.as_bytes().to_vec();
+    String::from_utf8_lossy(&mutate_bytes(text.as_bytes(), rng)).into_owned()
+}
+
+fn mutate_bytes(bytes: &[u8], rng: &mut Rng) -> Vec<u8> {
+    let mut s: Vec<u8> = bytes.to_vec();
     let n_ops = 1 + (rng.next_u64() % 6) as usize;
     for _ in 0..n_ops {
         if s.is_empty() {
@@ -74,18 +79,17 @@ fn mutate(text: &str, rng: &mut Rng) -> String {
                 }
             }
             _ => {
-                let text = String::from_utf8_lossy(&s).into_owned();
-                let mut lines: Vec<&str> = text.lines().collect();
+                let mut lines: Vec<Vec<u8>> = s.split(|&c| c == b'\n').map(|l| l.to_vec()).collect();
                 if lines.len() > 2 {
                     let i = (rng.next_u64() % lines.len() as u64) as usize;
                     let j = (rng.next_u64() % lines.len() as u64) as usize;
                     lines.swap(i, j);
                 }
-                s = lines.join("\n").into_bytes();
+                s = lines.join(&b'\n');
             }
         }
     }
-    String::from_utf8_lossy(&s).into_owned()
+    s
 }
 
 #[test]
@@ -123,11 +127,47 @@ fn scene_loader_never_panics() {
 #[test]
 fn mesh_loader_never_panics() {
     let mut rng = Rng::new(7);
-    assert!(gmsh::parse(MESH).is_ok());
+    assert!(gmsh::parse(MESH.as_bytes()).is_ok());
     for case in 0..5000 {
         let m = mutate(MESH, &mut rng);
-        if catch_unwind(AssertUnwindSafe(|| gmsh::parse(&m))).is_err() {
+        if catch_unwind(AssertUnwindSafe(|| gmsh::parse(m.as_bytes()))).is_err() {
             panic!("mesh loader panicked on case {case}:\n{m}");
         }
+    }
+}
+
+/// Files Gmsh wrote, every format the reader reads, mutated as bytes (a
+/// binary file's counts and tags become any value).
+#[test]
+fn mesh_loader_never_panics_on_gmsh_files() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/gmsh");
+    let mut rng = Rng::new(41);
+    for name in [
+        "plate_41.msh",
+        "plate_41b.msh",
+        "plate_22.msh",
+        "plate_22b.msh",
+        "plate_o2_22b.msh",
+    ] {
+        let bytes = std::fs::read(dir.join(name)).unwrap();
+        assert!(gmsh::parse(&bytes).is_ok(), "{name}");
+        let mut refused = 0;
+        for case in 0..1500 {
+            let m = mutate_bytes(&bytes, &mut rng);
+            match catch_unwind(AssertUnwindSafe(|| gmsh::parse(&m))) {
+                Ok(Err(_)) => refused += 1,
+                Ok(Ok(_)) => {}
+                Err(_) => {
+                    let path = std::env::temp_dir().join(format!("fuzz_{name}_{case}"));
+                    std::fs::write(&path, &m).unwrap();
+                    panic!(
+                        "mesh loader panicked on case {case} of {name} (written to {})",
+                        path.display()
+                    );
+                }
+            }
+        }
+        // Most mutations must be caught (a changed coordinate digit may not be).
+        assert!(refused > 500, "{name}: only {refused} of 1500 mutations refused");
     }
 }
