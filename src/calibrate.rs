@@ -164,7 +164,6 @@ const WINDOWS: usize = 4;
 /// 2 (FRAME + MARGIN) + 4 h), up to four, spread over the plate.
 pub fn windows(d: &Domain, h: f64) -> Vec<Rect> {
     let o = d.outer;
-    let min_side = (2.0 * (FRAME + MARGIN) + 4.0) * h;
     let cuts: Vec<Rect> = d.holes.iter().chain(&d.notches).map(|c| c.rect).collect();
     let clear = |r: &Rect| {
         r.x0 >= o.x0
@@ -175,6 +174,100 @@ pub fn windows(d: &Domain, h: f64) -> Vec<Rect> {
                 .iter()
                 .all(|c| r.x1 <= c.x0 || r.x0 >= c.x1 || r.y1 <= c.y0 || r.y0 >= c.y1)
     };
+    windows_in(o, h, &clear)
+}
+
+/// The side below which a window has no room for its frame and interior.
+pub fn min_window_side(h: f64) -> f64 {
+    (2.0 * (FRAME + MARGIN) + 4.0) * h
+}
+
+/// Rectangles of a mesh lattice's material where the windows go, as
+/// [`windows`] chooses them in a domain: in the mesh's bounding box, each
+/// wholly inside the material (no edge of the mesh's boundary, outer or of
+/// a hole, crosses its interior, and its centre is inside the boundary).
+pub fn mesh_windows(lattice: &Lattice, h: f64) -> Vec<Rect> {
+    let Some(o) = bounding_box(&lattice.points) else {
+        return Vec::new();
+    };
+    // The boundary: the edges of one triangle (type-I bonds).
+    let segs: Vec<[[f64; 2]; 2]> = lattice
+        .bonds
+        .iter()
+        .filter(|b| !b.is_type2())
+        .map(|b| [lattice.points[b.i as usize], lattice.points[b.j as usize]])
+        .collect();
+    let eps = 1e-9 * h;
+    let clear = |r: &Rect| {
+        // Shrunk a little: boundary edges along the rectangle's own sides
+        // (a plate's edges) do not cross it.
+        let inner = Rect::from_array([r.x0 + eps, r.y0 + eps, r.x1 - eps, r.y1 - eps]);
+        if segs.iter().any(|s| segment_meets(s, &inner)) {
+            return false;
+        }
+        // No boundary inside: all material or none. Even-odd rule on a ray
+        // from the centre towards +x.
+        let (cx, cy) = (0.5 * (r.x0 + r.x1), 0.5 * (r.y0 + r.y1));
+        let crossings = segs
+            .iter()
+            .filter(|[a, b]| {
+                (a[1] > cy) != (b[1] > cy) && a[0] + (cy - a[1]) / (b[1] - a[1]) * (b[0] - a[0]) > cx
+            })
+            .count();
+        crossings % 2 == 1
+    };
+    windows_in(o, h, &clear)
+}
+
+/// The smallest rectangle holding `points`.
+fn bounding_box(points: &[[f64; 2]]) -> Option<Rect> {
+    let first = points.first()?;
+    let mut r = Rect::from_array([first[0], first[1], first[0], first[1]]);
+    for p in points {
+        r.x0 = r.x0.min(p[0]);
+        r.y0 = r.y0.min(p[1]);
+        r.x1 = r.x1.max(p[0]);
+        r.y1 = r.y1.max(p[1]);
+    }
+    Some(r)
+}
+
+/// Whether segment `s` has a point in the closed rectangle `r`
+/// (Liang-Barsky clipping).
+fn segment_meets(s: &[[f64; 2]; 2], r: &Rect) -> bool {
+    let [a, b] = *s;
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for (p, q) in [
+        (-dx, a[0] - r.x0),
+        (dx, r.x1 - a[0]),
+        (-dy, a[1] - r.y0),
+        (dy, r.y1 - a[1]),
+    ] {
+        if p == 0.0 {
+            if q < 0.0 {
+                return false;
+            }
+        } else {
+            let t = q / p;
+            if p < 0.0 {
+                t0 = t0.max(t);
+            } else {
+                t1 = t1.min(t);
+            }
+            if t0 > t1 {
+                return false;
+            }
+        }
+    }
+    true
+}
+
+/// The windows in `o` where `clear` holds: the largest that fit (each side
+/// at most 48 h, at least [`min_window_side`]), up to four, the first found
+/// scanning a grid of a quarter window from the lower left.
+fn windows_in(o: Rect, h: f64, clear: &dyn Fn(&Rect) -> bool) -> Vec<Rect> {
+    let min_side = min_window_side(h);
     let sizes = |extent: f64| -> Vec<f64> {
         let mut v = Vec::new();
         let mut l = (WINDOW_MAX * h).min(0.98 * extent);
@@ -192,9 +285,10 @@ pub fn windows(d: &Domain, h: f64) -> Vec<Rect> {
             let mut found = Vec::new();
             let (sx, sy) = (0.25 * lx, 0.25 * ly);
             let mut y = o.y0 + 0.01 * h;
-            while y + ly <= o.y1 {
+            // Only the first WINDOWS found are kept: stop there.
+            while y + ly <= o.y1 && found.len() < WINDOWS {
                 let mut x = o.x0 + 0.01 * h;
-                while x + lx <= o.x1 {
+                while x + lx <= o.x1 && found.len() < WINDOWS {
                     let r = Rect::from_array([x, y, x + lx, y + ly]);
                     if clear(&r)
                         && found
@@ -526,6 +620,7 @@ pub(crate) fn window_setup(
         times: crate::stages::Stages::new(),
         t_total: Instant::now(),
         reference: None,
+        mesh: None,
     })
 }
 
@@ -627,10 +722,10 @@ fn e_nu(lambda: f64, mu: f64, plane: crate::physics::Plane) -> (f64, f64) {
 
 fn material(s: &Scene) -> String {
     format!(
-        "a material with nu = {} (plane {}) on lattice structure {}, h = {}",
+        "a material with nu = {} (plane {}) on {}, h = {}",
         s.nu,
         s.plane.name(),
-        s.structure.name(),
+        s.lattice_name(),
         s.h
     )
 }
@@ -700,9 +795,42 @@ pub fn choose(
     let alpha = crate::physics::springs::alpha(lattice.sum_l2(), lattice.area, scene.thickness);
     let mut sp = crate::physics::springs::spring_constants(scene.e, scene.nu, scene.plane, alpha);
     let alphas = bond_alphas(lattice, scene.springs, scene.thickness);
-    let (springs, mut info, kappa) = if scene.calibrate {
+    // A mesh lattice is calibrated on windows of itself; one with no room
+    // for a window is an error if calibration was asked for, else it runs
+    // with the uncalibrated springs and summary.json says why.
+    let mut skipped = None;
+    let rects = match &scene.geometry {
+        Geometry::Mesh(_) if scene.calibrate => {
+            let r = mesh_windows(lattice, scene.h);
+            if r.is_empty() {
+                let why = format!(
+                    "{}: calibration: no window of material {:.4} x {:.4} ({} h, h = {:.4}{}) fits in the mesh: refine the mesh until its material is that wide, or set lattice.calibrate = false",
+                    scene.source.display(),
+                    min_window_side(scene.h),
+                    min_window_side(scene.h),
+                    min_window_side(1.0),
+                    scene.h,
+                    if scene.h_from_mesh {
+                        ", its mean nearest-neighbour distance"
+                    } else {
+                        ", lattice.h"
+                    }
+                );
+                if scene.calibrate_asked {
+                    return Err(Error::Input(why));
+                }
+                if rank == 0 {
+                    println!("dlsm-petsc: warning: {why}; the springs are not calibrated");
+                }
+                skipped = Some(why);
+            }
+            Some(r)
+        }
+        _ => None,
+    };
+    let (springs, mut info, kappa) = if scene.calibrate && skipped.is_none() {
         let t = crate::stages::Stage::start("calibration")?;
-        let c = calibrate(world, scene, lattice, scene.springs, rank, ranks)?;
+        let c = calibrate(world, scene, lattice, rects, scene.springs, rank, ranks)?;
         times.end(t);
         sp = Springs {
             k_n: c.kn / alpha,
@@ -712,7 +840,10 @@ pub fn choose(
         (table(&alphas, c.kn, c.ks), info, c.kappa)
     } else {
         let (kn, ks, kappa) = affine_split(scene);
-        let info = serde_json::json!({"rule": scene.springs.name(), "calibrated": false, "bulk": scene.bulk, "kappa": kappa});
+        let mut info = serde_json::json!({"rule": scene.springs.name(), "calibrated": false, "bulk": scene.bulk, "kappa": kappa});
+        if let Some(why) = skipped {
+            info["calibration_skipped"] = serde_json::json!(why);
+        }
         (table(&alphas, kn, ks), info, kappa)
     };
     let bulk = bulk_terms(lattice, kappa, scene.thickness);
@@ -732,26 +863,33 @@ pub fn choose(
 }
 
 /// Calibrates (K_n, K_s) for `scene` on its own lattice with bond rule
-/// `rule` (every rank takes part; the result is the same on all).
+/// `rule` (every rank takes part; the result is the same on all). A mesh
+/// lattice's windows (`mesh_rects`, not empty) are chosen by the caller.
 pub(crate) fn calibrate(
     world: &mpi::topology::SimpleCommunicator,
     scene: &Scene,
     lattice: &Lattice,
+    mesh_rects: Option<Vec<Rect>>,
     rule: SpringRule,
     rank: usize,
     ranks: usize,
 ) -> Result<Calibration> {
     let t0 = Instant::now();
     let h = scene.h;
-    let Geometry::Generated(dom) = &scene.geometry else {
-        return Err(Error::Input(
-            "calibration needs a generated lattice (-calibrate false for mesh files)".into(),
-        ));
+    // Windows of the solved lattice; where none fits in a generated domain
+    // (a plate thinner than 19 h, or cut-outs everywhere), one window of a
+    // patch 48 h square of the same structure, spacing, seed and
+    // perturbation. A mesh has no generator for a patch.
+    let mut rects = match (&scene.geometry, mesh_rects) {
+        (Geometry::Generated(dom), _) => windows(dom, h),
+        (Geometry::Mesh(_), Some(r)) if !r.is_empty() => r,
+        (Geometry::Mesh(p), _) => {
+            return Err(Error::Internal(format!(
+                "{}: calibration of a mesh lattice without its windows",
+                p.display()
+            )))
+        }
     };
-    // Windows of the solved lattice; where none fits (a plate thinner than
-    // 19 h, or cut-outs everywhere), one window of a patch 48 h square of
-    // the same structure, spacing, seed and perturbation.
-    let mut rects = windows(dom, h);
 
     let patch;
     let source: &Lattice = if rects.is_empty() {
@@ -880,7 +1018,57 @@ pub(crate) fn calibrate(
 
 #[cfg(test)]
 mod tests {
-    use super::{gradient_fit, inv3};
+    use super::{gradient_fit, inv3, mesh_windows, segment_meets, windows};
+    use crate::lattice::geometry::{Cutout, Domain, Rect};
+    use crate::lattice::{Lattice, Structure};
+
+    /// A mesh's windows are found from its boundary alone: on a generated
+    /// lattice with a hole and a notch (whose boundary particles lie on the
+    /// plate's edges, so its bounding box is the plate) they are the
+    /// windows the domain gives, none overlapping a cut-out, and a lattice
+    /// too small for one has none.
+    #[test]
+    fn mesh_windows_avoid_holes_as_the_domain_does() {
+        let cut = |name: &str, r: [f64; 4]| Cutout {
+            name: name.into(),
+            rect: Rect::from_array(r),
+        };
+        let dom = Domain {
+            outer: Rect::from_array([0.0, 0.0, 120.0, 60.0]),
+            holes: vec![cut("hole", [50.0, 20.0, 70.0, 40.0])],
+            notches: vec![cut("notch", [0.0, 28.0, 30.0, 32.0])],
+        };
+        let h = 1.0;
+        let l = Lattice::generate(&dom, h, Structure::C, 3).unwrap();
+        let want = windows(&dom, h);
+        let got = mesh_windows(&l, h);
+        assert!(want.len() >= 2, "{want:?}");
+        assert_eq!(got, want);
+        for r in &got {
+            for c in dom.holes.iter().chain(&dom.notches) {
+                let c = c.rect;
+                assert!(r.x1 <= c.x0 || r.x0 >= c.x1 || r.y1 <= c.y0 || r.y0 >= c.y1, "{r:?}");
+            }
+        }
+        let small = Domain {
+            outer: Rect::from_array([0.0, 0.0, 30.0, 18.0]),
+            holes: vec![],
+            notches: vec![],
+        };
+        let l = Lattice::generate(&small, h, Structure::C, 3).unwrap();
+        assert!(mesh_windows(&l, h).is_empty());
+        assert!(!mesh_windows(&l, 0.9).is_empty());
+    }
+
+    #[test]
+    fn segments_meet_rectangles_where_they_cross() {
+        let r = Rect::from_array([0.0, 0.0, 1.0, 1.0]);
+        assert!(segment_meets(&[[-1.0, 0.5], [2.0, 0.5]], &r));
+        assert!(segment_meets(&[[0.5, 0.5], [0.6, 0.6]], &r));
+        assert!(!segment_meets(&[[-1.0, 1.5], [2.0, 1.5]], &r));
+        assert!(!segment_meets(&[[1.5, -1.0], [3.0, 0.5]], &r));
+        assert!(segment_meets(&[[1.5, -1.0], [-1.0, 1.5]], &r));
+    }
 
     /// The nalgebra inverse equals the cofactor formula (written out here)
     /// to 1e-14 relative, and a singular matrix gives zeros.

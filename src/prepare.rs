@@ -16,7 +16,7 @@ use std::time::Instant;
 /// lattice, triangulation, loading, partition and calibration timed).
 pub(crate) fn setup(
     world: &mpi::topology::SimpleCommunicator,
-    scene: Scene,
+    mut scene: Scene,
     out_dir: PathBuf,
     restart: Option<PathBuf>,
     reference: Option<(crate::fem::mesh::FemField, PathBuf)>,
@@ -27,7 +27,8 @@ pub(crate) fn setup(
     let ranks = world.size() as usize;
 
     // Lattice: every rank builds the same lattice (deterministic for a seed).
-    let lattice = build_lattice(world, &scene, &mut times)?;
+    let (lattice, mesh) = build_lattice(world, &scene, &mut times)?;
+    scene.take_mesh_spacing(&lattice);
     let t = crate::stages::Stage::start("loading")?;
     let loading = bc::loading(&lattice, &scene.bcs, scene.h).map_err(|e| in_file(&scene, e))?;
     for l in &scene.lines {
@@ -71,6 +72,7 @@ pub(crate) fn setup(
         times,
         t_total,
         reference,
+        mesh,
     };
     Ok(setup)
 }

@@ -55,6 +55,8 @@ pub(crate) struct Setup {
     pub t_total: Instant,
     /// A FEM field to measure the result against (`-reference FILE`).
     pub reference: Option<(crate::fem::mesh::FemField, PathBuf)>,
+    /// What the mesh file was, for a lattice read from one.
+    pub mesh: Option<crate::lattice::gmsh::MeshInfo>,
 }
 
 impl Setup {
@@ -293,14 +295,15 @@ impl generate::Team for MpiTeam<'_> {
     }
 }
 
-/// The scene's lattice; the particle placement and the triangulation
-/// (with bonds and stencils) are timed as the stages `lattice` and
-/// `triangulation` (a mesh file is read in `lattice`).
+/// The scene's lattice (with what its mesh file was, if read from one);
+/// the particle placement and the triangulation (with bonds and stencils)
+/// are timed as the stages `lattice` and `triangulation` (a mesh file is
+/// read in `lattice`).
 pub(crate) fn build_lattice(
     world: &mpi::topology::SimpleCommunicator,
     scene: &Scene,
     times: &mut Stages,
-) -> Result<Lattice> {
+) -> Result<(Lattice, Option<gmsh::MeshInfo>)> {
     let t = crate::stages::Stage::start("lattice")?;
     let lattice = match &scene.geometry {
         Geometry::Generated(d) => {
@@ -318,13 +321,13 @@ pub(crate) fn build_lattice(
             let l = Lattice::from_particles(d, g)
                 .map_err(|e| Error::Input(format!("{}: lattice: {e}", scene.source.display())))?;
             times.end(t);
-            l
+            (l, None)
         }
         Geometry::Mesh(p) => {
-            let l = gmsh::read(p)?;
+            let (l, info) = gmsh::read_mesh(p)?;
             times.end(t);
             times.push(("triangulation", 0.0));
-            l
+            (l, Some(info))
         }
     };
     Ok(lattice)

@@ -163,12 +163,12 @@ pub(crate) fn load_reference(path: &std::path::Path) -> Result<crate::fem::mesh:
 pub(crate) fn material_text(setup: &Setup) -> String {
     let s = &setup.scene;
     format!(
-        "a material with nu = {} (plane {}, k_n = {:.6e}, k_s = {:.6e}) on lattice structure {}, h = {} ({} particles)",
+        "a material with nu = {} (plane {}, k_n = {:.6e}, k_s = {:.6e}) on {}, h = {} ({} particles)",
         s.nu,
         s.plane.name(),
         setup.sp.k_n,
         setup.sp.k_s,
-        s.structure.name(),
+        s.lattice_name(),
         s.h,
         setup.lattice.points.len()
     )
@@ -381,17 +381,34 @@ pub(crate) fn summary_json(
         [mallocs, nonzeros],
         &setup.times,
     );
+    // Where the particles came from: a generated lattice's structure, seed
+    // and perturbation, or the mesh file (a mesh has none of the three).
+    let source = match (&scene.geometry, &setup.mesh) {
+        (crate::scene::Geometry::Mesh(p), Some(m)) => serde_json::json!({
+            "source": {
+                "mesh": p.display().to_string(),
+                "format": m.format.to_string(),
+                "triangle_types": m.triangle_types,
+                "higher_order_vertices_only": m.triangle_types.iter().any(|&t| t != 2),
+            },
+            "h_from": if scene.h_from_mesh { "the mesh's mean nearest-neighbour distance" } else { "lattice.h" },
+        }),
+        _ => serde_json::json!({
+            "source": "generated",
+            "structure": scene.structure.name(),
+            "seed": scene.seed,
+            "perturbation": scene.perturbation,
+        }),
+    };
+    merge(&mut s, source);
     let lattice_part = serde_json::json!({
         "h": scene.h,
         "h_mean_nn": stats.h_mean_nn,
-        "structure": scene.structure.name(),
-        "seed": scene.seed,
         "n_particles": lattice.points.len(),
         "n_bonds": stats.n_bonds,
         "n_type1": stats.n_type1,
         "n_type2": stats.n_type2,
         "n_mls_fallback": stats.n_mls_fallback,
-        "perturbation": scene.perturbation,
         "min_angle_deg": stats.min_angle_deg,
         "n_sliver_triangles": stats.n_sliver_triangles,
         "n_triangles": stats.n_triangles,

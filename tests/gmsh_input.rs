@@ -1,12 +1,236 @@
-//! A user-brought lattice from a Gmsh .msh 4.1 file (meshes/plate_tension):
-//! it runs on 1 and 2 ranks with its physical groups as boundary parts, and
-//! a truncated or malformed file is rejected naming the file and the line.
+//! A user-brought lattice from a Gmsh .msh file (meshes/plate_tension, and
+//! the files Gmsh itself wrote in tests/data/gmsh by
+//! scripts/gmsh_fixtures.py): it runs on 1 and 2 ranks with its physical
+//! groups as boundary parts; MSH 4.1 and 2.2, ASCII and binary, give the
+//! same run; a truncated, malformed or unsupported file is rejected naming
+//! the file, the line or byte offset, and what to do in Gmsh.
 //! Reference: uniform tension sigma = 1 MPa on a 40 x 20 plate, E = 1e3: the
-//! exact u_x at x = 40 is 0.04. The structured right-triangle mesh is not
-//! isotropic, so the paper's springs miss it by a few percent; the test
-//! holds it to 10 % and the two rank counts to solver tolerance.
+//! exact u_x at x = 40 is 0.04. The structured right-triangle mesh of
+//! meshes/plate_tension is not isotropic (with local springs its stiffness
+//! has C_xx = 1111 against 1042 isotropic: 9.6 % anisotropy, which no
+//! isotropic calibration removes), so u_x misses by 8 %; the test holds it
+//! to 10 % and the two rank counts to solver tolerance.
 mod common;
 use common::*;
+use std::path::{Path, PathBuf};
+
+/// A file of tests/data/gmsh.
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/gmsh")
+        .join(name)
+}
+
+/// The plate scene of meshes/plate_tension on mesh file `mesh` (absolute),
+/// without `[lattice] h` (a mesh brings its own spacing), written in `dir`.
+fn plate_scene(dir: &Path, mesh: &Path) -> PathBuf {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let scene = std::fs::read_to_string(format!("{root}/meshes/plate_tension.toml")).unwrap();
+    let scene = scene
+        .replace(
+            "[lattice]\nh = 1.0          # used only as the length scale for point look-ups\n",
+            "",
+        )
+        .replace(
+            "mesh = \"plate_tension.msh\"",
+            &format!("mesh = {:?}", mesh.to_str().unwrap()),
+        );
+    assert!(!scene.contains("[lattice]"), "the edit did not apply");
+    std::fs::create_dir_all(dir).unwrap();
+    let path = dir.join("plate.toml");
+    std::fs::write(&path, scene).unwrap();
+    path
+}
+
+fn run_plate(name: &str, mesh: &Path, args: &[&str]) -> PathBuf {
+    let d = out_dir(name);
+    let scene = plate_scene(&d.with_file_name(format!("{name}_scene")), mesh);
+    let mut a = vec!["-case", scene.to_str().unwrap(), "-out", d.to_str().unwrap()];
+    a.extend_from_slice(args);
+    run_ok(1, &a);
+    d
+}
+
+/// The one Gmsh mesh saved as 4.1 and 2.2, ASCII and binary: the same
+/// particles, bonds and boundary parts, and displacements equal to solver
+/// tolerance (rtol 1e-10; ASCII coordinates carry 16 digits); summary.json
+/// names the file and its format and claims no structure, seed or
+/// perturbation. The second-order mesh runs on its vertices: the same
+/// lattice and displacements as the first-order one.
+#[test]
+fn every_gmsh_format_gives_the_same_run() {
+    let args = ["-ksp_rtol", "1e-10"];
+    let base = run_plate("gmsh_41", &fixture("plate_41.msh"), &args);
+    let (u0, x0, s0) = (displacements(&base), coordinates(&base), summary(&base));
+    assert_eq!(s0["source"]["format"], "MSH 4.1 ASCII");
+    assert_eq!(s0["h_from"], "the mesh's mean nearest-neighbour distance");
+    assert!((s0["h"].as_f64().unwrap() - s0["h_mean_nn"].as_f64().unwrap()).abs() < 1e-12);
+    for key in ["structure", "seed", "perturbation"] {
+        assert!(s0.get(key).is_none(), "summary.json claims a {key}: {}", s0[key]);
+    }
+    assert!(!s0["provenance"]["resolved_scene"]
+        .as_str()
+        .unwrap()
+        .contains("structure"));
+    // Exact: u_x = x / E at sigma = 1; this unstructured mesh is close to
+    // isotropic (measured 0.4 % at the loaded edge), held to 2 %.
+    let (_, top) = read_csv(&base.join("line_top.csv"));
+    let right = top.last().unwrap();
+    assert_eq!(right[0], 40.0);
+    assert!((right[2] - 0.04).abs() < 0.0008, "u_x(40, 20) = {}", right[2]);
+    for (name, format, triangles) in [
+        ("plate_41b.msh", "MSH 4.1 binary", 2),
+        ("plate_22.msh", "MSH 2.2 ASCII", 2),
+        ("plate_22b.msh", "MSH 2.2 binary", 2),
+        ("plate_o2_41.msh", "MSH 4.1 ASCII", 9),
+        ("plate_o2_22b.msh", "MSH 2.2 binary", 9),
+    ] {
+        let d = run_plate(&format!("gmsh_{name}"), &fixture(name), &args);
+        let s = summary(&d);
+        assert_eq!(s["source"]["format"], format, "{name}");
+        assert_eq!(
+            s["source"]["triangle_types"],
+            serde_json::json!([triangles]),
+            "{name}"
+        );
+        for key in ["n_particles", "n_bonds", "n_type1", "n_triangles"] {
+            assert_eq!(s[key], s0[key], "{name}: {key}");
+        }
+        assert!(max_rel_diff(&coordinates(&d), &x0) < 1e-15, "{name}: coordinates");
+        let du = max_rel_diff(&displacements(&d), &u0);
+        assert!(du < 1e-8, "{name}: displacements differ by {du:e}");
+    }
+}
+
+/// Files the reader refuses, as Gmsh wrote them: exit code 2, the file,
+/// the place and what to do in Gmsh named, nothing written.
+#[test]
+fn refused_gmsh_files_say_what_to_do_in_gmsh() {
+    for (name, words) in [
+        (
+            "plate_40.msh",
+            &["line 2", "format 4 is not read", "Mesh.MshFileVersion = 4.1"][..],
+        ),
+        (
+            "plate_quad.msh",
+            &["element type 3 is a quadrangle", "Mesh.RecombineAll = 0", "line "],
+        ),
+        (
+            "plate_nosurf.msh",
+            &["no triangles", "Physical Surface", "Mesh.SaveAll = 1"],
+        ),
+    ] {
+        let d = out_dir(&format!("refused_{name}"));
+        let scene = plate_scene(&d.with_file_name(format!("refused_{name}_scene")), &fixture(name));
+        let o = run(
+            1,
+            &["-case", scene.to_str().unwrap(), "-out", d.to_str().unwrap()],
+        );
+        let e = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{name}: {e}");
+        assert!(e.contains(name), "{name}: the file is not named: {e}");
+        for w in words {
+            assert!(e.contains(w), "{name}: '{w}' not in: {e}");
+        }
+        assert!(!d.exists(), "{name}: an output directory was written");
+    }
+}
+
+/// Calibration measures windows of the mesh lattice itself. On
+/// meshes/plate_tension the local springs already give the isotropic part
+/// exactly (E and nu before calibration equal the targets to 1e-9), so the
+/// calibrated run equals the uncalibrated one; the window is of the mesh.
+/// A mesh too small for a window: an error naming the fix when calibration
+/// is asked for, a warning and `calibration_skipped` when it is only the
+/// default. A structure for a mesh is refused.
+#[test]
+fn mesh_lattices_are_calibrated_on_their_own_windows() {
+    let d = run_case(
+        1,
+        "plate_cal",
+        "plate_tension",
+        &["-ksp_rtol", "1e-10", "-calibrate", "true"],
+    );
+    let s = summary(&d);
+    let c = &s["springs"]["calibration"];
+    assert_eq!(s["springs"]["calibrated"], true);
+    assert_eq!(c["windows_of_solved_lattice"], true);
+    // One window of the mesh's material: its bounding box less 0.01 h at
+    // the lower left, 0.98 of the plate's height (the largest that fits).
+    let w: Vec<Vec<f64>> = serde_json::from_value(c["windows"].clone()).unwrap();
+    assert_eq!(w.len(), 1, "{w:?}");
+    for (got, want) in w[0].iter().zip([0.01, 0.01, 39.21, 19.61]) {
+        assert!((got - want).abs() < 1e-9, "{w:?}");
+    }
+    assert!((c["e_before"].as_f64().unwrap() - 1000.0).abs() < 1e-6, "{c}");
+    assert!((c["e_after"].as_f64().unwrap() - 1000.0).abs() < 1e-6, "{c}");
+    let d0 = run_case(
+        1,
+        "plate_nocal",
+        "plate_tension",
+        &["-ksp_rtol", "1e-10", "-calibrate", "false"],
+    );
+    assert!(max_rel_diff(&displacements(&d), &displacements(&d0)) < 1e-8);
+
+    // The 179-node Gmsh plate (h = 2.4) has no room for a 19 h window.
+    let dir = out_dir("plate_cal_small");
+    let scene = plate_scene(
+        &dir.with_file_name("plate_cal_small_scene"),
+        &fixture("plate_41b.msh"),
+    );
+    let o = run(
+        1,
+        &[
+            "-case",
+            scene.to_str().unwrap(),
+            "-out",
+            dir.to_str().unwrap(),
+            "-calibrate",
+            "true",
+        ],
+    );
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(
+        e.contains("no window") && e.contains("refine the mesh") && e.contains("lattice.calibrate = false"),
+        "{e}"
+    );
+    assert!(!dir.exists());
+    let o = run_ok(
+        1,
+        &["-case", scene.to_str().unwrap(), "-out", dir.to_str().unwrap()],
+    );
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("warning"),
+        "no warning"
+    );
+    let s = summary(&dir);
+    assert_eq!(s["springs"]["calibrated"], false);
+    assert!(s["springs"]["calibration_skipped"]
+        .as_str()
+        .unwrap()
+        .contains("no window"));
+
+    let text = std::fs::read_to_string(&scene)
+        .unwrap()
+        .replace("[geometry]", "[lattice]\nstructure = \"b\"\n[geometry]");
+    std::fs::write(&scene, text).unwrap();
+    let o = run(
+        1,
+        &[
+            "-case",
+            scene.to_str().unwrap(),
+            "-out",
+            dir.with_file_name("x").to_str().unwrap(),
+        ],
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("lattice.structure") && stderr(&o).contains("remove it"),
+        "{}",
+        stderr(&o)
+    );
+}
 
 #[test]
 fn gmsh_lattice_runs_on_one_and_two_ranks() {
@@ -37,7 +261,11 @@ fn malformed_mesh_files_name_file_and_line() {
             mesh[..=mesh[..mesh.len() / 2].rfind('\n').unwrap()].to_string(),
             "end of file",
         ),
-        ("version", mesh.replace("4.1 0 8", "2.2 0 8"), "4.1"),
+        (
+            "version",
+            mesh.replace("4.1 0 8", "3 0 8"),
+            "Mesh.MshFileVersion = 4.1",
+        ),
         (
             "number",
             mesh.replacen("\n0.0 0.0 0\n", "\n0.0 zero 0\n", 1),

@@ -42,6 +42,12 @@ pub(crate) fn run(
             .map_err(|e| Error::Input(format!("{}: FEM mesh: {e}", scene.source.display())))?,
         Geometry::Mesh(p) => gmsh::read(p)?,
     };
+    // A mesh without lattice.h (or -fem_h) looks points up at its own spacing.
+    let h = if h.is_finite() {
+        h
+    } else {
+        tri.mean_nearest_neighbour()
+    };
     let mesh = FemMesh::from_triangulation(&tri, order);
     let nn = mesh.nodes.len();
     times.end(t);

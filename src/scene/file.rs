@@ -18,6 +18,7 @@ pub(super) struct RawScene {
     #[serde(default)]
     pub(super) support_variants: Option<Vec<String>>,
     pub(super) material: RawMaterial,
+    #[serde(default)]
     pub(super) lattice: RawLattice,
     pub(super) geometry: RawGeometry,
     #[serde(default)]
@@ -87,10 +88,11 @@ pub(super) struct RawMaterial {
     pub(super) thickness: Option<f64>,
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct RawLattice {
-    pub(super) h: f64,
+    #[serde(default)]
+    pub(super) h: Option<f64>,
     #[serde(default)]
     pub(super) structure: Option<String>,
     #[serde(default)]

@@ -154,12 +154,95 @@ pub struct OutputLine {
 pub enum Geometry {
     /// Generated in a rectangle with holes and notches.
     Generated(Domain),
-    /// Read from a Gmsh .msh 4.1 file.
+    /// Read from a Gmsh .msh file (MSH 4.1 or 2.2, ASCII or binary).
     Mesh(PathBuf),
 }
 
+/// Every field, as derived, but a mesh scene's without the structure,
+/// seed and perturbation that do not apply to it (summary.json's
+/// `resolved_scene` is this text).
+impl std::fmt::Debug for Scene {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        // Destructured, so that a new field cannot be left out unseen.
+        let Scene {
+            name,
+            source,
+            model,
+            fem,
+            e,
+            nu,
+            plane,
+            thickness,
+            h,
+            h_from_mesh,
+            structure,
+            seed,
+            perturbation,
+            springs,
+            calibrate,
+            calibrate_asked,
+            bulk,
+            geometry,
+            supports,
+            bcs,
+            lines,
+            rtol,
+            effects,
+            exact,
+            fracture,
+        } = self;
+        let mut d = f.debug_struct("Scene");
+        d.field("name", name)
+            .field("source", source)
+            .field("model", model)
+            .field("fem", fem)
+            .field("e", e)
+            .field("nu", nu)
+            .field("plane", plane)
+            .field("thickness", thickness)
+            .field("h", h)
+            .field("h_from_mesh", h_from_mesh);
+        if let Geometry::Generated(_) = geometry {
+            d.field("structure", structure)
+                .field("seed", seed)
+                .field("perturbation", perturbation);
+        }
+        d.field("springs", springs)
+            .field("calibrate", calibrate)
+            .field("calibrate_asked", calibrate_asked)
+            .field("bulk", bulk)
+            .field("geometry", geometry)
+            .field("supports", supports)
+            .field("bcs", bcs)
+            .field("lines", lines)
+            .field("rtol", rtol)
+            .field("effects", effects)
+            .field("exact", exact)
+            .field("fracture", fracture)
+            .finish()
+    }
+}
+
+impl Scene {
+    /// "lattice structure c", or "the lattice of mesh FILE" (for messages).
+    pub fn lattice_name(&self) -> String {
+        match &self.geometry {
+            Geometry::Generated(_) => format!("lattice structure {}", self.structure.name()),
+            Geometry::Mesh(p) => format!("the lattice of mesh {}", p.display()),
+        }
+    }
+
+    /// For a mesh without `lattice.h`: takes the lattice's mean
+    /// nearest-neighbour distance as `h` (once the mesh is read).
+    pub fn take_mesh_spacing(&mut self, lattice: &crate::lattice::Lattice) {
+        if self.h_from_mesh {
+            self.h = lattice.mean_nearest_neighbour();
+        }
+    }
+}
+
 /// A validated scene.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Clone, PartialEq)]
 pub struct Scene {
     /// Case name.
     pub name: String,
@@ -178,8 +261,13 @@ pub struct Scene {
     pub plane: Plane,
     /// Thickness Delta (m).
     pub thickness: f64,
-    /// Nominal lattice spacing (m).
+    /// Nominal lattice spacing (m) of a generated lattice; for a mesh, the
+    /// length scale of point look-ups and calibration windows: `lattice.h`
+    /// if given, else the mesh's mean nearest-neighbour distance, set by
+    /// [`Scene::take_mesh_spacing`] when the mesh is read (NaN before).
     pub h: f64,
+    /// `h` is the mesh's own spacing (no `lattice.h` for a mesh).
+    pub h_from_mesh: bool,
     /// Lattice structure.
     pub structure: Structure,
     /// Seed of the random structures.
@@ -188,8 +276,12 @@ pub struct Scene {
     pub perturbation: f64,
     /// How bond springs follow the lattice.
     pub springs: crate::physics::springs::SpringRule,
-    /// Calibrate the springs on a patch of the lattice.
+    /// Calibrate the springs on windows of the lattice.
     pub calibrate: bool,
+    /// Calibration was asked for (`lattice.calibrate`, `-calibrate`), not
+    /// only the default: then a lattice without room for a window is an
+    /// error rather than a run with uncalibrated springs.
+    pub calibrate_asked: bool,
     /// Where nu needs it, a triangle bulk term instead of k_s < 0 (the
     /// shear springs stay >= 0): `-bulk`, `lattice.bulk`.
     pub bulk: bool,

@@ -81,9 +81,57 @@ pub fn parse(text: &str, path: &Path, ov: &Overrides) -> Result<Scene> {
     if !(thickness.is_finite() && thickness > 0.0) {
         return Err(bad("material.thickness", format!("must be > 0, got {thickness}")));
     }
-    let h = ov.h.unwrap_or(raw.lattice.h);
-    if !(h.is_finite() && h > 0.0) {
-        return Err(bad("lattice.h", format!("lattice spacing must be > 0, got {h}")));
+    // A generated lattice needs its spacing; a mesh brings its own (its
+    // mean nearest-neighbour distance, measured when it is read), which a
+    // given h replaces as the length scale of point look-ups and of the
+    // calibration windows.
+    let from_mesh = raw.geometry.mesh.is_some();
+    let (h, h_from_mesh) = match ov.h.or(raw.lattice.h) {
+        Some(h) if !(h.is_finite() && h > 0.0) => {
+            return Err(bad("lattice.h", format!("lattice spacing must be > 0, got {h}")))
+        }
+        Some(h) => (h, false),
+        None if from_mesh => (f64::NAN, true),
+        None => {
+            return Err(bad(
+                "lattice.h",
+                "missing: a generated lattice needs its spacing h (e.g. [lattice] h = 1.0)".into(),
+            ))
+        }
+    };
+    // A mesh's nodes are the particles: no structure, seed or perturbation
+    // applies to them, and none is accepted as if it did.
+    if from_mesh {
+        for (key, option, file_has, option_has) in [
+            (
+                "lattice.structure",
+                "-structure",
+                raw.lattice.structure.is_some(),
+                ov.structure.is_some(),
+            ),
+            (
+                "lattice.seed",
+                "-seed",
+                raw.lattice.seed.is_some(),
+                ov.seed.is_some(),
+            ),
+            (
+                "lattice.perturbation",
+                "-perturbation",
+                raw.lattice.perturbation.is_some(),
+                ov.perturbation.is_some(),
+            ),
+        ] {
+            if file_has || option_has {
+                return Err(bad(
+                    key,
+                    format!(
+                        "{}the lattice is read from geometry.mesh, whose nodes are the particles: a structure, seed or perturbation does not apply to it; remove it",
+                        if option_has { format!("option {option}: ") } else { String::new() }
+                    ),
+                ));
+            }
+        }
     }
     let st_s = ov
         .structure
@@ -112,20 +160,11 @@ pub fn parse(text: &str, path: &Path, ov: &Overrides) -> Result<Scene> {
             format!("'{springs_s}' is not one of paper, local"),
         )
     })?;
-    // Calibration measures a patch of a generated lattice; a mesh file's
-    // lattice has no generator to make one.
-    let from_mesh = raw.geometry.mesh.is_some();
-    let calibrate_default = calibrate_default && !from_mesh;
-    let calibrate = ov
-        .calibrate
-        .or(raw.lattice.calibrate)
-        .unwrap_or(calibrate_default);
-    if calibrate && from_mesh {
-        return Err(bad(
-            "lattice.calibrate",
-            "calibration needs a generated lattice (structure a-d); a lattice read from a mesh file cannot be calibrated".into(),
-        ));
-    }
+    // Calibration measures windows of the lattice that is solved, a mesh's
+    // too. Asked for, it must find one; by default, a mesh too small for a
+    // window runs with uncalibrated springs (and says so).
+    let calibrate_asked = ov.calibrate.or(raw.lattice.calibrate);
+    let calibrate = calibrate_asked.unwrap_or(calibrate_default);
     // The bulk term replaces negative shear springs for DLSM; fracture keeps
     // the paper's bond-only model (a break would have to remove triangle
     // terms too).
@@ -457,11 +496,13 @@ pub fn parse(text: &str, path: &Path, ov: &Overrides) -> Result<Scene> {
         plane,
         thickness,
         h,
+        h_from_mesh,
         structure,
         seed,
         perturbation,
         springs,
         calibrate,
+        calibrate_asked: calibrate_asked.is_some(),
         bulk,
         geometry,
         supports,
