@@ -1047,7 +1047,10 @@ mod tests {
         for r in &got {
             for c in dom.holes.iter().chain(&dom.notches) {
                 let c = c.rect;
-                assert!(r.x1 <= c.x0 || r.x0 >= c.x1 || r.y1 <= c.y0 || r.y0 >= c.y1, "{r:?}");
+                assert!(
+                    r.x1 <= c.x0 || r.x0 >= c.x1 || r.y1 <= c.y0 || r.y0 >= c.y1,
+                    "{r:?}"
+                );
             }
         }
         let small = Domain {
