@@ -27,6 +27,7 @@ const FUNCTIONS: &[&str] = &[
     "PetscOptionsGetBool",
     "PetscOptionsHasName",
     "PetscOptionsHasHelp",
+    "PetscOptionsGetAll",
     "PetscOptionsAllUsed",
     "PetscOptionsLeft",
     "PetscOptionsSetValue",
@@ -213,6 +214,31 @@ fn main() {
     println!("cargo:rustc-env=DLSM_GIT_REVISION={rev}");
     println!("cargo:rerun-if-changed=.git/HEAD");
     println!("cargo:rerun-if-changed=.git/index");
+    // The METIS the metis crate links (use-system: Debian's libmetis-dev),
+    // from its header, for summary.json's provenance.
+    let metis = ["/usr/include/metis.h", "/usr/local/include/metis.h"]
+        .iter()
+        .find_map(|p| std::fs::read_to_string(p).ok())
+        .and_then(|h| {
+            let field = |name: &str| {
+                h.lines().find_map(|l| {
+                    l.strip_prefix("#define ")?
+                        .trim()
+                        .strip_prefix(name)?
+                        .trim()
+                        .parse::<u32>()
+                        .ok()
+                })
+            };
+            Some(format!(
+                "{}.{}.{}",
+                field("METIS_VER_MAJOR")?,
+                field("METIS_VER_MINOR")?,
+                field("METIS_VER_SUBMINOR")?
+            ))
+        })
+        .unwrap_or_else(|| "unknown".into());
+    println!("cargo:rustc-env=DLSM_METIS_VERSION={metis}");
 
     let petsc = pkg_config::Config::new()
         .atleast_version("3.18")

@@ -58,6 +58,7 @@ pub fn main_with_args(args: Vec<String>) -> i32 {
             code
         }
         Ok(petsc) => {
+            crate::report::take_initial_options();
             // A panic is a bug; caught here so that it ends the job on every
             // rank (through the exit agreement) instead of hanging the others.
             let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run(&world, rank, ranks)))

@@ -52,9 +52,76 @@ pub(crate) fn provenance(scene: &Scene, ranks: usize) -> serde_json::Value {
         "ranks": ranks,
         "petsc": crate::petsc::version().ok(),
         "mpi": mpi_version(),
+        "metis": env!("DLSM_METIS_VERSION"),
+        "options": options_database(),
         "scene_file_fnv1a64": scene_hash,
         "resolved_scene": format!("{scene:?}"),
     })
+}
+
+/// The units of every number in the outputs: the scene's own, which are
+/// consistent when lengths are in m and E in MPa (as every scene here is).
+pub const UNITS: &str = "lengths and displacements m; E, stresses and tractions MPa; forces (reactions, spring forces) MN; energies and work MJ (MN m); fracture energy MN/m (MPa m); spring constants MN/m; times s; memory bytes";
+
+/// PETSc's options database as PetscInitialize left it (before the program
+/// set its own defaults), taken by [`take_initial_options`].
+static INITIAL_OPTIONS: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+
+/// Records the options database as PETSc read it at initialisation (call
+/// right after PetscInitialize), so that summary.json can tell the user's
+/// options from the defaults dlsm-petsc sets later.
+pub fn take_initial_options() {
+    let _ = INITIAL_OPTIONS.set(crate::petsc::Options::all().unwrap_or_default());
+}
+
+/// Every option in PETSc's database (ours and PETSc's) with its value and
+/// where it came from: `command line`, `PETSC_OPTIONS`, `options file`
+/// (an `-options_file` or .petscrc), or `program` (set by dlsm-petsc: its
+/// solver defaults, `-no_signal_handler`).
+fn options_database() -> serde_json::Value {
+    let all = crate::petsc::Options::all().unwrap_or_default();
+    let initial: Vec<String> = split_options(INITIAL_OPTIONS.get().map_or("", |s| s.as_str()))
+        .into_iter()
+        .map(|(n, _)| n)
+        .collect();
+    let argv: Vec<String> = std::env::args().collect();
+    let env = std::env::var("PETSC_OPTIONS").unwrap_or_default();
+    let env: Vec<&str> = env.split_whitespace().collect();
+    let mut map = serde_json::Map::new();
+    for (name, value) in split_options(&all) {
+        let from = if argv.iter().skip(1).any(|a| *a == name) {
+            "command line"
+        } else if env.contains(&name.as_str()) {
+            "PETSC_OPTIONS"
+        } else if !initial.contains(&name) || ["-no_signal_handler", "-help"].contains(&name.as_str()) {
+            "program"
+        } else {
+            "options file"
+        };
+        map.insert(name, serde_json::json!({"value": value, "from": from}));
+    }
+    serde_json::Value::Object(map)
+}
+
+/// `-a 1 -b -c -2.5` as `[(-a, 1), (-b, None), (-c, -2.5)]`: a token that
+/// starts with `-` is a name unless a digit or a point follows the dash.
+pub fn split_options(s: &str) -> Vec<(String, Option<String>)> {
+    let is_name =
+        |t: &str| t.starts_with('-') && !t[1..].starts_with(|c: char| c.is_ascii_digit() || c == '.');
+    let mut out: Vec<(String, Option<String>)> = Vec::new();
+    for t in s.split_whitespace() {
+        match out.last_mut() {
+            Some((_, v @ None)) if !is_name(t) => *v = Some(t.to_string()),
+            _ if is_name(t) => out.push((t.to_string(), None)),
+            // A second value word: part of the last value.
+            Some((_, Some(v))) => {
+                v.push(' ');
+                v.push_str(t);
+            }
+            _ => {}
+        }
+    }
+    out
 }
 
 /// `secs` after the Unix epoch as `YYYY-MM-DDTHH:MM:SSZ` (proleptic
@@ -458,6 +525,7 @@ pub(crate) fn common_json(
     let umax = u.iter().map(|d| d[0].hypot(d[1])).fold(0.0, f64::max);
     serde_json::json!({
         "provenance": provenance(scene, ranks),
+        "units": UNITS,
         "case": scene.name,
         "scene_file": scene.source.display().to_string(),
         "model": model,
@@ -569,5 +637,21 @@ mod tests {
         assert_eq!(super::utc_date(951_868_799), "2000-02-29T23:59:59Z");
         assert_eq!(super::utc_date(946_641_600), "1999-12-31T12:00:00Z");
         assert_eq!(super::utc_date(1_797_402_907), "2026-12-16T06:35:07Z");
+    }
+
+    #[test]
+    fn options_split_into_names_and_values() {
+        let v = super::split_options("-ksp_rtol 1e-3 -ksp_monitor -shift -2.5 -x .5 -pc_type gamg");
+        let s = |a: &str| Some(a.to_string());
+        assert_eq!(
+            v,
+            vec![
+                ("-ksp_rtol".into(), s("1e-3")),
+                ("-ksp_monitor".into(), None),
+                ("-shift".into(), s("-2.5")),
+                ("-x".into(), s(".5")),
+                ("-pc_type".into(), s("gamg")),
+            ]
+        );
     }
 }

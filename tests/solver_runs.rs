@@ -241,21 +241,30 @@ fn one_rank_writes_one_piece() {
 
 /// summary.json says how it was made: program, revision, argv, date, host,
 /// ranks, libraries, the scene file's hash and the resolved scene; the rtol
-/// the solver ran with (-ksp_rtol over the scene's); counts as integers.
+/// the solver ran with (-ksp_rtol over the scene's); counts as integers;
+/// every option with where it came from (command line, PETSC_OPTIONS, an
+/// options file, the program's own solver defaults); METIS's version (that
+/// of Debian's libmetis-dev header, read here apart); the units.
 #[test]
 fn summary_records_provenance_and_what_was_used() {
     let d = out_dir("provenance");
-    run_ok(
-        2,
-        &[
+    let file = d.with_file_name("provenance_options.txt");
+    std::fs::write(&file, "-ksp_converged_reason\n").unwrap();
+    let o = command(2, &[])
+        .args([
             "-case",
             "square_hole",
             "-ksp_rtol",
             "1e-3",
+            "-options_file",
+            file.to_str().unwrap(),
             "-out",
             d.to_str().unwrap(),
-        ],
-    );
+        ])
+        .env("PETSC_OPTIONS", "-ksp_monitor_short")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
     let s = summary(&d);
     let p = &s["provenance"];
     assert_eq!(p["program"], "dlsm-petsc");
@@ -275,4 +284,33 @@ fn summary_records_provenance_and_what_was_used() {
         s["matrix_nonzeros"].is_u64() && s["assembly_mallocs"].is_u64(),
         "{s}"
     );
+    let opts = &p["options"];
+    for (name, value, from) in [
+        ("-ksp_rtol", Some("1e-3"), "command line"),
+        ("-ksp_monitor_short", None, "PETSC_OPTIONS"),
+        ("-ksp_converged_reason", None, "options file"),
+        ("-mg_levels_ksp_type", Some("chebyshev"), "program"),
+    ] {
+        assert_eq!(opts[name]["from"], from, "{name}: {opts}");
+        assert_eq!(opts[name]["value"].as_str(), value, "{name}: {opts}");
+    }
+    let header = std::fs::read_to_string("/usr/include/metis.h").unwrap();
+    let field = |n: &str| {
+        header
+            .lines()
+            .find(|l| l.starts_with(&format!("#define {n} ")))
+            .unwrap()
+            .split_whitespace()
+            .nth(2)
+            .unwrap()
+            .to_string()
+    };
+    let metis = format!(
+        "{}.{}.{}",
+        field("METIS_VER_MAJOR"),
+        field("METIS_VER_MINOR"),
+        field("METIS_VER_SUBMINOR")
+    );
+    assert_eq!(p["metis"], metis.as_str());
+    assert!(s["units"].as_str().unwrap().contains("MPa"));
 }

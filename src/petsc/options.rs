@@ -100,6 +100,21 @@ impl Options {
         Ok(set != sys::PETSC_FALSE)
     }
 
+    /// Every option in the database as PETSc lists it (`-name value ...`):
+    /// the command line, PETSC_OPTIONS and `-options_file` files together.
+    pub fn all() -> Result<String> {
+        let mut s: *mut c_char = std::ptr::null_mut();
+        // SAFETY: PETSc allocates the string and writes its pointer to `s`.
+        let rc = unsafe { sys::PetscOptionsGetAll(std::ptr::null_mut(), &mut s) };
+        check(rc, "PetscOptionsGetAll")?;
+        if s.is_null() {
+            return Ok(String::new());
+        }
+        // The string (one per summary.json) is left to PETSc's allocator:
+        // PetscFree is a macro over a function pointer, not a symbol.
+        Ok(super::from_cstr(s))
+    }
+
     /// Whether `-help` was given.
     pub fn help() -> Result<bool> {
         let mut set: sys::PetscBool = sys::PETSC_FALSE;
