@@ -14,7 +14,8 @@ BIN   := target/release/dlsm-petsc
 # Debian packages the build and the runs need (build.rs checks that the PETSc
 # they give is the 32-bit-index, real, double build it binds to). OpenBLAS takes
 # over libblas/liblapack through Debian's alternatives (MUMPS 3-5x faster).
-APT_PACKAGES := petsc-dev libmetis-dev libclang-dev pkg-config openmpi-bin libopenblas0-serial gcc python3
+# fonts-dejavu-core: DejaVu Sans, which build.rs embeds for the plots' text.
+APT_PACKAGES := petsc-dev libmetis-dev libclang-dev pkg-config openmpi-bin libopenblas0-serial gcc python3 fonts-dejavu-core
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
 # mpirun refuses to run as root without these (CI runs as root).

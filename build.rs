@@ -197,6 +197,30 @@ fn check_petsc_configuration(include_dirs: &[PathBuf]) {
     println!("cargo:rerun-if-changed={}", conf.display());
 }
 
+/// Debian's DejaVu Sans (package fonts-dejavu-core), the plots' font.
+const PLOT_FONT: &str = "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf";
+
+/// Copies the plots' TrueType font into OUT_DIR, where src/io/plot embeds it
+/// (`include_bytes!`): the binaries draw text without fonts on the machine
+/// they run on. `DLSM_PLOT_FONT=FILE.ttf` picks another font.
+fn embed_plot_font(out: &Path) {
+    println!("cargo:rerun-if-env-changed=DLSM_PLOT_FONT");
+    let src = env::var("DLSM_PLOT_FONT").unwrap_or_else(|_| PLOT_FONT.to_string());
+    println!("cargo:rerun-if-changed={src}");
+    let bytes = fs::read(&src).unwrap_or_else(|e| {
+        fail(&format!(
+            "cannot read the plots' font {src} ({e}); install fonts-dejavu-core (make deps) \
+             or set DLSM_PLOT_FONT to a .ttf file"
+        ))
+    });
+    // TrueType (0x00010000 or 'true') or OpenType ('OTTO') magic.
+    if !(bytes.starts_with(&[0, 1, 0, 0]) || bytes.starts_with(b"true") || bytes.starts_with(b"OTTO")) {
+        fail(&format!("{src} is not a TrueType/OpenType font file"));
+    }
+    let dst = out.join("plot_font.ttf");
+    fs::write(&dst, bytes).unwrap_or_else(|e| fail(&format!("cannot write {}: {e}", dst.display())));
+}
+
 fn main() {
     println!("cargo:rerun-if-changed=build.rs");
     println!("cargo:rerun-if-env-changed=PKG_CONFIG_PATH");
@@ -236,6 +260,7 @@ fn main() {
     check_petsc_configuration(&petsc.include_paths);
 
     let out = PathBuf::from(env::var("OUT_DIR").expect("OUT_DIR set by cargo"));
+    embed_plot_font(&out);
     let mut builder = bindgen::Builder::default()
         .header_contents("wrapper.h", "#include <petscksp.h>\n")
         .prepend_enum_name(false)

@@ -185,9 +185,10 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
 }
 
 /// `-plot_load A/load.csv:label,B/load.csv:label -plot_out F.png`: draws
-/// the load-displacement curves of finished fracture runs in one picture.
+/// the load-displacement curves of finished fracture runs in one picture
+/// (SVG if F ends in .svg).
 fn plot_load_curves(spec: &str, out: Option<&std::path::Path>) -> Result<()> {
-    let out = out.ok_or_else(|| Error::Input("-plot_load needs -plot_out FILE.png".into()))?;
+    let out = out.ok_or_else(|| Error::Input("-plot_load needs -plot_out FILE.png (or FILE.svg)".into()))?;
     let mut curves: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
     for item in spec.split(',') {
         let (file, label) = item.split_once(':').unwrap_or((item, item));
@@ -210,12 +211,14 @@ fn plot_load_curves(spec: &str, out: Option<&std::path::Path>) -> Result<()> {
         .map(|(l, xy)| crate::io::plot::Series { label: l, xy })
         .collect();
     let path = out.to_path_buf();
+    let format = crate::io::plot::Format::from_path(&path);
     crate::io::write_file_atomic(&path, |w| {
         crate::io::plot::line_plot(
             w,
-            "LOAD - DISPLACEMENT",
-            "TOP DISPLACEMENT (M)",
-            "REACTION (MN)",
+            format,
+            "Load–displacement",
+            "top displacement (m)",
+            "reaction (MN)",
             &series,
         )
     })?;

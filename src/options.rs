@@ -136,7 +136,7 @@ pub const OPTIONS: &[OptionSpec] = &[
     spec("-fracture_full_reassembly", Flag, "false", Fracture, "re-assemble everything after each break (for comparison)"),
     spec("-restart", Directory, "none", Fracture, "continue from the checkpoint in this output directory"),
     spec("-plot_load", Text, "none", Utility, "A/load.csv:label,B/load.csv:label: draw load curves of finished fracture runs (with -plot_out), and run nothing"),
-    spec("-plot_out", File, "none", Utility, "the PNG that -plot_load draws"),
+    spec("-plot_out", File, "none", Utility, "the PNG (or .svg) that -plot_load draws"),
 ];
 
 /// The table's entry for `name` (a name not in the table is a bug).

@@ -13,7 +13,7 @@ use super::crack::{Change, Checkpoint, Crack, EventKind};
 use crate::assembly::{self, add_kernel};
 use crate::comm::agree;
 use crate::error::{Error, Result};
-use crate::io::plot::{crack_picture, line_plot, Series};
+use crate::io::plot::{crack_picture, damage, line_plot, ColourBy, CrackPicture, Format, Series};
 use crate::io::vtk::{write_pvd, write_vtu, VtuData};
 use crate::io::{fnv1a, Staged, FNV1A_START};
 use crate::petsc::Mat;
@@ -994,13 +994,19 @@ fn write_results(
     staged.write("load_displacement.png", |w| {
         line_plot(
             w,
-            "LOAD - DISPLACEMENT",
-            "TOP DISPLACEMENT (M)",
-            "REACTION (MN)",
+            Format::Png,
+            "Load–displacement",
+            "top displacement (m)",
+            "reaction (MN)",
             &[Series { label, xy: &xy }],
         )
     })?;
     let l = &setup.lattice;
+    let pairs: Vec<[u32; 2]> = l.bonds.iter().map(|b| [b.i, b.j]).collect();
+    let outline = match &setup.scene.geometry {
+        crate::scene::Geometry::Generated(d) => Some(d.outline()),
+        crate::scene::Geometry::Mesh(_) => None,
+    };
     for (pct, bonds) in stages {
         let segs: Vec<([f64; 2], [f64; 2])> = bonds
             .iter()
@@ -1011,12 +1017,34 @@ fn write_results(
                 )
             })
             .collect();
+        // The load row of the stage: its step, or the event of its last break.
+        let at = match spec.control {
+            Control::Steps => (*pct as usize * spec.steps).div_ceil(100).max(1),
+            Control::Events => bonds
+                .last()
+                .and_then(|&b| crack.order.iter().find(|o| o.1 == b))
+                .map_or(0, |o| o.0),
+        };
+        let top = load_rows.iter().find(|r| r.0 == at).map_or(String::new(), |r| {
+            format!("top displacement {} m, ", crate::io::plot::short_number(r.1))
+        });
         let title = match spec.control {
-            Control::Steps => format!("{pct}% OF FINAL DISPLACEMENT: {} BROKEN BONDS", bonds.len()),
-            Control::Events => format!("{pct}% OF THE BREAKS: {} BROKEN BONDS", bonds.len()),
+            Control::Steps => format!("{pct} % of the load: {top}{} broken bonds", bonds.len()),
+            Control::Events => format!(
+                "{pct} % of the breaks (event {at}): {top}{} broken bonds",
+                bonds.len()
+            ),
+        };
+        let dmg = damage(l.points.len(), &pairs, bonds);
+        let picture = CrackPicture {
+            title: &title,
+            points: &l.points,
+            colour: ColourBy::Damage(&dmg),
+            broken: &segs,
+            outline: outline.as_ref(),
         };
         staged.write(&format!("crack_{pct:03}.png"), |w| {
-            crack_picture(w, &title, &l.points, &segs)
+            crack_picture(w, Format::Png, &picture)
         })?;
     }
     // The ParaView series lists every frame written (by this run or, after

@@ -5,7 +5,6 @@
 //! interrupted run leaves the previous result untouched (see [`Staged`]).
 
 pub mod plot;
-pub mod raster;
 pub mod vtk;
 
 use crate::comm::agree;

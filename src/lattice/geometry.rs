@@ -90,6 +90,16 @@ enum Side {
 }
 
 impl Domain {
+    /// The outline that crack pictures draw (plain rectangles).
+    pub fn outline(&self) -> crate::io::plot::Outline {
+        let r = |r: &Rect| crate::io::plot::Rect::from_array([r.x0, r.y0, r.x1, r.y1]);
+        crate::io::plot::Outline {
+            outer: r(&self.outer),
+            notches: self.notches.iter().map(|c| r(&c.rect)).collect(),
+            holes: self.holes.iter().map(|c| r(&c.rect)).collect(),
+        }
+    }
+
     /// Checks that the geometry makes sense; the message names the offending
     /// rectangle (the scene loader adds file and key).
     pub fn validate(&self) -> Result<(), String> {
