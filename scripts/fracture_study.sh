@@ -25,7 +25,7 @@ cp "$OUT/crack_one/crack_025.png" "$OUT/crack_one/crack_050.png" "$OUT/crack_one
 for p in 025 050 075 100; do mv "$RES/crack_$p.png" "$RES/fracture_crack_$p.png"; done
 cp "$OUT/delete_one/crack_100.png" "$RES/fracture_delete_crack_100.png"
 "$BIN" -plot_load "$OUT/crack_one/load.csv:crack stencils,$OUT/delete_one/load.csv:delete bond only" -plot_out "$RES/fracture_stencils.png" > /dev/null
-"$BIN" -plot_load "$OUT/crack_one/load.csv:most overloaded first,$OUT/crack_all/load.csv:all overloaded at once,$OUT/weibull_one/load.csv:weibull m=6" -plot_out "$RES/fracture_policies.png" > /dev/null
+"$BIN" -plot_load "$OUT/crack_one/load.csv:most overloaded first,$OUT/crack_all/load.csv:all overloaded at once,$OUT/weibull_one/load.csv:Weibull strengths (m = 6)" -plot_out "$RES/fracture_policies.png" > /dev/null
 python3 - "$OUT" "$RES" <<'PY'
 import json, sys
 out, res = sys.argv[1], sys.argv[2]
@@ -90,7 +90,7 @@ md.append(f"- **Heterogeneity.** Weibull strengths (modulus 6, mean gamma_t, see
           f"at {base['weibull_one']['displacement_at_peak']:.4g} m, {base['weibull_one']['broken_bonds']} broken bonds "
           f"against {base['crack_one']['broken_bonds']} with uniform strength.\n")
 md.append("Plots: `results/fracture_stencils.png`, `results/fracture_policies.png`; crack patterns at the four stages: "
-          "`results/fracture_crack_025.png` ... `_100.png` (particles grey, broken bonds as red ticks across their midpoints, "
+          "`results/fracture_crack_025.png` ... `_100.png` (outline and notch, axes in metres, particles coloured by damage = the fraction of their bonds broken, broken bonds as dark ticks across their midpoints, "
           "as in the paper's Fig. 10); `results/fracture_delete_crack_100.png` for delete-only.")
 open("docs/FRACTURE.md", "w").write("\n".join(md) + "\n")
 print("\n".join(md))

@@ -3,15 +3,19 @@
 costs in time"). Writes CSV, PNG plots and markdown tables to docs/results/
 and docs/ACCURACY.md. A batch system can call it as is.
 
-    scripts/study.py [quick|full|seeds] [--np N] [--bin target/release/dlsm-petsc]
+    scripts/study.py [quick|full|seeds|plots] [--np N] [--bin target/release/dlsm-petsc]
 
 quick finishes in minutes on 2 cores; full adds the large sizes (up to about
-a million particles) and more structures.
+a million particles) and more structures. plots runs nothing: it redraws
+results/convergence.png and results/cost_of_accuracy.png from
+results/convergence.csv, and results/square_hole_line.png from the last
+run's out/study/hole_line.csv if there is one.
 """
 import json, math, os, subprocess, sys, time
 
 MODE = "full" if "full" in sys.argv[1:] else "quick"
 MODE_SEEDS = "seeds" in sys.argv[1:]
+MODE_PLOTS = "plots" in sys.argv[1:]
 # References are refined until u_max and the energy change by less than TOL
 # (0.1 % in quick mode; 0.01 % in full mode, so that the large lattices are
 # not measured against a reference as coarse as their own error).
@@ -115,8 +119,54 @@ def seeds():
     open("docs/SEEDS.md", "w").write("\n".join(out) + "\n")
 
 
+def draw(csv, png, title, xlabel, ylabel, log=False):
+    """dlsm-plot: the curves of csv (series,x,y[,note]) as png."""
+    subprocess.run([PLOT] + (["--logx", "--logy"] if log else []) +
+                   ["--title", title, "--xlabel", xlabel, "--ylabel", ylabel, csv, png], check=True)
+
+
+ERR_LABEL = "Err = max |u − u_ref| / max |u_ref|"
+
+
+def convergence_plots(conv):
+    """results/cost_of_accuracy.png and results/convergence.png from the
+    rows (model, h, particles or nodes, Err, wall seconds)."""
+    with open(f"{OUT}/conv_plot.csv", "w") as fh:
+        fh.write("series,x,y,note\n")
+        for m, h, n, e, t in conv:
+            fh.write(f"{m},{t},{e},h = {h:g}\n")
+    with open(f"{OUT}/conv_h.csv", "w") as fh:
+        fh.write("series,x,y\n")
+        for m, h, n, e, t in conv:
+            fh.write(f"{m},{h},{e}\n")
+    draw(f"{OUT}/conv_plot.csv", f"{RES}/cost_of_accuracy.png", "Cost of accuracy: beam_bending, ν = 0.2",
+         "wall time of the whole run (s)", ERR_LABEL, log=True)
+    draw(f"{OUT}/conv_h.csv", f"{RES}/convergence.png", "Convergence: beam_bending, ν = 0.2",
+         "spacing h (m)", ERR_LABEL, log=True)
+
+
+def hole_plot():
+    """results/square_hole_line.png from out/study/hole_line.csv (series
+    named '... nu=0.2' by older runs are shown as '... ν = 0.2')."""
+    text = open(f"{OUT}/hole_line.csv").read().replace("nu=", "ν = ")
+    open(f"{OUT}/hole_line_plot.csv", "w").write(text)
+    draw(f"{OUT}/hole_line_plot.csv", f"{RES}/square_hole_line.png",
+         "square_hole: −u_y on the hole's top face (y = 70 m)", "x (m)", "downward displacement −u_y (m)")
+
+
 if MODE_SEEDS:
     seeds()
+    sys.exit(0)
+
+if MODE_PLOTS:
+    rows = [l.split(",") for l in open(f"{RES}/convergence.csv").read().splitlines()[1:] if l.strip()]
+    convergence_plots([(r[0], float(r[1]), int(r[2]), float(r[3]), float(r[4])) for r in rows])
+    print(f"wrote {RES}/convergence.png, {RES}/cost_of_accuracy.png")
+    if os.path.isfile(f"{OUT}/hole_line.csv"):
+        hole_plot()
+        print(f"wrote {RES}/square_hole_line.png")
+    else:
+        print(f"no {OUT}/hole_line.csv: run a study to draw {RES}/square_hole_line.png")
     sys.exit(0)
 
 md = ["# Accuracy and what it costs", "",
@@ -209,18 +259,7 @@ with open(f"{RES}/convergence.csv", "w") as fh:
     fh.write("model,h,unknowns_per_2,err,wall_seconds\n")
     for r in conv:
         fh.write(",".join(str(v) for v in r) + "\n")
-with open(f"{OUT}/conv_plot.csv", "w") as fh:
-    fh.write("series,x,y,note\n")
-    for m, h, n, e, t in conv:
-        fh.write(f"{m},{t},{e},h={h:g}\n")
-with open(f"{OUT}/conv_h.csv", "w") as fh:
-    fh.write("series,x,y\n")
-    for m, h, n, e, t in conv:
-        fh.write(f"{m},{h},{e}\n")
-subprocess.run([PLOT, "--logx", "--logy", "--title", "COST OF ACCURACY: BEAM, NU=0.2", "--xlabel", "WALL SECONDS (WHOLE RUN)",
-                "--ylabel", "ERR", f"{OUT}/conv_plot.csv", f"{RES}/cost_of_accuracy.png"], check=True)
-subprocess.run([PLOT, "--logx", "--logy", "--title", "CONVERGENCE: BEAM, NU=0.2", "--xlabel", "H", "--ylabel", "ERR",
-                f"{OUT}/conv_h.csv", f"{RES}/convergence.png"], check=True)
+convergence_plots(conv)
 md += ["## Convergence and cost: beam_bending, nu = 0.2, structure c", "",
        "Err at the particles (FEM: at the nodes) against the P2 reference (FEM P1 on a mesh of spacing h, P2",
        "of spacing 2h: comparable node counts). Observed order p = log(Err(2h) / Err(h)) / log 2. Plots: `results/convergence.png`,",
@@ -325,8 +364,7 @@ with open(f"{OUT}/hole_line.csv", "w") as fh:
         for line in open(refline).read().splitlines()[1:]:
             x, y, ux, uy = map(float, line.split(","))
             fh.write(f"FEM P2 nu={nu},{x},{-uy}\n")
-subprocess.run([PLOT, "--title", "SQUARE HOLE: -U_Y ON THE HOLE TOP FACE", "--xlabel", "X", "--ylabel", "-U_Y",
-                f"{OUT}/hole_line.csv", f"{RES}/square_hole_line.png"], check=True)
+hole_plot()
 md += ["", "Plot: `results/square_hole_line.png` (-u_y along y = 70, lattice against the P2 reference).", ""]
 
 # --------------------------------------------------------- solver tolerance
