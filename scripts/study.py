@@ -128,17 +128,39 @@ def draw(csv, png, title, xlabel, ylabel, log=False):
 ERR_LABEL = "Err = max |u − u_ref| / max |u_ref|"
 
 
-def convergence_plots(conv):
+def reference_error(case="beam_bending", nu=0.2):
+    """The estimated error of the P2 reference of `case` at `nu`, from the
+    References table of docs/ACCURACY.md (None if it is not there)."""
+    try:
+        for line in open(f"{RES}/../ACCURACY.md"):
+            f = [c.strip() for c in line.split("|")]
+            if len(f) > 7 and f[1] == case and f[2] == f"{nu:g}":
+                return float(f[7])
+    except (OSError, ValueError):
+        pass
+    return None
+
+
+def convergence_plots(conv, floor=None):
     """results/cost_of_accuracy.png and results/convergence.png from the
-    rows (model, h, particles or nodes, Err, wall seconds)."""
+    rows (model, h, particles or nodes, Err, wall seconds). Points below the
+    reference's estimated error `floor` measure the reference, not the
+    model (FEM P2 at fem_h = 1 is the reference itself): they are left out,
+    and the floor is drawn as a line of its own."""
+    floor = floor if floor is not None else reference_error()
+    keep = [r for r in conv if floor is None or r[3] >= floor]
     with open(f"{OUT}/conv_plot.csv", "w") as fh:
         fh.write("series,x,y,note\n")
-        for m, h, n, e, t in conv:
+        for m, h, n, e, t in keep:
             fh.write(f"{m},{t},{e},h = {h:g}\n")
     with open(f"{OUT}/conv_h.csv", "w") as fh:
         fh.write("series,x,y\n")
-        for m, h, n, e, t in conv:
+        for m, h, n, e, t in keep:
             fh.write(f"{m},{h},{e}\n")
+        if floor is not None:
+            hs = [r[1] for r in conv]
+            for h in (min(hs), max(hs)):
+                fh.write(f"P2 reference's estimated error,{h},{floor}\n")
     draw(f"{OUT}/conv_plot.csv", f"{RES}/cost_of_accuracy.png", "Cost of accuracy: beam_bending, ν = 0.2",
          "wall time of the whole run (s)", ERR_LABEL, log=True)
     draw(f"{OUT}/conv_h.csv", f"{RES}/convergence.png", "Convergence: beam_bending, ν = 0.2",
@@ -259,7 +281,7 @@ with open(f"{RES}/convergence.csv", "w") as fh:
     fh.write("model,h,unknowns_per_2,err,wall_seconds\n")
     for r in conv:
         fh.write(",".join(str(v) for v in r) + "\n")
-convergence_plots(conv)
+convergence_plots(conv, (refs[("beam_bending", 0.2)]["richardson"] or {}).get("umax_error"))
 md += ["## Convergence and cost: beam_bending, nu = 0.2, structure c", "",
        "Err at the particles (FEM: at the nodes) against the P2 reference (FEM P1 on a mesh of spacing h, P2",
        "of spacing 2h: comparable node counts). Observed order p = log(Err(2h) / Err(h)) / log 2. Plots: `results/convergence.png`,",
