@@ -5,11 +5,13 @@
 //! same run; a truncated, malformed or unsupported file is rejected naming
 //! the file, the line or byte offset, and what to do in Gmsh.
 //! Reference: uniform tension sigma = 1 MPa on a 40 x 20 plate, E = 1e3: the
-//! exact u_x at x = 40 is 0.04. The structured right-triangle mesh of
-//! meshes/plate_tension is not isotropic (with local springs its stiffness
-//! has C_xx = 1111 against 1042 isotropic: 9.6 % anisotropy, which no
-//! isotropic calibration removes), so u_x misses by 8 %; the test holds it
-//! to 10 % and the two rank counts to solver tolerance.
+//! exact u_x at x = 40 is 0.04. meshes/plate_tension is an unstructured
+//! Gmsh mesh (scripts/plate_msh.py, element size 1, 992 nodes); its mean
+//! u_x along x = 40 is 0.43 % short (the free edges' boundary layer), held
+//! to 1 %; the corner (40, 20) to 2 % (1.1 % short); the two rank counts to
+//! solver tolerance. (The structured right-triangle mesh it replaces was
+//! 9.6 % anisotropic under the local springs, 8 % off, and no isotropic
+//! calibration can remove that.)
 mod common;
 use common::*;
 use std::path::{Path, PathBuf};
@@ -137,9 +139,10 @@ fn refused_gmsh_files_say_what_to_do_in_gmsh() {
 }
 
 /// Calibration measures windows of the mesh lattice itself. On
-/// meshes/plate_tension the local springs already give the isotropic part
-/// exactly (E and nu before calibration equal the targets to 1e-9), so the
-/// calibrated run equals the uncalibrated one; the window is of the mesh.
+/// meshes/plate_tension the local springs are already close (the window's
+/// E 999.92, nu 0.2002 before); calibrated, the window's E is within 1e-4
+/// and nu within 1e-4 of the targets, and the mean u_x along x = 40 stays
+/// within 1 % of the exact 0.04 with or without it (measured -0.43 % both).
 /// A mesh too small for a window: an error naming the fix when calibration
 /// is asked for, a warning and `calibration_skipped` when it is only the
 /// default. A structure for a mesh is refused.
@@ -156,21 +159,35 @@ fn mesh_lattices_are_calibrated_on_their_own_windows() {
     assert_eq!(s["springs"]["calibrated"], true);
     assert_eq!(c["windows_of_solved_lattice"], true);
     // One window of the mesh's material: its bounding box less 0.01 h at
-    // the lower left, 0.98 of the plate's height (the largest that fits).
+    // the lower left, 0.98 of the plate's height (the largest that fits);
+    // h is the mesh's mean nearest-neighbour distance (no h in the scene).
+    let h = s["h"].as_f64().unwrap();
+    assert!((h - 0.96).abs() < 0.05, "h = {h}");
     let w: Vec<Vec<f64>> = serde_json::from_value(c["windows"].clone()).unwrap();
     assert_eq!(w.len(), 1, "{w:?}");
-    for (got, want) in w[0].iter().zip([0.01, 0.01, 39.21, 19.61]) {
+    for (got, want) in w[0]
+        .iter()
+        .zip([0.01 * h, 0.01 * h, 0.01 * h + 39.2, 0.01 * h + 19.6])
+    {
         assert!((got - want).abs() < 1e-9, "{w:?}");
     }
-    assert!((c["e_before"].as_f64().unwrap() - 1000.0).abs() < 1e-6, "{c}");
-    assert!((c["e_after"].as_f64().unwrap() - 1000.0).abs() < 1e-6, "{c}");
+    assert!((c["e_before"].as_f64().unwrap() - 1000.0).abs() < 5.0, "{c}");
+    assert!((c["e_after"].as_f64().unwrap() - 1000.0).abs() < 0.1, "{c}");
+    assert!((c["nu_after"].as_f64().unwrap() - 0.2).abs() < 1e-4, "{c}");
     let d0 = run_case(
         1,
         "plate_nocal",
         "plate_tension",
         &["-ksp_rtol", "1e-10", "-calibrate", "false"],
     );
-    assert!(max_rel_diff(&displacements(&d), &displacements(&d0)) < 1e-8);
+    for dir in [&d, &d0] {
+        let m = mean_ux_right(dir);
+        assert!(
+            (m / 0.04 - 1.0).abs() < 0.01,
+            "{}: mean u_x(40) = {m}",
+            dir.display()
+        );
+    }
 
     // The 179-node Gmsh plate (h = 2.4) has no room for a 19 h window.
     let dir = out_dir("plate_cal_small");
@@ -232,6 +249,14 @@ fn mesh_lattices_are_calibrated_on_their_own_windows() {
     );
 }
 
+/// The mean u_x of the particles on x = 40.
+fn mean_ux_right(d: &Path) -> f64 {
+    let (_, rows) = read_csv(&d.join("particles.csv"));
+    let right: Vec<f64> = rows.iter().filter(|r| r[1] == 40.0).map(|r| r[3]).collect();
+    assert!(right.len() > 10);
+    right.iter().sum::<f64>() / right.len() as f64
+}
+
 #[test]
 fn gmsh_lattice_runs_on_one_and_two_ranks() {
     let d1 = run_case(1, "plate_np1", "plate_tension", &["-ksp_rtol", "1e-10"]);
@@ -239,12 +264,14 @@ fn gmsh_lattice_runs_on_one_and_two_ranks() {
     let (u1, u2) = (displacements(&d1), displacements(&d2));
     assert!(max_rel_diff(&u2, &u1) < 1e-6);
     let s = summary(&d1);
-    assert_eq!(s["n_particles"], 861);
+    assert_eq!(s["n_particles"], 992);
     assert_eq!(s["n_type1"], 120);
+    let m = mean_ux_right(&d1);
+    assert!((m / 0.04 - 1.0).abs() < 0.01, "mean u_x(40) = {m}");
     let (_, top) = read_csv(&d1.join("line_top.csv"));
     let right = top.last().unwrap();
     assert_eq!(right[0], 40.0);
-    assert!((right[2] - 0.04).abs() < 0.004, "u_x(40, 20) = {}", right[2]);
+    assert!((right[2] - 0.04).abs() < 0.0008, "u_x(40, 20) = {}", right[2]);
 }
 
 #[test]
@@ -268,7 +295,7 @@ fn malformed_mesh_files_name_file_and_line() {
         ),
         (
             "number",
-            mesh.replacen("\n0.0 0.0 0\n", "\n0.0 zero 0\n", 1),
+            mesh.replacen("\n0 0 0\n", "\n0 zero 0\n", 1),
             "not a valid number",
         ),
     ];
@@ -414,7 +441,7 @@ fn unsound_meshes_name_the_nodes_and_elements() {
         ),
         (
             "huge node count",
-            plate.replacen("\n2 1 0 861\n", "\n2 1 0 4611686018427387904\n", 1),
+            plate.replacen("\n2 1 0 872\n", "\n2 1 0 4611686018427387904\n", 1),
             "nodes in block: 4611686018427387904 declared".into(),
         ),
         (
