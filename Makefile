@@ -15,7 +15,7 @@ BIN   := target/release/dlsm-petsc
 # they give is the 32-bit-index, real, double build it binds to). OpenBLAS takes
 # over libblas/liblapack through Debian's alternatives (MUMPS 3-5x faster).
 # fonts-dejavu-core: DejaVu Sans, which build.rs embeds for the plots' text.
-APT_PACKAGES := petsc-dev libmetis-dev libclang-dev pkg-config openmpi-bin libopenblas0-serial gcc python3 fonts-dejavu-core
+APT_PACKAGES := petsc-dev libmetis-dev libclang-dev pkg-config openmpi-bin libopenblas0-serial gcc python3 fonts-dejavu-core hdf5-tools
 SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 
 # mpirun refuses to run as root without these (CI runs as root).

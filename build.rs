@@ -113,6 +113,17 @@ const FUNCTIONS: &[&str] = &[
     "PCFactorGetMatSolverType",
     "PCFactorGetMatrix",
     "PCSetUp",
+    "PetscViewerCreate",
+    "PetscViewerSetType",
+    "PetscViewerFileSetMode",
+    "PetscViewerFileSetName",
+    "PetscViewerDestroy",
+    "PetscObjectSetName",
+    "VecView",
+    "ISCreateGeneral",
+    "ISSetBlockSize",
+    "ISView",
+    "ISDestroy",
 ];
 
 const TYPES: &[&str] = &[
@@ -134,10 +145,16 @@ const TYPES: &[&str] = &[
     "KSPNormType",
     "PetscErrorType",
     "PetscLogStage",
+    "PetscViewer",
+    "PetscFileMode",
+    "PetscCopyMode",
+    "IS",
 ];
 
 const VARS: &[&str] = &[
     "PETSC_COMM_WORLD",
+    "PETSCVIEWERHDF5",
+    "FILE_MODE_WRITE",
     "KSPConvergedReasons",
     "KSPCG",
     "KSPGMRES",

@@ -84,9 +84,26 @@ pub(crate) fn run(
     let piece = agree(world, write_piece(&mut staged, &setup, &u))?;
     let mut energy = 0.0;
     world.all_reduce_into(&piece, &mut energy, mpi::collective::SystemOperation::sum());
-    let rows = gather_particle_rows(world, &setup.lattice, &u);
+    // particles.csv up to -csv_max_particles; result.h5 + result.xmf
+    // above, or with -hdf5 (the same choice on every rank: n is global).
+    let n = setup.lattice.points.len();
+    let (csv, hdf5) = crate::io::Formats::get().for_particles(n);
+    if hdf5 {
+        crate::report::write_hdf5(world, &mut staged, &setup, &x, &coords)?;
+    }
+    if !csv {
+        setup.say(&format!(
+            "dlsm-petsc: {n} particles: more than -csv_max_particles {}, so no particles.csv; the particles are in result.h5 (open result.xmf in ParaView)",
+            crate::io::Formats::get().csv_max_particles
+        ));
+    }
+    let rows = if csv {
+        gather_particle_rows(world, &setup.lattice, &u)
+    } else {
+        None
+    };
     let written = if setup.rank == 0 {
-        write_outputs(&mut staged, &setup.scene, &setup.lattice, &u, rows)
+        write_outputs(&mut staged, &setup.scene, &setup.lattice, &u, rows, csv)
     } else {
         Ok(())
     };

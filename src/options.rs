@@ -120,6 +120,8 @@ pub const OPTIONS: &[OptionSpec] = &[
     spec("-bulk", Flag, "true for DLSM elastic runs", Lattice, "where nu needs k_s < 0, keep k_s >= 0 and add a triangle bulk term kappa (tr eps)^2 / 2 instead (positive semi-definite by construction)"),
     spec("-supports", Text, "scene's", Run, "support variant of the scene, one of its support_variants (e.g. clamped | paper for beam_bending)"),
     spec("-out", Directory, "out/NAME", Run, "output directory (not ., .. or /), replaced whole by the run's result"),
+    spec("-hdf5", Flag, "false", Run, "also write result.h5 (parallel HDF5: coordinates, displacement, ids, bonds) and result.xmf for ParaView"),
+    spec("-csv_max_particles", Integer, "10000000", Run, "particles.csv only up to N particles; above, result.h5 + result.xmf instead"),
     spec("-vtk_compression", Integer, "1", Run, "zlib level of the ParaView files, 1 (fastest) to 9 (smallest); 0: uncompressed"),
     spec("-solver_fallback", Flag, "true, false if -ksp_type or -pc_type is given", Run, "retry a failed iterative solve with MUMPS LDL^T (summary.json fallback says why)"),
     spec("-memory_check", Flag, "true", Run, "refuse a run whose estimated memory exceeds what the node or ulimit -v allows"),
@@ -266,6 +268,8 @@ pub struct Settings {
     pub fem_h: Option<f64>,
     /// `-plot_load` and `-plot_out`.
     pub plot_load: Option<(String, Option<PathBuf>)>,
+    /// `-hdf5` and `-csv_max_particles`.
+    pub formats: crate::io::Formats,
     /// `-vtk_compression` (checked: 0 to 9).
     pub vtk_compression: crate::io::vtk::Compression,
     /// Every option of the table that was given.
@@ -528,6 +532,12 @@ pub fn read() -> Result<Settings> {
             )))
         }
     };
+    let csv_max = g.integer("-csv_max_particles").unwrap_or(10_000_000);
+    let formats = crate::io::Formats {
+        hdf5: g.flag("-hdf5").unwrap_or(false),
+        csv_max_particles: u64::try_from(csv_max)
+            .map_err(|_| Error::Input(format!("-csv_max_particles {csv_max}: must be >= 0")))?,
+    };
     Ok(Settings {
         case,
         overrides,
@@ -539,6 +549,7 @@ pub fn read() -> Result<Settings> {
         fem_h: g.real("-fem_h"),
         plot_load,
         vtk_compression,
+        formats,
         given: g,
     })
 }

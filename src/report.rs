@@ -299,8 +299,11 @@ pub(crate) fn write_outputs(
     lattice: &Lattice,
     u: &[[f64; 2]],
     rows: Option<Vec<u8>>,
+    csv: bool,
 ) -> Result<()> {
-    crate::io::write_points_csv(staged, "particles.csv", &lattice.points, u, rows)?;
+    if csv {
+        crate::io::write_points_csv(staged, "particles.csv", &lattice.points, u, rows)?;
+    }
     for line in &scene.lines {
         crate::io::write_line(
             staged,
@@ -311,6 +314,90 @@ pub(crate) fn write_outputs(
         )?;
     }
     Ok(())
+}
+
+/// Collective: writes result.h5 through PETSc's parallel HDF5 viewer, each
+/// rank its own rows in the partition's order (the order of the solution
+/// vector): `/coordinates` and `/displacement` (N x 2, m), `/particle_id`
+/// (N, the lattice's ids, as in particles.csv) and `/bonds` (the bonds'
+/// two particles as rows of this file, rank by rank); rank 0 writes
+/// result.xmf, the XDMF description ParaView opens. Nothing is gathered.
+pub(crate) fn write_hdf5(
+    world: &mpi::topology::SimpleCommunicator,
+    staged: &mut Staged,
+    setup: &Setup,
+    x: &crate::petsc::PVec,
+    coords: &crate::petsc::PVec,
+) -> Result<()> {
+    let l = &setup.lattice;
+    let ids: Vec<i32> = setup.owned_old.iter().map(|&p| p as i32).collect();
+    let bonds: Vec<i32> = (0..l.bonds.len())
+        .filter(|&b| assembly::is_owned(l, &setup.map, setup.rank, b))
+        .map(|b| &l.bonds[b])
+        .flat_map(|b| {
+            [
+                setup.map.new_of_old[b.i as usize] as i32,
+                setup.map.new_of_old[b.j as usize] as i32,
+            ]
+        })
+        .collect();
+    let path = staged.work_dir().join("result.h5");
+    {
+        let h5 = crate::petsc::Hdf5::create(&path)?;
+        h5.write_vec(coords, "coordinates")?;
+        h5.write_vec(x, "displacement")?;
+        h5.write_ints(&ids, 1, "particle_id")?;
+        h5.write_ints(&bonds, 2, "bonds")?;
+    }
+    let mut nb = 0u64;
+    world.all_reduce_into(
+        &((bonds.len() / 2) as u64),
+        &mut nb,
+        mpi::collective::SystemOperation::sum(),
+    );
+    let n = l.points.len();
+    let written = if setup.rank == 0 {
+        staged.write("result.xmf", |w| write_xdmf(w, n, nb as usize))
+    } else {
+        Ok(())
+    };
+    crate::comm::agree(world, written)
+}
+
+/// The XDMF (3) description of result.h5: the bonds as 2-point polylines
+/// on the particles, with the displacement and the particle ids.
+fn write_xdmf(w: &mut dyn std::io::Write, n: usize, nb: usize) -> std::io::Result<()> {
+    let item = |dims: &str, ty: &str, prec: u8, set: &str| {
+        format!("<DataItem Dimensions=\"{dims}\" NumberType=\"{ty}\" Precision=\"{prec}\" Format=\"HDF\">result.h5:/{set}</DataItem>")
+    };
+    writeln!(w, "<?xml version=\"1.0\" ?>")?;
+    writeln!(w, "<Xdmf Version=\"3.0\">")?;
+    writeln!(w, "<Domain>")?;
+    writeln!(w, "<Grid Name=\"lattice\" GridType=\"Uniform\">")?;
+    writeln!(
+        w,
+        "<Topology TopologyType=\"Polyline\" NodesPerElement=\"2\" NumberOfElements=\"{nb}\">"
+    )?;
+    writeln!(w, "{}", item(&format!("{nb} 2"), "Int", 4, "bonds"))?;
+    writeln!(w, "</Topology>")?;
+    writeln!(w, "<Geometry GeometryType=\"XY\">")?;
+    writeln!(w, "{}", item(&format!("{n} 2"), "Float", 8, "coordinates"))?;
+    writeln!(w, "</Geometry>")?;
+    writeln!(
+        w,
+        "<Attribute Name=\"displacement\" AttributeType=\"Vector\" Center=\"Node\">"
+    )?;
+    writeln!(w, "{}", item(&format!("{n} 2"), "Float", 8, "displacement"))?;
+    writeln!(w, "</Attribute>")?;
+    writeln!(
+        w,
+        "<Attribute Name=\"particle_id\" AttributeType=\"Scalar\" Center=\"Node\">"
+    )?;
+    writeln!(w, "{}", item(&format!("{n} 1"), "Int", 4, "particle_id"))?;
+    writeln!(w, "</Attribute>")?;
+    writeln!(w, "</Grid>")?;
+    writeln!(w, "</Domain>")?;
+    writeln!(w, "</Xdmf>")
 }
 
 /// The file name of rank `r`'s piece of result.pvtu.

@@ -251,6 +251,39 @@ fn abandon(work: &Path, keep: bool) {
     }
 }
 
+/// Which whole-lattice files a run writes (`-hdf5`, `-csv_max_particles`),
+/// set once by the driver.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Formats {
+    /// result.h5 and result.xmf asked for.
+    pub hdf5: bool,
+    /// particles.csv only up to this many particles (HDF5 above).
+    pub csv_max_particles: u64,
+}
+
+static FORMATS: std::sync::OnceLock<Formats> = std::sync::OnceLock::new();
+
+impl Formats {
+    /// The default: no HDF5 unless a lattice has more than 1e7 particles.
+    pub const DEFAULT: Formats = Formats {
+        hdf5: false,
+        csv_max_particles: 10_000_000,
+    };
+    /// Sets the run's choice (the first call wins).
+    pub fn choose(f: Formats) {
+        let _ = FORMATS.set(f);
+    }
+    /// The run's choice.
+    pub fn get() -> Formats {
+        FORMATS.get().copied().unwrap_or(Formats::DEFAULT)
+    }
+    /// For a lattice of `n` particles: (particles.csv, result.h5).
+    pub fn for_particles(&self, n: usize) -> (bool, bool) {
+        let csv = n as u64 <= self.csv_max_particles;
+        (csv, self.hdf5 || !csv)
+    }
+}
+
 /// A run's output, written into its work directory `DIR.partial` and
 /// swapped in for `DIR` whole by [`Staged::commit`].
 ///

@@ -27,11 +27,13 @@ mod ksp;
 mod mat;
 mod options;
 mod vec;
+mod viewer;
 
 pub use ksp::{Ksp, SolveReport};
 pub use mat::{Mat, NullSpace};
 pub use options::Options;
 pub use vec::{PVec, Scatter};
+pub use viewer::Hdf5;
 
 use std::ffi::{CStr, CString};
 use std::os::raw::{c_char, c_int, c_void};
