@@ -120,8 +120,8 @@ pub const OPTIONS: &[OptionSpec] = &[
     spec("-bulk", Flag, "true for DLSM elastic runs", Lattice, "where nu needs k_s < 0, keep k_s >= 0 and add a triangle bulk term kappa (tr eps)^2 / 2 instead (positive semi-definite by construction)"),
     spec("-supports", Text, "scene's", Run, "support variant of the scene, one of its support_variants (e.g. clamped | paper for beam_bending)"),
     spec("-out", Directory, "out/NAME", Run, "output directory (not ., .. or /), replaced whole by the run's result"),
-    spec("-hdf5", Flag, "false", Run, "also write result.h5 (parallel HDF5: coordinates, displacement, ids, bonds) and result.xmf for ParaView"),
-    spec("-csv_max_particles", Integer, "10000000", Run, "particles.csv only up to N particles; above, result.h5 + result.xmf instead"),
+    spec("-hdf5", Flag, "false", Run, "elastic runs: also write result.h5 (parallel HDF5: coordinates, displacement, ids, bonds) and result.xmf for ParaView"),
+    spec("-csv_max_particles", Integer, "10000000", Run, "elastic runs: particles.csv only up to N particles; above, result.h5 + result.xmf instead"),
     spec("-vtk_compression", Integer, "1", Run, "zlib level of the ParaView files, 1 (fastest) to 9 (smallest); 0: uncompressed"),
     spec("-solver_fallback", Flag, "true, false if -ksp_type or -pc_type is given", Run, "retry a failed iterative solve with MUMPS LDL^T (summary.json fallback says why)"),
     spec("-memory_check", Flag, "true", Run, "refuse a run whose estimated memory exceeds what the node or ulimit -v allows"),
@@ -291,6 +291,7 @@ impl Settings {
                 let exception = match *n {
                     "-reference_cache" | "-memory_check" if fem => Some("lattice runs"),
                     "-solver_fallback" if fracture => Some("elastic and FEM runs"),
+                    "-hdf5" | "-csv_max_particles" if fracture || fem => Some("elastic runs"),
                     _ => None,
                 };
                 if let Some(by) = exception {

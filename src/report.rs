@@ -318,7 +318,8 @@ pub(crate) fn write_outputs(
 
 /// Collective: writes result.h5 through PETSc's parallel HDF5 viewer, each
 /// rank its own rows in the partition's order (the order of the solution
-/// vector): `/coordinates` and `/displacement` (N x 2, m), `/particle_id`
+/// vector): `/coordinates` (N x 2, m) and `/displacement` (N x 3, m, z =
+/// 0, as ParaView warps by 3-component vectors), `/particle_id`
 /// (N, the lattice's ids, as in particles.csv) and `/bonds` (the bonds'
 /// two particles as rows of this file, rank by rank); rank 0 writes
 /// result.xmf, the XDMF description ParaView opens. Nothing is gathered.
@@ -342,13 +343,28 @@ pub(crate) fn write_hdf5(
         })
         .collect();
     let path = staged.work_dir().join("result.h5");
-    {
+    // The displacement with z = 0 (ParaView warps by 3-component vectors).
+    let u3 = crate::petsc::PVec::mpi(3 * ids.len(), 3)?;
+    x.read(|xs| {
+        u3.write(|d| {
+            for k in 0..ids.len() {
+                d[3 * k..3 * k + 3].copy_from_slice(&[xs[2 * k], xs[2 * k + 1], 0.0]);
+            }
+        })
+    })??;
+    // Every call is collective: a failure (PETSc's, on every rank alike
+    // for a file that cannot be created) is agreed before the next one.
+    // A failure inside HDF5 on one rank alone, in the middle of PETSc's
+    // own collective writes, cannot be recovered from here.
+    let written = (|| -> Result<()> {
         let h5 = crate::petsc::Hdf5::create(&path)?;
         h5.write_vec(coords, "coordinates")?;
-        h5.write_vec(x, "displacement")?;
+        h5.write_vec(&u3, "displacement")?;
         h5.write_ints(&ids, 1, "particle_id")?;
         h5.write_ints(&bonds, 2, "bonds")?;
-    }
+        Ok(())
+    })();
+    crate::comm::agree(world, written)?;
     let mut nb = 0u64;
     world.all_reduce_into(
         &((bonds.len() / 2) as u64),
@@ -387,7 +403,7 @@ fn write_xdmf(w: &mut dyn std::io::Write, n: usize, nb: usize) -> std::io::Resul
         w,
         "<Attribute Name=\"displacement\" AttributeType=\"Vector\" Center=\"Node\">"
     )?;
-    writeln!(w, "{}", item(&format!("{n} 2"), "Float", 8, "displacement"))?;
+    writeln!(w, "{}", item(&format!("{n} 3"), "Float", 8, "displacement"))?;
     writeln!(w, "</Attribute>")?;
     writeln!(
         w,

@@ -23,21 +23,16 @@ fn fixture(name: &str) -> PathBuf {
         .join(name)
 }
 
-/// The plate scene of meshes/plate_tension on mesh file `mesh` (absolute),
-/// without `[lattice] h` (a mesh brings its own spacing), written in `dir`.
+/// The plate scene of meshes/plate_tension (which has no `[lattice]`
+/// table: a mesh brings its own spacing) on mesh file `mesh` (absolute),
+/// written in `dir`.
 fn plate_scene(dir: &Path, mesh: &Path) -> PathBuf {
     let root = env!("CARGO_MANIFEST_DIR");
     let scene = std::fs::read_to_string(format!("{root}/meshes/plate_tension.toml")).unwrap();
-    let scene = scene
-        .replace(
-            "[lattice]\nh = 1.0          # used only as the length scale for point look-ups\n",
-            "",
-        )
-        .replace(
-            "mesh = \"plate_tension.msh\"",
-            &format!("mesh = {:?}", mesh.to_str().unwrap()),
-        );
-    assert!(!scene.contains("[lattice]"), "the edit did not apply");
+    assert!(!scene.contains("[lattice]"));
+    let old = "mesh = \"plate_tension.msh\"";
+    assert!(scene.contains(old), "the edit would not apply");
+    let scene = scene.replace(old, &format!("mesh = {:?}", mesh.to_str().unwrap()));
     std::fs::create_dir_all(dir).unwrap();
     let path = dir.join("plate.toml");
     std::fs::write(&path, scene).unwrap();
@@ -232,16 +227,18 @@ fn mesh_lattices_are_calibrated_on_their_own_windows() {
         .unwrap()
         .replace("[geometry]", "[lattice]\nstructure = \"b\"\n[geometry]");
     std::fs::write(&scene, text).unwrap();
+    let refused = out_dir("plate_structure_refused");
     let o = run(
         1,
         &[
             "-case",
             scene.to_str().unwrap(),
             "-out",
-            dir.with_file_name("x").to_str().unwrap(),
+            refused.to_str().unwrap(),
         ],
     );
     assert_eq!(o.status.code(), Some(2));
+    assert!(!refused.exists(), "a refused run wrote its output directory");
     assert!(
         stderr(&o).contains("lattice.structure") && stderr(&o).contains("remove it"),
         "{}",

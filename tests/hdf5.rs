@@ -49,6 +49,35 @@ fn hdf5_result_matches_particles_csv_on_1_2_3_ranks() {
         let h5 = d.join("result.h5");
         let xmf = std::fs::read_to_string(d.join("result.xmf")).unwrap();
         assert!(xmf.contains("result.h5:/bonds") && xmf.contains("GeometryType=\"XY\""));
+        // The shapes and types result.xmf declares are the file's.
+        let n = summary(&d)["n_particles"].as_u64().unwrap();
+        let nb = summary(&d)["n_bonds"].as_u64().unwrap();
+        let header = String::from_utf8_lossy(
+            &std::process::Command::new("h5dump")
+                .arg("-H")
+                .arg(&h5)
+                .output()
+                .unwrap()
+                .stdout,
+        )
+        .into_owned();
+        for (set, ty, dims) in [
+            ("bonds", "H5T_STD_I32LE", format!("{nb} 2")),
+            ("coordinates", "H5T_IEEE_F64LE", format!("{n} 2")),
+            ("displacement", "H5T_IEEE_F64LE", format!("{n} 3")),
+            ("particle_id", "H5T_STD_I32LE", format!("{n} 1")),
+        ] {
+            let at = header
+                .find(&format!("DATASET \"{set}\""))
+                .unwrap_or_else(|| panic!("{set}: {header}"));
+            let block = &header[at..at + header[at..].find('}').unwrap() + 1];
+            let shape = format!("( {} )", dims.replace(' ', ", "));
+            assert!(block.contains(ty) && block.contains(&shape), "{set}: {block}");
+            assert!(
+                xmf.contains(&format!("Dimensions=\"{dims}\"")) && xmf.contains(&format!("result.h5:/{set}")),
+                "{set} in result.xmf"
+            );
+        }
         let (ids, xy, u, bonds) = (
             dataset(&h5, "/particle_id"),
             dataset(&h5, "/coordinates"),
@@ -63,7 +92,11 @@ fn hdf5_result_matches_particles_csv_on_1_2_3_ranks() {
             assert!(!seen[id as usize], "particle {id} twice");
             seen[id as usize] = true;
             assert_eq!([xy[2 * k], xy[2 * k + 1]], [r[1], r[2]], "particle {id}");
-            assert_eq!([u[2 * k], u[2 * k + 1]], [r[3], r[4]], "particle {id}");
+            assert_eq!(
+                [u[3 * k], u[3 * k + 1], u[3 * k + 2]],
+                [r[3], r[4], 0.0],
+                "particle {id}"
+            );
         }
         let set: BTreeSet<(u32, u32)> = bonds
             .chunks(2)

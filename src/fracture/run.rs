@@ -500,7 +500,7 @@ pub(crate) fn run(
     }
 
     let mut engine = Engine::new(&setup, &crack, &spec)?;
-    setup.times.push(("assembly", engine.t_assembly));
+    setup.times.push_quiet(("assembly", engine.t_assembly));
     if setup.rank == 0 {
         // Frames after the checkpoint that a stopped run wrote are its, not ours.
         if let Ok(rd) = std::fs::read_dir(staged.work_dir().join("frames")) {
@@ -866,7 +866,7 @@ fn event_loop(
     fp: &str,
 ) -> Result<(Vec<[f64; 2]>, usize)> {
     let most = setup.lattice.bonds.len();
-    let progress = EventProgress::new(setup.rank == 0);
+    let progress = EventProgress::new(setup.rank == 0, history.first);
     let mut event = history.first;
     let mut pending: Option<f64> = None;
     // After a restart, the last event's point after its break is still to
@@ -991,14 +991,17 @@ struct EventProgress {
     on: bool,
     tty: bool,
     start: Instant,
+    /// The first event this run computes (after a restart, not 1).
+    first: usize,
 }
 
 impl EventProgress {
-    fn new(on: bool) -> EventProgress {
+    fn new(on: bool, first: usize) -> EventProgress {
         EventProgress {
             on,
             tty: std::io::stderr().is_terminal(),
             start: Instant::now(),
+            first,
         }
     }
     fn update(&self, event: usize, broken: usize, load: f64) {
@@ -1009,7 +1012,7 @@ impl EventProgress {
         let line = format!(
             "event {event}: load {:.1} % of the scene's, broken bonds {broken}, {:.2} events/s, elapsed {}",
             100.0 * load,
-            event as f64 / t.max(1e-9),
+            (event + 1 - self.first) as f64 / t.max(1e-9),
             clock(t)
         );
         if self.tty {

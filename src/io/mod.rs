@@ -468,7 +468,7 @@ impl Staged {
         self.written.retain(|p| *p != path);
         match std::fs::remove_file(&path) {
             Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(Error::Output(format!(
-                "{}: cannot remove a thinned-out frame: {e}",
+                "{}: cannot remove a stale or thinned-out file: {e}",
                 self.dir.join(name).display()
             ))),
             _ => Ok(()),

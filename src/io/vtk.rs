@@ -262,6 +262,12 @@ pub fn write_grid(w: &mut dyn Write, g: &Grid, compression: Compression) -> Resu
     writeln!(w, "<UnstructuredGrid>")?;
     if !g.field_data.is_empty() {
         writeln!(w, "<FieldData>")?;
+        if let Some((name, v)) = g.field_data.iter().find(|(_, v)| !v.is_finite()) {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::InvalidData,
+                format!("VTK field data {name} = {v}: not a finite number (a numerical failure upstream)"),
+            ));
+        }
         for (name, v) in &g.field_data {
             writeln!(
                 w,

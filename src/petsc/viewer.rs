@@ -54,33 +54,23 @@ impl Hdf5 {
     /// of the dataset `/name` (rank order). Collective.
     pub fn write_ints(&self, local: &[i32], block: usize, name: &str) -> Result<()> {
         let n = cstring(name, "PetscObjectSetName")?;
+        let (len, block) = (to_petsc_int(local.len())?, to_petsc_int(block)?);
         let mut is: sys::IS = std::ptr::null_mut();
         // SAFETY: PETSc copies `local` (PETSC_COPY_VALUES); out-pointer to a
         // local.
         check(
-            unsafe {
-                sys::ISCreateGeneral(
-                    world(),
-                    to_petsc_int(local.len())?,
-                    local.as_ptr(),
-                    sys::PETSC_COPY_VALUES,
-                    &mut is,
-                )
-            },
+            unsafe { sys::ISCreateGeneral(world(), len, local.as_ptr(), sys::PETSC_COPY_VALUES, &mut is) },
             "ISCreateGeneral",
         )?;
         // SAFETY: `is` is valid until ISDestroy below.
-        let r = check(
-            unsafe { sys::ISSetBlockSize(is, to_petsc_int(block)?) },
-            "ISSetBlockSize",
-        )
-        .and_then(|()| {
-            check(
-                unsafe { sys::PetscObjectSetName(is as sys::PetscObject, n.as_ptr()) },
-                "PetscObjectSetName",
-            )
-        })
-        .and_then(|()| check(unsafe { sys::ISView(is, self.raw) }, "ISView"));
+        let r = check(unsafe { sys::ISSetBlockSize(is, block) }, "ISSetBlockSize")
+            .and_then(|()| {
+                check(
+                    unsafe { sys::PetscObjectSetName(is as sys::PetscObject, n.as_ptr()) },
+                    "PetscObjectSetName",
+                )
+            })
+            .and_then(|()| check(unsafe { sys::ISView(is, self.raw) }, "ISView"));
         // SAFETY: destroys the IS made above.
         let d = check(unsafe { sys::ISDestroy(&mut is) }, "ISDestroy");
         r.and(d)
