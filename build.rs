@@ -124,6 +124,15 @@ const FUNCTIONS: &[&str] = &[
     "ISSetBlockSize",
     "ISView",
     "ISDestroy",
+    "ISGetLocalSize",
+    "ISGetIndices",
+    "ISRestoreIndices",
+    "MatPartitioningCreate",
+    "MatPartitioningSetAdjacency",
+    "MatPartitioningSetNParts",
+    "MatPartitioningSetType",
+    "MatPartitioningApply",
+    "MatPartitioningDestroy",
 ];
 
 const TYPES: &[&str] = &[
@@ -149,11 +158,13 @@ const TYPES: &[&str] = &[
     "PetscFileMode",
     "PetscCopyMode",
     "IS",
+    "MatPartitioning",
 ];
 
 const VARS: &[&str] = &[
     "PETSC_COMM_WORLD",
     "PETSCVIEWERHDF5",
+    "MATPARTITIONINGPTSCOTCH",
     "FILE_MODE_WRITE",
     "KSPConvergedReasons",
     "KSPCG",

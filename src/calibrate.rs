@@ -621,6 +621,7 @@ pub(crate) fn window_setup(
         t_total: Instant::now(),
         reference: None,
         piece_triangles: Vec::new(),
+        partition_info: serde_json::Value::Null,
         mesh: None,
     })
 }

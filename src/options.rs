@@ -120,6 +120,7 @@ pub const OPTIONS: &[OptionSpec] = &[
     spec("-bulk", Flag, "true for DLSM elastic runs", Lattice, "where nu needs k_s < 0, keep k_s >= 0 and add a triangle bulk term kappa (tr eps)^2 / 2 instead (positive semi-definite by construction)"),
     spec("-supports", Text, "scene's", Run, "support variant of the scene, one of its support_variants (e.g. clamped | paper for beam_bending)"),
     spec("-out", Directory, "out/NAME", Run, "output directory (not ., .. or /), replaced whole by the run's result"),
+    spec("-partitioner", Text, "metis", Run, "metis (k-way on rank 0, broadcast) or ptscotch (PT-Scotch through PETSc's MatPartitioning, in parallel)"),
     spec("-hdf5", Flag, "false", Run, "elastic runs: also write result.h5 (parallel HDF5: coordinates, displacement, ids, bonds) and result.xmf for ParaView"),
     spec("-csv_max_particles", Integer, "10000000", Run, "elastic runs: particles.csv only up to N particles; above, result.h5 + result.xmf instead"),
     spec("-vtk_compression", Integer, "1", Run, "zlib level of the ParaView files, 1 (fastest) to 9 (smallest); 0: uncompressed"),
@@ -270,6 +271,8 @@ pub struct Settings {
     pub plot_load: Option<(String, Option<PathBuf>)>,
     /// `-hdf5` and `-csv_max_particles`.
     pub formats: crate::io::Formats,
+    /// `-partitioner`.
+    pub partitioner: crate::partition::Partitioner,
     /// `-vtk_compression` (checked: 0 to 9).
     pub vtk_compression: crate::io::vtk::Compression,
     /// Every option of the table that was given.
@@ -539,6 +542,15 @@ pub fn read() -> Result<Settings> {
         csv_max_particles: u64::try_from(csv_max)
             .map_err(|_| Error::Input(format!("-csv_max_particles {csv_max}: must be >= 0")))?,
     };
+    let partitioner = match g.text("-partitioner").as_deref().unwrap_or("metis") {
+        "metis" => crate::partition::Partitioner::Metis,
+        "ptscotch" => crate::partition::Partitioner::PtScotch,
+        other => {
+            return Err(Error::Input(format!(
+                "-partitioner {other}: must be metis or ptscotch"
+            )))
+        }
+    };
     Ok(Settings {
         case,
         overrides,
@@ -551,6 +563,7 @@ pub fn read() -> Result<Settings> {
         plot_load,
         vtk_compression,
         formats,
+        partitioner,
         given: g,
     })
 }

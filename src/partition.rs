@@ -5,6 +5,70 @@
 use crate::error::{Error, Result};
 use crate::lattice::Bond;
 
+/// Which partitioner cuts the particle graph (`-partitioner`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Partitioner {
+    /// METIS k-way on rank 0, the parts broadcast.
+    Metis,
+    /// PT-Scotch through PETSc's MatPartitioning, in parallel: each rank
+    /// gives its block of particle ids (neighbours in space, the ids
+    /// following a Hilbert curve) and the parts are gathered.
+    PtScotch,
+}
+
+static CHOSEN: std::sync::OnceLock<Partitioner> = std::sync::OnceLock::new();
+
+impl Partitioner {
+    /// Sets the run's choice (the first call wins).
+    pub fn choose(p: Partitioner) {
+        let _ = CHOSEN.set(p);
+    }
+    /// The run's choice (METIS unless chosen).
+    pub fn get() -> Partitioner {
+        CHOSEN.get().copied().unwrap_or(Partitioner::Metis)
+    }
+    /// The option's value.
+    pub fn name(self) -> &'static str {
+        match self {
+            Partitioner::Metis => "metis",
+            Partitioner::PtScotch => "ptscotch",
+        }
+    }
+}
+
+/// The CSR adjacency (`xadj`, `adjncy`) of particles `rows` (all `n` of
+/// them joined by `bonds`), global ids.
+pub fn adjacency(n: usize, bonds: &[Bond], rows: std::ops::Range<usize>) -> (Vec<i32>, Vec<i32>) {
+    let mut deg = vec![0i32; n + 1];
+    for b in bonds {
+        deg[b.i as usize + 1] += 1;
+        deg[b.j as usize + 1] += 1;
+    }
+    for k in 0..n {
+        deg[k + 1] += deg[k];
+    }
+    let mut fill = deg.clone();
+    let mut adjncy = vec![0i32; deg[n] as usize];
+    for b in bonds {
+        adjncy[fill[b.i as usize] as usize] = b.j as i32;
+        fill[b.i as usize] += 1;
+        adjncy[fill[b.j as usize] as usize] = b.i as i32;
+        fill[b.j as usize] += 1;
+    }
+    let base = deg[rows.start];
+    let xadj = deg[rows.start..=rows.end].iter().map(|d| d - base).collect();
+    let adj = adjncy[deg[rows.start] as usize..deg[rows.end] as usize].to_vec();
+    (xadj, adj)
+}
+
+/// Bonds whose ends lie in different parts (the edge cut).
+pub fn edge_cut(parts: &[i32], bonds: &[Bond]) -> usize {
+    bonds
+        .iter()
+        .filter(|b| parts[b.i as usize] != parts[b.j as usize])
+        .count()
+}
+
 /// Partitions `n` particles joined by `bonds` into `nparts` parts with METIS
 /// k-way (fixed seed, so the result is reproducible). One part needs no METIS.
 pub fn partition(n: usize, bonds: &[Bond], nparts: usize) -> Result<Vec<i32>> {
@@ -16,24 +80,7 @@ pub fn partition(n: usize, bonds: &[Bond], nparts: usize) -> Result<Vec<i32>> {
             "{n} particles cannot be split over {nparts} ranks"
         )));
     }
-    // CSR adjacency.
-    let mut deg = vec![0i32; n + 1];
-    for b in bonds {
-        deg[b.i as usize + 1] += 1;
-        deg[b.j as usize + 1] += 1;
-    }
-    for k in 0..n {
-        deg[k + 1] += deg[k];
-    }
-    let xadj = deg.clone();
-    let mut fill = deg;
-    let mut adjncy = vec![0i32; xadj[n] as usize];
-    for b in bonds {
-        adjncy[fill[b.i as usize] as usize] = b.j as i32;
-        fill[b.i as usize] += 1;
-        adjncy[fill[b.j as usize] as usize] = b.i as i32;
-        fill[b.j as usize] += 1;
-    }
+    let (xadj, adjncy) = adjacency(n, bonds, 0..n);
     let mut part = vec![0i32; n];
     let np = i32::try_from(nparts).map_err(|_| Error::Input(format!("{nparts} ranks is too many")))?;
     metis::Graph::new(1, np, &xadj, &adjncy)

@@ -47,6 +47,14 @@ pub(crate) fn setup(
     let t = crate::stages::Stage::start("partition")?;
     let map = distribute(world, &lattice, rank, ranks)?;
     times.end(t);
+    let parts: Vec<i32> = (0..lattice.points.len())
+        .map(|p| map.owner(map.new_of_old[p]) as i32)
+        .collect();
+    let partition_info = serde_json::json!({
+        "partitioner": if ranks > 1 { crate::partition::Partitioner::get().name() } else { "none (1 rank)" },
+        "edge_cut": crate::partition::edge_cut(&parts, &lattice.bonds),
+        "largest_part": (0..ranks).map(|r| map.owned(r).len()).max(),
+    });
 
     // Springs from the lattice (Eq. 29 alpha, Eq. 27/28), per bond under
     // the scene's rule, calibrated if asked.
@@ -73,6 +81,7 @@ pub(crate) fn setup(
         t_total,
         reference,
         piece_triangles: Vec::new(),
+        partition_info,
         mesh,
     };
     Ok(setup)

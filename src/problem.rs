@@ -59,6 +59,8 @@ pub(crate) struct Setup {
     /// piece of the result (its particles and the other ends of its bonds),
     /// for the particles' strain.
     pub piece_triangles: Vec<[u32; 3]>,
+    /// The partitioner and the edge cut it left, for summary.json.
+    pub partition_info: serde_json::Value,
     /// What the mesh file was, for a lattice read from one.
     pub mesh: Option<crate::lattice::gmsh::MeshInfo>,
 }
@@ -215,14 +217,47 @@ impl Setup {
     }
 }
 
-/// METIS parts of the lattice's particles, computed on rank 0 (its failure
-/// agreed by every rank) and broadcast.
+/// The parts of the lattice's particles: METIS on rank 0 (its failure
+/// agreed by every rank) and broadcast, or PT-Scotch in parallel
+/// (`-partitioner ptscotch`: each rank its block of ids, the parts
+/// gathered to every rank).
 pub(crate) fn parts(
     world: &mpi::topology::SimpleCommunicator,
     lattice: &Lattice,
     rank: usize,
     ranks: usize,
 ) -> Result<Vec<i32>> {
+    let n = lattice.points.len();
+    if partition::Partitioner::get() == partition::Partitioner::PtScotch && ranks > 1 {
+        if n < ranks {
+            return Err(Error::Input(format!(
+                "{n} particles cannot be split over {ranks} ranks"
+            )));
+        }
+        let rows = n * rank / ranks..n * (rank + 1) / ranks;
+        let (xadj, adjncy) = partition::adjacency(n, &lattice.bonds, rows.clone());
+        // Agreed before the gather: a rank whose PETSc call failed must not
+        // leave the others waiting in it.
+        let mine = agree(
+            world,
+            crate::petsc::ptscotch(rows.start, &xadj, &adjncy, ranks).map_err(Error::from),
+        )?;
+        let counts: Vec<i32> = (0..ranks)
+            .map(|r| (n * (r + 1) / ranks - n * r / ranks) as i32)
+            .collect();
+        let displs = crate::comm::offsets(&counts);
+        let mut all = vec![0i32; n];
+        {
+            let mut part = mpi::datatype::PartitionMut::new(&mut all[..], counts, displs);
+            world.all_gather_varcount_into(&mine[..], &mut part);
+        }
+        if all.iter().any(|&p| p < 0 || p as usize >= ranks) || (0..ranks as i32).any(|r| !all.contains(&r)) {
+            return Err(Error::Numerical(format!(
+                "PT-Scotch returned parts outside 0..{ranks} or left a rank without particles"
+            )));
+        }
+        return Ok(all);
+    }
     let mut parts = agree(
         world,
         if rank == 0 {

@@ -719,6 +719,7 @@ pub(crate) fn summary_json(
         "k_n": sp.k_n,
         "k_s": sp.k_s,
         "springs": setup.springs_info,
+        "partition": setup.partition_info,
     });
     merge(&mut s, lattice_part);
     s

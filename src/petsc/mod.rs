@@ -26,12 +26,14 @@ pub mod sys {
 mod ksp;
 mod mat;
 mod options;
+mod partition;
 mod vec;
 mod viewer;
 
 pub use ksp::{Ksp, SolveReport};
 pub use mat::{Mat, NullSpace};
 pub use options::Options;
+pub use partition::ptscotch;
 pub use vec::{PVec, Scatter};
 pub use viewer::Hdf5;
 
