@@ -20,7 +20,7 @@ pub struct ParticleFields {
 }
 
 /// The fields of the particles `ids` (of `points`): their strain from the
-/// triangles around them that `intact` accepts (a particle with none keeps
+/// triangles around them that `intact` accepts (by index in `triangles`) (a particle with none keeps
 /// zero strain and stress), stress from `e`, `nu` in `plane`.
 #[allow(clippy::too_many_arguments)]
 pub fn particle_fields(
@@ -31,7 +31,7 @@ pub fn particle_fields(
     e: f64,
     nu: f64,
     plane: Plane,
-    intact: impl Fn(&[u32; 3]) -> bool,
+    intact: impl Fn(usize) -> bool,
 ) -> ParticleFields {
     // Slot of each particle of `ids` (u32::MAX: not asked for).
     let mut slot = vec![u32::MAX; points.len()];
@@ -40,8 +40,8 @@ pub fn particle_fields(
     }
     let mut sum = vec![[0.0f64; 3]; ids.len()];
     let mut weight = vec![0.0f64; ids.len()];
-    for t in triangles {
-        if t.iter().all(|&p| slot[p as usize] == u32::MAX) || !intact(t) {
+    for (k, t) in triangles.iter().enumerate() {
+        if t.iter().all(|&p| slot[p as usize] == u32::MAX) || !intact(k) {
             continue;
         }
         let p = t.map(|k| points[k as usize]);
@@ -153,7 +153,7 @@ mod tests {
         let ids: Vec<u32> = (0..5).collect();
         for skip in [None, Some(2usize)] {
             let f = particle_fields(&points, &triangles, &u, &ids, 1e4, 0.25, Plane::Strain, |t| {
-                skip.is_none_or(|s| *t != triangles[s])
+                skip != Some(t)
             });
             for s in &f.strain {
                 for (a, b) in [(s[0], eps[0]), (s[4], eps[1]), (s[1], eps[2]), (s[3], eps[2])] {

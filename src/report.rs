@@ -456,26 +456,19 @@ pub(crate) struct BondCells {
 impl LatticeArrays {
     /// The grid of the particles `ids` (owned first, then `ghosts` more)
     /// of `setup`'s lattice under `u` (every particle's displacement), and
-    /// `cells` on them. Strain and stress come from the triangles that no
-    /// broken bond crosses (`broken` by lattice bond index, fracture).
+    /// `cells` on them. Strain and stress come from the triangles still
+    /// material (`triangle_intact`, the crack's per triangle, in fracture).
     pub(crate) fn new(
         setup: &Setup,
         u: &[[f64; 2]],
         ids: Vec<u32>,
         ghosts: usize,
         cells: BondCells,
-        broken: Option<&[bool]>,
+        triangle_intact: Option<&[bool]>,
     ) -> LatticeArrays {
         let l = &setup.lattice;
         let s = &setup.scene;
-        let intact = |t: &[u32; 3]| {
-            let Some(broken) = broken else { return true };
-            (0..3).all(|k| {
-                let (a, b) = (t[k].min(t[(k + 1) % 3]), t[k].max(t[(k + 1) % 3]));
-                let at = l.bonds.partition_point(|bd| (bd.i, bd.j) < (a, b));
-                !(at < l.bonds.len() && (l.bonds[at].i, l.bonds[at].j) == (a, b) && broken[at])
-            })
-        };
+        let intact = |t: usize| triangle_intact.is_none_or(|i| i[t]);
         // The whole triangulation, or (once each rank keeps only its own
         // bonds) the triangles around this rank's piece.
         let triangles = if l.triangles.is_empty() {

@@ -1110,7 +1110,7 @@ fn write_frame(
         broken: Some(crack.broken.clone()),
     };
     let ids: Vec<u32> = (0..l.points.len() as u32).collect();
-    let mut arrays = LatticeArrays::new(setup, u, ids, 0, cells, Some(&crack.broken));
+    let mut arrays = LatticeArrays::new(setup, u, ids, 0, cells, Some(&crack.triangle_intact));
     arrays.field_data = fields.to_vec();
     write_grid(w, &arrays.grid(), Compression::default())
 }
