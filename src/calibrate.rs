@@ -66,13 +66,7 @@ pub fn table(alphas: &[f64], kn: f64, ks: f64) -> Vec<Springs> {
 
 /// The 2D Lame constants (lambda, mu) that E and nu mean in the scene's plane.
 pub fn lame(scene: &Scene) -> (f64, f64) {
-    let (e, nu) = (scene.e, scene.nu);
-    let mu = e / (2.0 * (1.0 + nu));
-    let lambda = match scene.plane {
-        crate::physics::Plane::Stress => e * nu / (1.0 - nu * nu),
-        crate::physics::Plane::Strain => e * nu / ((1.0 + nu) * (1.0 - 2.0 * nu)),
-    };
-    (lambda, mu)
+    crate::physics::strain::lame(scene.e, scene.nu, scene.plane)
 }
 
 /// The moduli `(K_n, K_s, kappa)` of the shape parameter `t` at normal

@@ -117,6 +117,18 @@ pub fn strain_from_gradients(grads: &[[f64; 2]], u: &[[f64; 2]]) -> Strain {
     s
 }
 
+/// The 2D Lame constants `(lambda, mu)` that Young's modulus `e` and
+/// Poisson's ratio `nu` mean in `plane` (plane stress: lambda = E nu / (1 -
+/// nu^2); plane strain: the 3D lambda).
+pub fn lame(e: f64, nu: f64, plane: super::Plane) -> (f64, f64) {
+    let mu = e / (2.0 * (1.0 + nu));
+    let lambda = match plane {
+        super::Plane::Stress => e * nu / (1.0 - nu * nu),
+        super::Plane::Strain => e * nu / ((1.0 + nu) * (1.0 - 2.0 * nu)),
+    };
+    (lambda, mu)
+}
+
 /// The continuum stress of the strain `s` (in-plane, tensor shear) for
 /// Young's modulus `e` and Poisson's ratio `nu` in `plane`: returns the
 /// in-plane stress `(sigma_xx, sigma_yy, sigma_xy)` and the out-of-plane
@@ -124,23 +136,18 @@ pub fn strain_from_gradients(grads: &[[f64; 2]], u: &[[f64; 2]]) -> Strain {
 /// -nu / (1 - nu) (eps_xx + eps_yy); plane strain has eps_zz = 0 and
 /// sigma_zz = nu (sigma_xx + sigma_yy).
 pub fn continuum_stress(e: f64, nu: f64, plane: super::Plane, s: Strain) -> ([f64; 3], [f64; 2]) {
-    let g2 = e / (1.0 + nu); // 2 G
+    let (lam, mu) = lame(e, nu, plane);
     let tr = s[0] + s[1];
-    match plane {
-        super::Plane::Stress => {
-            let lam = e * nu / (1.0 - nu * nu); // plane-stress lambda
-            (
-                [lam * tr + g2 * s[0], lam * tr + g2 * s[1], g2 * s[2]],
-                [-nu / (1.0 - nu) * tr, 0.0],
-            )
-        }
-        super::Plane::Strain => {
-            let lam = e * nu / ((1.0 + nu) * (1.0 - 2.0 * nu));
-            let sxx = lam * tr + g2 * s[0];
-            let syy = lam * tr + g2 * s[1];
-            ([sxx, syy, g2 * s[2]], [0.0, nu * (sxx + syy)])
-        }
-    }
+    let sig = [
+        lam * tr + 2.0 * mu * s[0],
+        lam * tr + 2.0 * mu * s[1],
+        2.0 * mu * s[2],
+    ];
+    let zz = match plane {
+        super::Plane::Stress => [-nu / (1.0 - nu) * tr, 0.0],
+        super::Plane::Strain => [0.0, nu * (sig[0] + sig[1])],
+    };
+    (sig, zz)
 }
 
 /// The von Mises equivalent of a stress with in-plane part `s` (tensor
