@@ -117,6 +117,23 @@ impl<'a> Cursor<'a> {
         Ok(())
     }
 
+    /// A header line neither reader knows: a section (`$Periodic`,
+    /// `$NodeData`, ...) is skipped to its end; anything else outside a
+    /// section is an error.
+    pub fn other_header(&mut self, header: &str) -> Res<()> {
+        match header.strip_prefix('$') {
+            Some(name) if !name.is_empty() => {
+                let name = name.to_string();
+                self.skip_section(&name)
+            }
+            _ => Err(format!(
+                "{}: unexpected '{}' outside a section",
+                self.at(),
+                header.chars().take(40).collect::<String>()
+            )),
+        }
+    }
+
     /// Skips to the line `$EndNAME` (a section we do not read). In a binary
     /// file the section's data may be binary: the bytes are searched.
     pub fn skip_section(&mut self, name: &str) -> Res<()> {

@@ -46,18 +46,7 @@ pub(super) fn read(c: &mut Cursor, raw: &mut Raw) -> Res<()> {
                 }
                 c.expect_end("Elements")?;
             }
-            other if other.starts_with('$') && other.len() > 1 => {
-                // $Periodic, $NodeData, $Parametrizations, ...
-                let name = other[1..].to_string();
-                c.skip_section(&name)?;
-            }
-            other => {
-                return Err(format!(
-                    "{}: unexpected '{}' outside a section",
-                    c.at(),
-                    other.chars().take(40).collect::<String>()
-                ))
-            }
+            other => c.other_header(other)?,
         }
     }
     Ok(())
