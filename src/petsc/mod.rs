@@ -77,12 +77,6 @@ pub type Result<T> = std::result::Result<T, PetscError>;
 /// `PETSC_ERROR_INITIAL` call of the error handler), taken by [`check`].
 static LAST_ERROR: Mutex<Option<(String, String)>> = Mutex::new(None);
 
-unsafe extern "C" {
-    /// C's `fflush` (libc): flushes `stream`, or every output stream for
-    /// NULL.
-    fn fflush(stream: *mut std::os::raw::c_void) -> c_int;
-}
-
 /// Our PETSc error handler: records the first message of an error (the one
 /// that says what went wrong, e.g. "Unable to find requested KSP type
 /// bogus") instead of printing PETSc's traceback, and returns the code so
@@ -328,15 +322,6 @@ impl Petsc {
         // PETSc keeps the help string pointer for -help: leak it deliberately
         // (one small string per process).
         std::mem::forget(help);
-        // With -help, PETSc has printed our options table into C's stdout
-        // buffer; write it out now, whole, before other ranks' PETSc
-        // objects print their own option lists (a table longer than the
-        // 4 KiB buffer was otherwise cut in two by them under mpirun).
-        // SAFETY: fflush(NULL) flushes every C output stream; no pointer
-        // is dereferenced.
-        unsafe {
-            fflush(std::ptr::null_mut());
-        }
         check(rc, "PetscInitialize")?;
         Ok(Petsc {
             _args: args,
