@@ -616,6 +616,7 @@ pub(crate) fn window_setup(
         reference: None,
         piece_triangles: Vec::new(),
         partition_info: serde_json::Value::Null,
+        lattice_info: serde_json::Value::Null,
         mesh: None,
     })
 }

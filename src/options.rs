@@ -120,7 +120,7 @@ pub const OPTIONS: &[OptionSpec] = &[
     spec("-bulk", Flag, "true for DLSM elastic runs", Lattice, "where nu needs k_s < 0, keep k_s >= 0 and add a triangle bulk term kappa (tr eps)^2 / 2 instead (positive semi-definite by construction)"),
     spec("-supports", Text, "scene's", Run, "support variant of the scene, one of its support_variants (e.g. clamped | paper for beam_bending)"),
     spec("-out", Directory, "out/NAME", Run, "output directory (not ., .. or /), replaced whole by the run's result"),
-    spec("-partitioner", Text, "metis", Run, "metis (k-way on rank 0, broadcast) or ptscotch (PT-Scotch through PETSc's MatPartitioning, in parallel)"),
+    spec("-partitioner", Text, "metis", Run, "metis (k-way on rank 0, broadcast), ptscotch (PT-Scotch through PETSc's MatPartitioning, in parallel) or hilbert (equal counts along a Hilbert curve, on every rank: near-free, a larger edge cut)"),
     spec("-hdf5", Flag, "false", Run, "elastic runs: also write result.h5 (parallel HDF5: coordinates, displacement, ids, bonds) and result.xmf for ParaView"),
     spec("-csv_max_particles", Integer, "10000000", Run, "elastic runs: particles.csv only up to N particles; above, result.h5 + result.xmf instead"),
     spec("-vtk_compression", Integer, "1", Run, "zlib level of the ParaView files, 1 (fastest) to 9 (smallest); 0: uncompressed"),
@@ -545,9 +545,10 @@ pub fn read() -> Result<Settings> {
     let partitioner = match g.text("-partitioner").as_deref().unwrap_or("metis") {
         "metis" => crate::partition::Partitioner::Metis,
         "ptscotch" => crate::partition::Partitioner::PtScotch,
+        "hilbert" => crate::partition::Partitioner::Hilbert,
         other => {
             return Err(Error::Input(format!(
-                "-partitioner {other}: must be metis or ptscotch"
+                "-partitioner {other}: must be metis, ptscotch or hilbert"
             )))
         }
     };

@@ -14,6 +14,10 @@ pub enum Partitioner {
     /// gives its block of particle ids (neighbours in space, the ids
     /// following a Hilbert curve) and the parts are gathered.
     PtScotch,
+    /// Equal counts of particles along a Hilbert curve over the lattice's
+    /// bounding box, computed by every rank alike (no communication, no
+    /// graph): near-free, with a larger edge cut than METIS.
+    Hilbert,
 }
 
 static CHOSEN: std::sync::OnceLock<Partitioner> = std::sync::OnceLock::new();
@@ -32,6 +36,7 @@ impl Partitioner {
         match self {
             Partitioner::Metis => "metis",
             Partitioner::PtScotch => "ptscotch",
+            Partitioner::Hilbert => "hilbert",
         }
     }
 }
@@ -59,6 +64,50 @@ pub fn adjacency(n: usize, bonds: &[Bond], rows: std::ops::Range<usize>) -> (Vec
     let xadj = deg[rows.start..=rows.end].iter().map(|d| d - base).collect();
     let adj = adjncy[deg[rows.start] as usize..deg[rows.end] as usize].to_vec();
     (xadj, adj)
+}
+
+/// Parts of equal count (to one particle) along the Hilbert curve through
+/// `points`' bounding box (2^16 cells a side; ties in a cell by id), so
+/// that each part is a compact region. The same on every rank.
+pub fn hilbert_parts(points: &[[f64; 2]], nparts: usize) -> Result<Vec<i32>> {
+    let n = points.len();
+    if n < nparts {
+        return Err(Error::Input(format!(
+            "{n} particles cannot be split over {nparts} ranks"
+        )));
+    }
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for p in points {
+        for c in 0..2 {
+            lo[c] = lo[c].min(p[c]);
+            hi[c] = hi[c].max(p[c]);
+        }
+    }
+    let side = ((1u32 << 16) - 1) as f64;
+    let cell = |c: usize, v: f64| {
+        let w = hi[c] - lo[c];
+        if w > 0.0 {
+            (((v - lo[c]) / w).clamp(0.0, 1.0) * side) as u32
+        } else {
+            0
+        }
+    };
+    let mut order: Vec<(u64, u32)> = points
+        .iter()
+        .enumerate()
+        .map(|(k, p)| {
+            (
+                crate::lattice::generate::hilbert_index(cell(0, p[0]), cell(1, p[1])),
+                k as u32,
+            )
+        })
+        .collect();
+    order.sort_unstable();
+    let mut parts = vec![0i32; n];
+    for (rank, &(_, k)) in order.iter().enumerate() {
+        parts[k as usize] = (rank * nparts / n) as i32;
+    }
+    Ok(parts)
 }
 
 /// Bonds whose ends lie in different parts (the edge cut).

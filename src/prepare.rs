@@ -27,7 +27,11 @@ pub(crate) fn setup(
     let ranks = world.size() as usize;
 
     // Lattice: every rank builds the same lattice (deterministic for a seed).
-    let (lattice, mesh) = build_lattice(world, &scene, &mut times)?;
+    let (lattice, mesh, split) = build_lattice(world, &scene, &mut times)?;
+    let lattice_info = serde_json::json!({
+        "triangulation_split": split,
+        "lattice_fingerprint": format!("{:016x}", lattice.fingerprint()),
+    });
     scene.take_mesh_spacing(&lattice);
     let t = crate::stages::Stage::start("loading")?;
     let loading = bc::loading(&lattice, &scene.bcs, scene.h).map_err(|e| in_file(&scene, e))?;
@@ -82,6 +86,7 @@ pub(crate) fn setup(
         reference,
         piece_triangles: Vec::new(),
         partition_info,
+        lattice_info,
         mesh,
     };
     Ok(setup)

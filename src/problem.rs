@@ -61,6 +61,9 @@ pub(crate) struct Setup {
     pub piece_triangles: Vec<[u32; 3]>,
     /// The partitioner and the edge cut it left, for summary.json.
     pub partition_info: serde_json::Value,
+    /// How the lattice was built, for summary.json: whether the ranks split
+    /// the triangulation, and the lattice's fingerprint.
+    pub lattice_info: serde_json::Value,
     /// What the mesh file was, for a lattice read from one.
     pub mesh: Option<crate::lattice::gmsh::MeshInfo>,
 }
@@ -218,9 +221,10 @@ impl Setup {
 }
 
 /// The parts of the lattice's particles: METIS on rank 0 (its failure
-/// agreed by every rank) and broadcast, or PT-Scotch in parallel
+/// agreed by every rank) and broadcast, PT-Scotch in parallel
 /// (`-partitioner ptscotch`: each rank its block of ids, the parts
-/// gathered to every rank).
+/// gathered to every rank), or the Hilbert curve on every rank alike
+/// (`-partitioner hilbert`).
 pub(crate) fn parts(
     world: &mpi::topology::SimpleCommunicator,
     lattice: &Lattice,
@@ -228,6 +232,10 @@ pub(crate) fn parts(
     ranks: usize,
 ) -> Result<Vec<i32>> {
     let n = lattice.points.len();
+    if partition::Partitioner::get() == partition::Partitioner::Hilbert && ranks > 1 {
+        // The same on every rank; a failure (too few particles) too.
+        return partition::hilbert_parts(&lattice.points, ranks);
+    }
     if partition::Partitioner::get() == partition::Partitioner::PtScotch && ranks > 1 {
         if n < ranks {
             return Err(Error::Input(format!(
@@ -349,9 +357,20 @@ impl generate::Team for MpiTeam<'_> {
         self.0.all_gather_varcount_into(mine, &mut part);
         all
     }
+    fn gather_u32(&self, mine: &[u32]) -> Vec<u32> {
+        let n = self.0.size() as usize;
+        let mut counts = vec![0i32; n];
+        self.0.all_gather_into(&(mine.len() as i32), &mut counts[..]);
+        let displs = offsets(&counts);
+        let mut all = vec![0u32; counts.iter().map(|&c| c as usize).sum()];
+        let mut part = mpi::datatype::PartitionMut::new(&mut all[..], counts, displs);
+        self.0.all_gather_varcount_into(mine, &mut part);
+        all
+    }
 }
 
-/// The scene's lattice (with what its mesh file was, if read from one);
+/// The scene's lattice (with what its mesh file was, if read from one, and
+/// whether the ranks shared its triangulation, split by slabs);
 /// the particle placement and the triangulation (with bonds and stencils)
 /// are timed as the stages `lattice` and `triangulation` (a mesh file is
 /// read in `lattice`).
@@ -359,7 +378,7 @@ pub(crate) fn build_lattice(
     world: &mpi::topology::SimpleCommunicator,
     scene: &Scene,
     times: &mut Stages,
-) -> Result<(Lattice, Option<gmsh::MeshInfo>)> {
+) -> Result<(Lattice, Option<gmsh::MeshInfo>, bool)> {
     let t = crate::stages::Stage::start("lattice")?;
     let lattice = match &scene.geometry {
         Geometry::Generated(d) => {
@@ -374,16 +393,16 @@ pub(crate) fn build_lattice(
             );
             times.end(t);
             let t = crate::stages::Stage::start("triangulation")?;
-            let l = Lattice::from_particles(d, g)
+            let (l, split) = Lattice::from_particles_in_team(d, g, scene.h, &team)
                 .map_err(|e| Error::Input(format!("{}: lattice: {e}", scene.source.display())))?;
             times.end(t);
-            (l, None)
+            (l, None, split)
         }
         Geometry::Mesh(p) => {
             let (l, info) = gmsh::read_mesh(p)?;
             times.end(t);
             times.push(("triangulation", 0.0));
-            (l, Some(info))
+            (l, Some(info), false)
         }
     };
     Ok(lattice)

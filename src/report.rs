@@ -714,6 +714,7 @@ pub(crate) fn summary_json(
         "springs": setup.springs_info,
         "partition": setup.partition_info,
     });
+    merge(&mut s, setup.lattice_info.clone());
     merge(&mut s, lattice_part);
     s
 }

@@ -64,6 +64,33 @@ fn beam_and_square_hole_same_on_one_and_two_ranks() {
     }
 }
 
+/// The triangulation shared by the ranks (issue 16, stage 1 of
+/// docs/DISTRIBUTED_PLAN.md: each rank triangulates its slab plus a band,
+/// keeps the triangles it proves are the whole set's, and the ranks gather
+/// them) gives the same lattice as one rank: the fingerprint over
+/// particles, triangles and bonds with their stencils, in their global
+/// order, is equal on 1, 2 and 3 ranks, and the work was split on 2 and 3.
+#[test]
+fn triangulation_split_over_ranks_gives_the_same_lattice() {
+    for case in ["beam_bending", "square_hole", "notched_tension"] {
+        let s = [1, 2, 3].map(|np| summary(&solve(case, np, "split", &[])));
+        assert_eq!(
+            s[0]["triangulation_split"], false,
+            "{case}: one rank has nothing to split"
+        );
+        let f = s[0]["lattice_fingerprint"].as_str().unwrap().to_string();
+        assert_eq!(f.len(), 16, "{case}: {f}");
+        for (k, np) in [(1, 2), (2, 3)] {
+            assert_eq!(s[k]["triangulation_split"], true, "{case}, {np} ranks: not split");
+            assert_eq!(
+                s[k]["lattice_fingerprint"], s[0]["lattice_fingerprint"],
+                "{case}, {np} ranks"
+            );
+            assert_eq!(s[k]["n_triangles"], s[0]["n_triangles"], "{case}, {np} ranks");
+        }
+    }
+}
+
 #[test]
 fn gamg_and_mumps_agree() {
     let d_it = solve("beam_bending", 2, "gamg", &[]);

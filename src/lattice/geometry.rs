@@ -353,17 +353,7 @@ pub fn point_segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn notched() -> Domain {
-        Domain {
-            outer: Rect::from_array([0.0, 0.0, 1.0, 1.0]),
-            holes: vec![],
-            notches: vec![Cutout {
-                name: "notch".into(),
-                rect: Rect::from_array([0.0, 0.49, 0.2, 0.51]),
-            }],
-        }
-    }
+    use crate::lattice::test_support::notched;
 
     #[test]
     fn notch_loop_is_closed_and_named() {

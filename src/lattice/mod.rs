@@ -7,6 +7,9 @@ pub mod generate;
 pub mod geometry;
 pub mod gmsh;
 pub mod rng;
+pub mod split;
+#[cfg(test)]
+pub(crate) mod test_support;
 
 use crate::physics::{cst_gradients, mls_gradients};
 use geometry::Domain;
@@ -209,12 +212,33 @@ impl Lattice {
     /// segments as constraints, triangles in holes and notches removed) and
     /// builds bonds, stencils and boundary parts.
     pub fn from_particles(domain: &Domain, g: generate::Particles) -> Result<Lattice, LatticeError> {
+        Ok(Self::from_particles_in_team(domain, g, 1.0, &generate::Alone)?.0)
+    }
+
+    /// As [`Lattice::from_particles`], with the triangulation shared by
+    /// `team` ([`split::triangulate_in_team`], `h` the lattice spacing);
+    /// the same lattice on every member and for any team size. Also
+    /// returns whether the triangulation was split.
+    pub fn from_particles_in_team(
+        domain: &Domain,
+        g: generate::Particles,
+        h: f64,
+        team: &dyn generate::Team,
+    ) -> Result<(Lattice, bool), LatticeError> {
         let edges: Vec<[usize; 2]> = g
             .segments
             .iter()
             .map(|&(a, b, _)| [a as usize, b as usize])
             .collect();
-        let triangles = triangulate(&g.points, edges, |c| domain.contains(c))?;
+        let (triangles, split) = split::triangulate_in_team(
+            &g.points,
+            g.n_boundary,
+            edges,
+            |c| domain.contains(c),
+            h,
+            team,
+            split::TRIANGULATION_HALO,
+        )?;
         let mut parts: BTreeMap<String, BoundaryPart> = BTreeMap::new();
         for name in &g.part_names {
             parts.insert(name.clone(), BoundaryPart::default());
@@ -225,7 +249,7 @@ impl Lattice {
             p.nodes.push(a);
             p.nodes.push(b);
         }
-        Lattice::from_triangles(g.points, triangles, parts)
+        Ok((Lattice::from_triangles(g.points, triangles, parts)?, split))
     }
 
     /// Builds bonds and stencils from given particles and triangles
@@ -353,6 +377,47 @@ impl Lattice {
             parts,
             area,
         })
+    }
+
+    /// A fingerprint of the lattice that does not depend on the order in
+    /// which its items are visited: the XOR over particles, triangles and
+    /// bonds (with their stencils) of the FNV-1a hash of the item's kind,
+    /// index and content (coordinates by their bits). Equal lattices give
+    /// equal fingerprints on any number of ranks; summary.json records it.
+    pub fn fingerprint(&self) -> u64 {
+        fn fnv(words: &[u64]) -> u64 {
+            let mut h = 0xcbf2_9ce4_8422_2325u64;
+            for w in words {
+                for b in w.to_le_bytes() {
+                    h ^= u64::from(b);
+                    h = h.wrapping_mul(0x0000_0100_0000_01b3);
+                }
+            }
+            h
+        }
+        let mut x = 0u64;
+        for (k, p) in self.points.iter().enumerate() {
+            x ^= fnv(&[1, k as u64, p[0].to_bits(), p[1].to_bits()]);
+        }
+        for (k, t) in self.triangles.iter().enumerate() {
+            x ^= fnv(&[2, k as u64, t[0].into(), t[1].into(), t[2].into()]);
+        }
+        for (k, (b, s)) in self.bonds.iter().zip(&self.stencils).enumerate() {
+            let n = s.nodes.map(u64::from);
+            x ^= fnv(&[
+                3,
+                k as u64,
+                b.i.into(),
+                b.j.into(),
+                b.opposite[0].into(),
+                b.opposite[1].into(),
+                n[0],
+                n[1],
+                n[2],
+                n[3],
+            ]);
+        }
+        x
     }
 
     /// The area of triangle `t`.
@@ -577,7 +642,47 @@ pub fn triangulate(
             tris.push(v);
         }
     }
+    canonicalize(points.len(), &mut tris);
     Ok(tris)
+}
+
+/// Triangle `t` (counter-clockwise) turned so that its smallest id comes
+/// first, keeping the orientation.
+pub fn canonical(t: [u32; 3]) -> [u32; 3] {
+    if t[1] < t[0] && t[1] < t[2] {
+        [t[1], t[2], t[0]]
+    } else if t[2] < t[0] && t[2] < t[1] {
+        [t[2], t[0], t[1]]
+    } else {
+        t
+    }
+}
+
+/// Puts triangles in the canonical order that any way of computing them
+/// reproduces: each [`canonical`], then sorted by `(t[0], t[1], t[2])`
+/// (a counting sort by `t[0]`, then each small bucket sorted: O(n + T)).
+/// The generated lattices' triangles are numbered in this order, so that
+/// a team triangulating in pieces (see [`split`]) numbers them the same.
+pub fn canonicalize(n_points: usize, tris: &mut Vec<[u32; 3]>) {
+    let mut start = vec![0u32; n_points + 1];
+    for t in tris.iter_mut() {
+        *t = canonical(*t);
+        start[t[0] as usize + 1] += 1;
+    }
+    for k in 0..n_points {
+        start[k + 1] += start[k];
+    }
+    let mut sorted = vec![[0u32; 3]; tris.len()];
+    let mut next = start.clone();
+    for t in tris.iter() {
+        let slot = &mut next[t[0] as usize];
+        sorted[*slot as usize] = *t;
+        *slot += 1;
+    }
+    for w in start.windows(2) {
+        sorted[w[0] as usize..w[1] as usize].sort_unstable();
+    }
+    *tris = sorted;
 }
 
 /// Whether the triangles around each particle and the mesh as a whole are
@@ -824,6 +929,49 @@ mod tests {
         let c = Lattice::generate(&beam(), 4.0, Structure::C, 8).unwrap();
         assert_eq!(a.points, b.points);
         assert_ne!(a.points, c.points);
+        assert_eq!(a.fingerprint(), b.fingerprint());
+        assert_ne!(a.fingerprint(), c.fingerprint());
+        // One particle moved by one unit in the last place, or two
+        // triangles swapped in the list, changes it.
+        let mut d = a.clone();
+        d.points[100][0] = f64::from_bits(d.points[100][0].to_bits() + 1);
+        assert_ne!(a.fingerprint(), d.fingerprint());
+        let mut e = a.clone();
+        e.triangles.swap(3, 4);
+        assert_ne!(a.fingerprint(), e.fingerprint());
+    }
+
+    /// Generated triangles are canonical: smallest id first,
+    /// counter-clockwise, sorted, each once; as many as spade's in-plate
+    /// faces.
+    #[test]
+    fn triangles_are_canonical() {
+        for s in [Structure::A, Structure::B, Structure::C, Structure::D] {
+            let l = Lattice::generate(&beam(), 4.0, s, 3).unwrap();
+            for t in &l.triangles {
+                assert!(t[0] < t[1] && t[0] < t[2], "{s:?}: {t:?}");
+                let [a, b, c] = t.map(|k| l.points[k as usize]);
+                let twice = (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]);
+                assert!(twice > 0.0, "{s:?}: {t:?} is clockwise");
+            }
+            assert!(
+                l.triangles.windows(2).all(|w| w[0] < w[1]),
+                "{s:?}: not sorted, or repeated"
+            );
+            let g = generate::generate(&beam(), 4.0, s, 3);
+            let verts: Vec<Point2<f64>> = g.points.iter().map(|p| Point2::new(p[0], p[1])).collect();
+            let edges = g
+                .segments
+                .iter()
+                .map(|&(a, b, _)| [a as usize, b as usize])
+                .collect();
+            let cdt = ConstrainedDelaunayTriangulation::<Point2<f64>>::bulk_load_cdt(verts, edges).unwrap();
+            assert_eq!(
+                l.triangles.len(),
+                cdt.num_inner_faces(),
+                "{s:?}: the beam has no cut-out"
+            );
+        }
     }
 
     #[test]

@@ -12,10 +12,12 @@ mod perturbation;
 mod sampling;
 mod smoothing;
 
+pub(crate) use ordering::hilbert_index;
 use ordering::*;
 use perturbation::*;
 pub(crate) use sampling::row_layout;
 use sampling::*;
+pub(crate) use smoothing::circumcircle_x;
 use smoothing::*;
 
 /// Lattice structure (paper Table 2).
@@ -111,6 +113,8 @@ pub trait Team {
     fn all(&self, ok: bool) -> bool;
     /// Every member's `mine`, concatenated in member order (the same on all).
     fn gather(&self, mine: &[f64]) -> Vec<f64>;
+    /// As [`Team::gather`] for ids.
+    fn gather_u32(&self, mine: &[u32]) -> Vec<u32>;
 }
 
 /// A team of one process.
@@ -128,6 +132,9 @@ impl Team for Alone {
         ok
     }
     fn gather(&self, mine: &[f64]) -> Vec<f64> {
+        mine.to_vec()
+    }
+    fn gather_u32(&self, mine: &[u32]) -> Vec<u32> {
         mine.to_vec()
     }
 }
@@ -211,78 +218,8 @@ pub fn generate_in_team(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::lattice::geometry::{Cutout, Rect};
-    use std::sync::{Arc, Barrier, Mutex};
-
-    /// A team of threads in one process: sums through a shared buffer.
-    struct Threads {
-        rank: usize,
-        size: usize,
-        barrier: Arc<Barrier>,
-        acc: Arc<Mutex<(Vec<f64>, usize)>>,
-        parts: Arc<Mutex<Vec<Vec<f64>>>>,
-    }
-
-    impl Threads {
-        /// The `size` members of one team.
-        fn team(size: usize) -> Vec<Threads> {
-            let barrier = Arc::new(Barrier::new(size));
-            let acc = Arc::new(Mutex::new((Vec::new(), 0)));
-            let parts = Arc::new(Mutex::new(vec![Vec::new(); size]));
-            (0..size)
-                .map(|rank| Threads {
-                    rank,
-                    size,
-                    barrier: barrier.clone(),
-                    acc: acc.clone(),
-                    parts: parts.clone(),
-                })
-                .collect()
-        }
-    }
-
-    impl Team for Threads {
-        fn rank(&self) -> usize {
-            self.rank
-        }
-        fn size(&self) -> usize {
-            self.size
-        }
-        fn sum(&self, v: &mut [f64]) {
-            {
-                let mut a = self.acc.lock().unwrap();
-                if a.0.len() != v.len() {
-                    a.0 = vec![0.0; v.len()];
-                }
-                for (s, x) in a.0.iter_mut().zip(v.iter()) {
-                    *s += *x;
-                }
-            }
-            self.barrier.wait();
-            v.copy_from_slice(&self.acc.lock().unwrap().0);
-            if self.barrier.wait().is_leader() {
-                self.acc.lock().unwrap().0.clear();
-            }
-            self.barrier.wait();
-        }
-        fn all(&self, ok: bool) -> bool {
-            self.acc.lock().unwrap().1 += usize::from(!ok);
-            self.barrier.wait();
-            let all = self.acc.lock().unwrap().1 == 0;
-            if self.barrier.wait().is_leader() {
-                self.acc.lock().unwrap().1 = 0;
-            }
-            self.barrier.wait();
-            all
-        }
-        fn gather(&self, mine: &[f64]) -> Vec<f64> {
-            self.parts.lock().unwrap()[self.rank] = mine.to_vec();
-            self.barrier.wait();
-            let all = self.parts.lock().unwrap().concat();
-            self.barrier.wait();
-            all
-        }
-    }
+    use crate::lattice::geometry::Rect;
+    use crate::lattice::test_support::{plate_with_hole, Threads};
 
     fn in_team(domain: &Domain, h: f64, s: Structure, size: usize) -> Vec<Vec<[f64; 2]>> {
         let handles: Vec<_> = Threads::team(size)
@@ -293,18 +230,6 @@ mod tests {
             })
             .collect();
         handles.into_iter().map(|t| t.join().unwrap()).collect()
-    }
-
-    /// A 100 x 60 plate with a 20 x 20 hole in the middle.
-    fn plate_with_hole() -> Domain {
-        Domain {
-            outer: Rect::from_array([0.0, 0.0, 100.0, 60.0]),
-            holes: vec![Cutout {
-                name: "hole".into(),
-                rect: Rect::from_array([40.0, 20.0, 60.0, 40.0]),
-            }],
-            notches: vec![],
-        }
     }
 
     /// Sharing the sampling and the smoothing over 2 or 3 members gives

@@ -6,7 +6,7 @@ pub(super) const HILBERT_BITS: u32 = 16;
 
 /// Position of cell `(x, y)` (each below 2^HILBERT_BITS) along the Hilbert
 /// curve that fills the square of side 2^HILBERT_BITS.
-pub(super) fn hilbert_index(mut x: u32, mut y: u32) -> u64 {
+pub(crate) fn hilbert_index(mut x: u32, mut y: u32) -> u64 {
     let n = 1u32 << HILBERT_BITS;
     let mut d = 0u64;
     let mut s = n / 2;

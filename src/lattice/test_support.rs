@@ -1,0 +1,107 @@
+//! What the lattice's tests share (tests only): a team of threads in one
+//! process, the members of a [`Team`] without MPI, for the bit-identity
+//! tests of the shared generation and triangulation; and the test plates.
+
+use super::generate::Team;
+use super::geometry::{Cutout, Domain, Rect};
+use std::sync::{Arc, Barrier, Mutex};
+
+/// A team of threads in one process: sums through a shared buffer.
+pub(crate) struct Threads {
+    rank: usize,
+    size: usize,
+    barrier: Arc<Barrier>,
+    acc: Arc<Mutex<(Vec<f64>, usize)>>,
+    parts: Arc<Mutex<Vec<Vec<f64>>>>,
+}
+
+impl Threads {
+    /// The `size` members of one team.
+    pub(crate) fn team(size: usize) -> Vec<Threads> {
+        let barrier = Arc::new(Barrier::new(size));
+        let acc = Arc::new(Mutex::new((Vec::new(), 0)));
+        let parts = Arc::new(Mutex::new(vec![Vec::new(); size]));
+        (0..size)
+            .map(|rank| Threads {
+                rank,
+                size,
+                barrier: barrier.clone(),
+                acc: acc.clone(),
+                parts: parts.clone(),
+            })
+            .collect()
+    }
+}
+
+impl Team for Threads {
+    fn rank(&self) -> usize {
+        self.rank
+    }
+    fn size(&self) -> usize {
+        self.size
+    }
+    fn sum(&self, v: &mut [f64]) {
+        {
+            let mut a = self.acc.lock().unwrap();
+            if a.0.len() != v.len() {
+                a.0 = vec![0.0; v.len()];
+            }
+            for (s, x) in a.0.iter_mut().zip(v.iter()) {
+                *s += *x;
+            }
+        }
+        self.barrier.wait();
+        v.copy_from_slice(&self.acc.lock().unwrap().0);
+        if self.barrier.wait().is_leader() {
+            self.acc.lock().unwrap().0.clear();
+        }
+        self.barrier.wait();
+    }
+    fn all(&self, ok: bool) -> bool {
+        self.acc.lock().unwrap().1 += usize::from(!ok);
+        self.barrier.wait();
+        let all = self.acc.lock().unwrap().1 == 0;
+        if self.barrier.wait().is_leader() {
+            self.acc.lock().unwrap().1 = 0;
+        }
+        self.barrier.wait();
+        all
+    }
+    fn gather(&self, mine: &[f64]) -> Vec<f64> {
+        self.parts.lock().unwrap()[self.rank] = mine.to_vec();
+        self.barrier.wait();
+        let all = self.parts.lock().unwrap().concat();
+        self.barrier.wait();
+        all
+    }
+    fn gather_u32(&self, mine: &[u32]) -> Vec<u32> {
+        // Ids below 2^32 are exact in f64.
+        let wide: Vec<f64> = mine.iter().map(|&v| f64::from(v)).collect();
+        self.gather(&wide).into_iter().map(|v| v as u32).collect()
+    }
+}
+
+/// A 100 x 60 plate with a 20 x 20 hole in the middle.
+pub(crate) fn plate_with_hole() -> Domain {
+    Domain {
+        outer: Rect::from_array([0.0, 0.0, 100.0, 60.0]),
+        holes: vec![Cutout {
+            name: "hole".into(),
+            rect: Rect::from_array([40.0, 20.0, 60.0, 40.0]),
+        }],
+        notches: vec![],
+    }
+}
+
+/// The unit plate of notched_tension: a notch 0.2 long and 0.02 wide from
+/// the left edge at mid-height.
+pub(crate) fn notched() -> Domain {
+    Domain {
+        outer: Rect::from_array([0.0, 0.0, 1.0, 1.0]),
+        holes: vec![],
+        notches: vec![Cutout {
+            name: "notch".into(),
+            rect: Rect::from_array([0.0, 0.49, 0.2, 0.51]),
+        }],
+    }
+}
