@@ -249,15 +249,30 @@ impl Lattice {
             p.nodes.push(a);
             p.nodes.push(b);
         }
-        Ok((Lattice::from_triangles(g.points, triangles, parts)?, split))
+        Ok((
+            Lattice::from_triangles_in_team(g.points, triangles, parts, team)?,
+            split,
+        ))
     }
 
     /// Builds bonds and stencils from given particles and triangles
     /// (generated, or read from a mesh file).
     pub fn from_triangles(
         points: Vec<[f64; 2]>,
+        triangles: Vec<[u32; 3]>,
+        parts: BTreeMap<String, BoundaryPart>,
+    ) -> Result<Lattice, LatticeError> {
+        Self::from_triangles_in_team(points, triangles, parts, &generate::Alone)
+    }
+
+    /// As [`Lattice::from_triangles`], the bonds' stencils computed in
+    /// shares by the members of `team` and gathered (the same lattice on
+    /// every member).
+    pub fn from_triangles_in_team(
+        points: Vec<[f64; 2]>,
         mut triangles: Vec<[u32; 3]>,
         mut parts: BTreeMap<String, BoundaryPart>,
+        team: &dyn generate::Team,
     ) -> Result<Lattice, LatticeError> {
         check_duplicates(&points)?;
         if points.len() < 3 || triangles.is_empty() {
@@ -288,14 +303,33 @@ impl Lattice {
                 triangles.len()
             )));
         }
-        let mut edges: Vec<(u32, u32, u32, u32)> = Vec::with_capacity(3 * triangles.len());
+        // Placed straight into buckets by i (a counting sort: O(edges), and
+        // no second copy of the largest array of the set-up), each bucket
+        // (a few edges) then sorted.
+        let mut start = vec![0usize; points.len() + 1];
+        for tri in &triangles {
+            for k in 0..3 {
+                start[tri[k].min(tri[(k + 1) % 3]) as usize + 1] += 1;
+            }
+        }
+        for k in 0..points.len() {
+            start[k + 1] += start[k];
+        }
+        let mut edges: Vec<(u32, u32, u32, u32)> = vec![(0, 0, 0, 0); 3 * triangles.len()];
+        let mut next = start.clone();
         for (t, tri) in triangles.iter().enumerate() {
             for k in 0..3 {
                 let (a, b, o) = (tri[k], tri[(k + 1) % 3], tri[(k + 2) % 3]);
-                edges.push((a.min(b), a.max(b), 2 * t as u32 + u32::from(a < b), o));
+                let slot = &mut next[a.min(b) as usize];
+                edges[*slot] = (a.min(b), a.max(b), 2 * t as u32 + u32::from(a < b), o);
+                *slot += 1;
             }
         }
-        edges.sort_unstable();
+        drop(next);
+        for w in start.windows(2) {
+            edges[w[0]..w[1]].sort_unstable();
+        }
+        drop(start);
         let mut bonds = Vec::with_capacity(edges.len() / 2 + 1);
         // Per bond: it runs i -> j in its first triangle.
         let mut forward = Vec::with_capacity(edges.len() / 2 + 1);
@@ -357,14 +391,16 @@ impl Lattice {
         // length) make needle triangles whose strain operators blow up.
         let len = |b: &Bond| {
             let (p, q) = (points[b.i as usize], points[b.j as usize]);
-            (p[0] - q[0]).hypot(p[1] - q[1])
+            let (dx, dy) = (p[0] - q[0], p[1] - q[1]);
+            // Lattice coordinates are far from overflow: no hypot needed.
+            (dx * dx + dy * dy).sqrt()
         };
         let mean = bonds.iter().map(len).sum::<f64>() / bonds.len().max(1) as f64;
         if let Some(b) = bonds.iter().find(|b| len(b) < 1e-6 * mean) {
             let p = points[b.i as usize];
             return Err(LatticeError::NearCoincident(b.i, b.j, len(b), p[0], p[1]));
         }
-        let stencils = bonds.iter().map(|b| stencil_of(&points, b)).collect();
+        let stencils = stencils_in_team(&points, &bonds, team);
         for p in parts.values_mut() {
             p.nodes.sort_unstable();
             p.nodes.dedup();
@@ -586,6 +622,35 @@ pub fn stencil_with_intact(points: &[[f64; 2]], b: &Bond, intact: [bool; 2]) -> 
 /// The strain stencil of a bond: its triangle for type-I; its two ends and
 /// the two opposite vertices for type-II, unless those four are (nearly)
 /// collinear, in which case the larger of its two triangles is used.
+/// The stencils of `bonds`: member r of `team` computes the r-th share
+/// (by bond index) and the shares are gathered, so every member gets the
+/// whole list (each stencil depends only on its bond and the points).
+fn stencils_in_team(points: &[[f64; 2]], bonds: &[Bond], team: &dyn generate::Team) -> Vec<Stencil> {
+    let (r, p) = (team.rank(), team.size());
+    if p == 1 {
+        return bonds.iter().map(|b| stencil_of(points, b)).collect();
+    }
+    let share = &bonds[bonds.len() * r / p..bonds.len() * (r + 1) / p];
+    let mut mine = Vec::with_capacity(5 * share.len());
+    for b in share {
+        let s = stencil_of(points, b);
+        mine.extend_from_slice(&s.nodes);
+        mine.push(match s.kind {
+            StencilKind::Triangle => 0,
+            StencilKind::Mls => 1,
+            StencilKind::MlsFallback => 2,
+        });
+    }
+    let kinds = [StencilKind::Triangle, StencilKind::Mls, StencilKind::MlsFallback];
+    team.gather_u32(&mine)
+        .chunks_exact(5)
+        .map(|w| Stencil {
+            nodes: [w[0], w[1], w[2], w[3]],
+            kind: kinds[w[4] as usize],
+        })
+        .collect()
+}
+
 fn stencil_of(points: &[[f64; 2]], b: &Bond) -> Stencil {
     let (i, j) = (b.i, b.j);
     if !b.is_type2() {

@@ -238,6 +238,37 @@ mod tests {
         }
     }
 
+    /// The whole lattice built by a team (shared triangulation, stencils
+    /// computed in shares) equals the one built alone: particles,
+    /// triangles, bonds and stencils, on every member.
+    #[test]
+    fn lattice_built_in_a_team_equals_the_lattice_built_alone() {
+        use crate::lattice::Lattice;
+        let d = notched();
+        for s in [Structure::B, Structure::C] {
+            let alone = Lattice::generate(&d, 0.02, s, 4).unwrap();
+            let handles: Vec<_> = Threads::team(3)
+                .into_iter()
+                .map(|t| {
+                    let d = d.clone();
+                    std::thread::spawn(move || {
+                        let g = generate::generate_in_team(&d, 0.02, s, 4, PERTURBATION, &t);
+                        Lattice::from_particles_in_team(&d, g, 0.02, &t).unwrap()
+                    })
+                })
+                .collect();
+            for (r, h) in handles.into_iter().enumerate() {
+                let (l, split) = h.join().unwrap();
+                assert!(split, "{s:?}, member {r}");
+                assert_eq!(l.points, alone.points, "{s:?}, member {r}");
+                assert_eq!(l.triangles, alone.triangles, "{s:?}, member {r}");
+                assert_eq!(l.bonds, alone.bonds, "{s:?}, member {r}");
+                assert_eq!(l.stencils, alone.stencils, "{s:?}, member {r}");
+                assert_eq!(l.fingerprint(), alone.fingerprint(), "{s:?}, member {r}");
+            }
+        }
+    }
+
     /// A band too narrow for the circles makes every member fall back to
     /// the whole set, with the same result (fails if the circle check is
     /// skipped: the local triangles near the band's edge are wrong).
