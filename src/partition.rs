@@ -67,7 +67,8 @@ pub fn adjacency(n: usize, bonds: &[Bond], rows: std::ops::Range<usize>) -> (Vec
 }
 
 /// Parts of equal count (to one particle) along the Hilbert curve through
-/// `points`' bounding box (2^16 cells a side; ties in a cell by id), so
+/// the square on `points`' bounding box (2^16 cells a side; ties in a cell
+/// by id), so
 /// that each part is a compact region. The same on every rank.
 pub fn hilbert_parts(points: &[[f64; 2]], nparts: usize) -> Result<Vec<i32>> {
     let n = points.len();
@@ -83,9 +84,11 @@ pub fn hilbert_parts(points: &[[f64; 2]], nparts: usize) -> Result<Vec<i32>> {
             hi[c] = hi[c].max(p[c]);
         }
     }
+    // One scale for both axes (the larger side), so that a long plate is
+    // cut across its length.
     let side = ((1u32 << 16) - 1) as f64;
+    let w = (hi[0] - lo[0]).max(hi[1] - lo[1]);
     let cell = |c: usize, v: f64| {
-        let w = hi[c] - lo[c];
         if w > 0.0 {
             (((v - lo[c]) / w).clamp(0.0, 1.0) * side) as u32
         } else {

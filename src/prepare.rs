@@ -28,12 +28,13 @@ pub(crate) fn setup(
 
     // Lattice: every rank builds the same lattice (deterministic for a seed).
     let (lattice, mesh, split) = build_lattice(world, &scene, &mut times)?;
+    scene.take_mesh_spacing(&lattice);
+    let t = crate::stages::Stage::start("loading")?;
+    // Timed with the loading (a few ms at 1e6 particles).
     let lattice_info = serde_json::json!({
         "triangulation_split": split,
         "lattice_fingerprint": format!("{:016x}", lattice.fingerprint()),
     });
-    scene.take_mesh_spacing(&lattice);
-    let t = crate::stages::Stage::start("loading")?;
     let loading = bc::loading(&lattice, &scene.bcs, scene.h).map_err(|e| in_file(&scene, e))?;
     for l in &scene.lines {
         if !lattice.parts.contains_key(&l.on) {

@@ -7,7 +7,7 @@
 //! parts are balanced to 5 % (PT-Scotch's default imbalance is 1 %; the
 //! Hilbert parts to one particle) and the edge cut, counted in
 //! summary.json, is within 1.5x of METIS's for PT-Scotch and 2.5x for the
-//! Hilbert curve (measured 1.1-1.9x at 2-8 ranks on square_hole, 2e5
+//! Hilbert curve (measured 1.1-1.9x at 3, 4 and 8 ranks on square_hole, 2e5
 //! particles: a curve knows nothing of the bonds).
 mod common;
 use common::*;

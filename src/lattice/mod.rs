@@ -415,21 +415,26 @@ impl Lattice {
         })
     }
 
-    /// A fingerprint of the lattice that does not depend on the order in
-    /// which its items are visited: the XOR over particles, triangles and
-    /// bonds (with their stencils) of the FNV-1a hash of the item's kind,
-    /// index and content (coordinates by their bits). Equal lattices give
-    /// equal fingerprints on any number of ranks; summary.json records it.
+    /// A fingerprint of the lattice: the XOR over particles, triangles and
+    /// bonds (with their stencils) of a hash of each item's kind, index and
+    /// content (coordinates by their bits). It does not depend on the order
+    /// in which the items are hashed, but an item moved to another index
+    /// changes it. Equal lattices give equal fingerprints on any number of
+    /// ranks; summary.json records it. Word by word (FNV-1a's multiply on
+    /// 64-bit words, then a final mix): the loading stage, which times it,
+    /// took 0.044 s at 1e6 particles against 0.042 s without it.
     pub fn fingerprint(&self) -> u64 {
         fn fnv(words: &[u64]) -> u64 {
             let mut h = 0xcbf2_9ce4_8422_2325u64;
-            for w in words {
-                for b in w.to_le_bytes() {
-                    h ^= u64::from(b);
-                    h = h.wrapping_mul(0x0000_0100_0000_01b3);
-                }
+            for &w in words {
+                h = (h ^ w).wrapping_mul(0x0000_0100_0000_01b3);
+                h ^= h >> 29;
             }
-            h
+            // splitmix64's finaliser, so that every input bit reaches every
+            // output bit before the XOR over items.
+            h = (h ^ (h >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            h = (h ^ (h >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+            h ^ (h >> 31)
         }
         let mut x = 0u64;
         for (k, p) in self.points.iter().enumerate() {
@@ -619,15 +624,14 @@ pub fn stencil_with_intact(points: &[[f64; 2]], b: &Bond, intact: [bool; 2]) -> 
     }
 }
 
-/// The strain stencil of a bond: its triangle for type-I; its two ends and
-/// the two opposite vertices for type-II, unless those four are (nearly)
-/// collinear, in which case the larger of its two triangles is used.
 /// The stencils of `bonds`: member r of `team` computes the r-th share
 /// (by bond index) and the shares are gathered, so every member gets the
-/// whole list (each stencil depends only on its bond and the points).
+/// whole list (each stencil depends only on its bond and the points). Each
+/// member computes all of them where the gather's count (5 per bond) would
+/// not fit MPI's 32-bit counts.
 fn stencils_in_team(points: &[[f64; 2]], bonds: &[Bond], team: &dyn generate::Team) -> Vec<Stencil> {
     let (r, p) = (team.rank(), team.size());
-    if p == 1 {
+    if p == 1 || 5 * bonds.len() > i32::MAX as usize {
         return bonds.iter().map(|b| stencil_of(points, b)).collect();
     }
     let share = &bonds[bonds.len() * r / p..bonds.len() * (r + 1) / p];
@@ -651,6 +655,9 @@ fn stencils_in_team(points: &[[f64; 2]], bonds: &[Bond], team: &dyn generate::Te
         .collect()
 }
 
+/// The strain stencil of a bond: its triangle for type-I; its two ends and
+/// the two opposite vertices for type-II, unless those four are (nearly)
+/// collinear, in which case the larger of its two triangles is used.
 fn stencil_of(points: &[[f64; 2]], b: &Bond) -> Stencil {
     let (i, j) = (b.i, b.j);
     if !b.is_type2() {

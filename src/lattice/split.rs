@@ -22,6 +22,11 @@
 //! notches need no check: every edge of a cut-out is a constraint, so no
 //! triangle lies partly inside one.
 //!
+//! Only the particles across t's free edges need testing for lying on
+//! its circle: walking from t towards a visible particle on the circle,
+//! the first triangle entered has its far vertex on or inside the circle,
+//! and inside is excluded, so a particle across one of t's edges is on it.
+//!
 //! General position fails where four or more particles lie on one empty
 //! circle (a regular grid's squares): the diagonal is then a free choice,
 //! which spade makes by its insertion order and need not make the same
@@ -56,7 +61,10 @@ pub fn triangulate_in_team(
     team: &dyn Team,
     halo: f64,
 ) -> Result<(Vec<[u32; 3]>, bool), LatticeError> {
-    if team.size() == 1 || points.len() <= nb || edges.iter().any(|e| e[0] >= nb || e[1] >= nb) {
+    // A planar triangulation has fewer than 2n triangles: the gather's
+    // count (3 ids each) must fit MPI's 32-bit counts.
+    let fits = 6 * points.len() <= i32::MAX as usize;
+    if team.size() == 1 || !fits || points.len() <= nb || edges.iter().any(|e| e[0] >= nb || e[1] >= nb) {
         return Ok((triangulate(points, edges, inside)?, false));
     }
     let mine = local_triangles(points, nb, &edges, &inside, h, team, halo);
@@ -126,8 +134,7 @@ fn local_triangles(
         x >= lo && x < hi
     };
     // A circle must clear the band's edges by more than the rounding of
-    // its centre and radius.
-    let tol = 1e-9 * h;
+    // its centre and radius (which grows with the coordinates' size).
     let coord = |p: Point2<f64>| robust::Coord { x: p.x, y: p.y };
     let mut kept = Vec::new();
     for f in cdt.inner_faces() {
@@ -144,6 +151,7 @@ fn local_triangles(
             continue;
         }
         let (cx, r) = super::generate::circumcircle_x(c[0], c[1], c[2])?;
+        let tol = 1e-9 * h + 1e-12 * (cx.abs() + r);
         if !(cx - r > blo + tol && cx + r < bhi - tol) {
             return None;
         }
