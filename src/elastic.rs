@@ -32,7 +32,9 @@ pub(crate) fn run(
     // still holds them all, so that every rank chooses the same.
     let strategy = Strategy::for_springs(setup.weakest_springs());
     let stats = setup.lattice.stats();
+    let bytes_setup = setup.heap_bytes();
     setup.keep_own_bonds();
+    let bytes_kept = setup.heap_bytes();
     setup.times.end(t);
 
     let t = Instant::now();
@@ -112,6 +114,7 @@ pub(crate) fn run(
     setup.times.push(("total", setup.t_total.elapsed().as_secs_f64()));
     let (rss_total, rss_max) = peak_rss(world);
     let rss_stages = setup.times.peak_rss_json(world);
+    let project = project_bytes(world, &[("set_up", bytes_setup), ("after_assembly", bytes_kept)]);
     let committed = if setup.rank == 0 {
         finish_elastic(
             staged,
@@ -122,7 +125,7 @@ pub(crate) fn run(
             [mallocs, nonzeros, spmv_seconds],
             &stats,
             [rss_total, rss_max],
-            rss_stages,
+            [rss_stages, project],
         )
     } else {
         staged.release();
@@ -143,7 +146,7 @@ fn finish_elastic(
     [mallocs, nonzeros, spmv_seconds]: [f64; 3],
     stats: &LatticeStats,
     [rss_total, rss_max]: [u64; 2],
-    rss_stages: serde_json::Value,
+    [rss_stages, project]: [serde_json::Value; 2],
 ) -> Result<()> {
     let work: f64 = setup
         .loading
@@ -157,6 +160,7 @@ fn finish_elastic(
     summary["peak_rss_bytes_total"] = serde_json::json!(rss_total);
     summary["peak_rss_bytes_max_rank"] = serde_json::json!(rss_max);
     summary["peak_rss_bytes_after_stage"] = rss_stages;
+    summary["project_bytes"] = project;
     summary["spmv_seconds"] = serde_json::json!(spmv_seconds);
     // Bytes one AIJ SpMV must move at least: values and column indices,
     // row pointers, x read once, y written once.
@@ -209,4 +213,25 @@ fn finish_elastic(
         setup.out_dir.display()
     );
     Ok(())
+}
+
+/// `{when: {"max_rank": bytes, "total": bytes}}` of the counted heap bytes
+/// of the project's own data ([`Setup::heap_bytes`]) at each point of the
+/// run: the largest rank's and the sum over ranks. Collective.
+fn project_bytes(world: &mpi::topology::SimpleCommunicator, at: &[(&str, u64)]) -> serde_json::Value {
+    let mine: Vec<u64> = at.iter().map(|a| a.1).collect();
+    let (mut total, mut max) = (vec![0u64; mine.len()], vec![0u64; mine.len()]);
+    world.all_reduce_into(&mine[..], &mut total[..], mpi::collective::SystemOperation::sum());
+    world.all_reduce_into(&mine[..], &mut max[..], mpi::collective::SystemOperation::max());
+    serde_json::Value::Object(
+        at.iter()
+            .enumerate()
+            .map(|(k, a)| {
+                (
+                    a.0.to_string(),
+                    serde_json::json!({"max_rank": max[k], "total": total[k]}),
+                )
+            })
+            .collect(),
+    )
 }

@@ -103,6 +103,24 @@ impl Setup {
         Ok(k)
     }
 
+    /// Bytes of the project's own data this rank holds on the heap (the
+    /// lattice, the dof map, the loading, the springs, the bulk terms and
+    /// the piece's triangles; vectors' capacities times element sizes).
+    /// PETSc's matrix, vectors and preconditioner are not counted: they
+    /// are in the resident memory summary.json reports beside it.
+    pub(crate) fn heap_bytes(&self) -> u64 {
+        use std::mem::size_of;
+        let m = &self.map;
+        (self.lattice.heap_bytes() as usize
+            + 4 * (m.new_of_old.capacity() + m.old_of_new.capacity() + m.starts.capacity())
+            + self.loading.forces.capacity() * size_of::<[f64; 2]>()
+            + self.loading.constraints.capacity() * size_of::<bc::Constraint>()
+            + self.springs.capacity() * size_of::<Springs>()
+            + self.bulk.capacity() * size_of::<assembly::BulkTerm>()
+            + 4 * self.owned_old.capacity()
+            + self.piece_triangles.capacity() * size_of::<[u32; 3]>()) as u64
+    }
+
     /// Once the matrix is assembled, an elastic run needs of the bonds only
     /// this rank's own (for its output piece and strain energy): the other
     /// ranks' bonds, their stencils and springs, and the triangles are

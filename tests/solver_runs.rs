@@ -80,6 +80,30 @@ fn triangulation_split_over_ranks_gives_the_same_lattice() {
         );
         let f = s[0]["lattice_fingerprint"].as_str().unwrap().to_string();
         assert_eq!(f.len(), 16, "{case}: {f}");
+        // Counted heap bytes of the project's own data (summary.json
+        // project_bytes): at least the particles' coordinates (16 B each)
+        // on every rank; after assembly a rank keeps only its own bonds, so
+        // the largest rank's share falls with the ranks (measured on
+        // square_hole at 3.4e4 particles: 270, 155, 113 B per particle on 1,
+        // 2, 3 ranks; the set-up itself, 315 B, is still replicated).
+        // Elastic runs only (notched_tension is a fracture run).
+        if case != "notched_tension" {
+            let n = s[0]["n_particles"].as_f64().unwrap();
+            let bytes = |k: usize, when: &str| s[k]["project_bytes"][when]["max_rank"].as_f64().unwrap();
+            for k in 0..3 {
+                assert!(
+                    bytes(k, "set_up") >= 16.0 * n,
+                    "{case}: {} B counted",
+                    bytes(k, "set_up")
+                );
+            }
+            assert!(
+                bytes(2, "after_assembly") < 0.6 * bytes(0, "after_assembly"),
+                "{case}: after assembly, 3 ranks' largest {} against 1 rank's {}",
+                bytes(2, "after_assembly"),
+                bytes(0, "after_assembly")
+            );
+        }
         for (k, np) in [(1, 2), (2, 3)] {
             assert_eq!(s[k]["triangulation_split"], true, "{case}, {np} ranks: not split");
             assert_eq!(

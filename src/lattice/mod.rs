@@ -461,6 +461,23 @@ impl Lattice {
         x
     }
 
+    /// Bytes this lattice holds on the heap (its vectors' capacities times
+    /// their element sizes): the counted memory of summary.json's
+    /// `project_bytes`, independent of the allocator and the machine.
+    pub fn heap_bytes(&self) -> u64 {
+        use std::mem::size_of;
+        let parts: usize = self
+            .parts
+            .iter()
+            .map(|(name, p)| name.capacity() + p.nodes.capacity() * 4 + p.segments.capacity() * 8)
+            .sum();
+        (self.points.capacity() * size_of::<[f64; 2]>()
+            + self.triangles.capacity() * size_of::<[u32; 3]>()
+            + self.bonds.capacity() * size_of::<Bond>()
+            + self.stencils.capacity() * size_of::<Stencil>()
+            + parts) as u64
+    }
+
     /// The area of triangle `t`.
     pub fn triangle_area(&self, t: usize) -> f64 {
         let [a, b, c] = self.triangles[t].map(|k| self.points[k as usize]);
