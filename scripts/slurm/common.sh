@@ -20,3 +20,18 @@ run_logged() { # log ranks args...
 require_rows() { # csv
   [ "$(wc -l < "$1")" -gt 1 ] || { echo "$0: $1 has no result rows" >&2; exit 1; }
 }
+# The scaling CSVs' header and one row from a run's summary.json (the
+# stage times, CG iterations, resident memory summed and of the largest
+# rank, and the counted bytes of the project's own data on the largest rank
+# at the end of the set-up and after assembly; docs/PERFORMANCE.md).
+SCALING_HEADER="ranks,particles,lattice,triangulation,partition,assembly,solver_setup,solve,output,total,iterations,peak_rss_bytes_total,peak_rss_bytes_max_rank,project_bytes_set_up_max_rank,project_bytes_after_assembly_max_rank"
+scaling_row() { # summary.json ranks
+  python3 - "$1" "$2" <<'PY'
+import json, sys
+s = json.load(open(sys.argv[1])); w = s["wall_seconds"]; b = s["project_bytes"]
+print(",".join(str(v) for v in [sys.argv[2], s["n_particles"]]
+      + [w[k] for k in ("lattice", "triangulation", "partition", "assembly", "solver_setup", "solve", "output", "total")]
+      + [s["iterations"], s["peak_rss_bytes_total"], s["peak_rss_bytes_max_rank"],
+         b["set_up"]["max_rank"], b["after_assembly"]["max_rank"]]))
+PY
+}

@@ -20,15 +20,11 @@ MAX_RANKS=${MAX_RANKS:-${SLURM_NTASKS:-2}}
 OUT=${OUT:-$ROOT/out/strong}
 mkdir -p "$OUT"
 H=$(h_for "$N" 8400)
-echo "ranks,particles,lattice,partition,assembly,solve,output,total,iterations,peak_rss_bytes_total" > "$OUT/strong.csv"
+echo "$SCALING_HEADER" > "$OUT/strong.csv"
 r=1
 while [ "$r" -le "$MAX_RANKS" ]; do
   run_logged "$OUT/np$r.log" "$r" -case square_hole -h "$H" -options_file "$OPTS" -log_view ":$OUT/np$r.log_view.txt" -out "$OUT/np$r"
-  python3 - "$OUT/np$r/summary.json" "$r" >> "$OUT/strong.csv" <<'PY'
-import json, sys
-s = json.load(open(sys.argv[1])); w = s["wall_seconds"]
-print(",".join(str(v) for v in [sys.argv[2], s["n_particles"], w["lattice"], w["partition"], w["assembly"], w["solve"], w["output"], w["total"], s["iterations"], s["peak_rss_bytes_total"]]))
-PY
+  scaling_row "$OUT/np$r/summary.json" "$r" >> "$OUT/strong.csv"
   r=$((r * 2))
 done
 require_rows "$OUT/strong.csv"

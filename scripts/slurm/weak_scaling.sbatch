@@ -18,16 +18,12 @@ N_PER_RANK=${N_PER_RANK:-1e6}
 MAX_RANKS=${MAX_RANKS:-${SLURM_NTASKS:-2}}
 OUT=${OUT:-$ROOT/out/weak}
 mkdir -p "$OUT"
-echo "ranks,particles,lattice,partition,assembly,solve,output,total,iterations,peak_rss_bytes_total" > "$OUT/weak.csv"
+echo "$SCALING_HEADER" > "$OUT/weak.csv"
 r=1
 while [ "$r" -le "$MAX_RANKS" ]; do
   H=$(h_for "$(python3 -c "print($N_PER_RANK * $r)")" 8400)
   run_logged "$OUT/np$r.log" "$r" -case square_hole -h "$H" -options_file "$OPTS" -log_view ":$OUT/np$r.log_view.txt" -out "$OUT/np$r"
-  python3 - "$OUT/np$r/summary.json" "$r" >> "$OUT/weak.csv" <<'PY'
-import json, sys
-s = json.load(open(sys.argv[1])); w = s["wall_seconds"]
-print(",".join(str(v) for v in [sys.argv[2], s["n_particles"], w["lattice"], w["partition"], w["assembly"], w["solve"], w["output"], w["total"], s["iterations"], s["peak_rss_bytes_total"]]))
-PY
+  scaling_row "$OUT/np$r/summary.json" "$r" >> "$OUT/weak.csv"
   r=$((r * 2))
 done
 require_rows "$OUT/weak.csv"
