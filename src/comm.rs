@@ -136,6 +136,18 @@ impl Exit {
     }
 }
 
+/// Every rank's `mine`, concatenated in rank order, on every rank (the
+/// counts gathered first, then one varcount all-gather). Collective.
+pub fn all_gather<T: Equivalence + Copy + Default>(world: &SimpleCommunicator, mine: &[T]) -> Vec<T> {
+    let mut counts = vec![0i32; world.size() as usize];
+    world.all_gather_into(&(mine.len() as i32), &mut counts[..]);
+    let displs = offsets(&counts);
+    let mut all = vec![T::default(); counts.iter().map(|&c| c as usize).sum()];
+    let mut part = mpi::datatype::PartitionMut::new(&mut all[..], counts, displs);
+    world.all_gather_varcount_into(mine, &mut part);
+    all
+}
+
 /// Exclusive prefix sums of `counts` (displacements of a varcount gather).
 pub fn offsets(counts: &[i32]) -> Vec<i32> {
     counts

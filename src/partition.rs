@@ -67,7 +67,7 @@ pub fn adjacency(n: usize, bonds: &[Bond], rows: std::ops::Range<usize>) -> (Vec
 }
 
 /// Parts of equal count (to one particle) along the Hilbert curve through
-/// the square on `points`' bounding box (2^16 cells a side; ties in a cell
+/// the square on `points`' bounding box (2^HILBERT_BITS cells a side; ties in a cell
 /// by id), so
 /// that each part is a compact region. The same on every rank.
 pub fn hilbert_parts(points: &[[f64; 2]], nparts: usize) -> Result<Vec<i32>> {
@@ -86,7 +86,7 @@ pub fn hilbert_parts(points: &[[f64; 2]], nparts: usize) -> Result<Vec<i32>> {
     }
     // One scale for both axes (the larger side), so that a long plate is
     // cut across its length.
-    let side = ((1u32 << 16) - 1) as f64;
+    let side = ((1u32 << crate::lattice::generate::HILBERT_BITS) - 1) as f64;
     let w = (hi[0] - lo[0]).max(hi[1] - lo[1]);
     let cell = |c: usize, v: f64| {
         if w > 0.0 {

@@ -5,7 +5,7 @@
 
 use crate::assembly::{self, MatrixSink};
 use crate::bc;
-use crate::comm::{agree, offsets};
+use crate::comm::agree;
 use crate::error::{Error, Result};
 use crate::lattice::{generate, gmsh, Lattice};
 use crate::partition::{self, DofMap};
@@ -268,18 +268,13 @@ pub(crate) fn parts(
             world,
             crate::petsc::ptscotch(rows.start, &xadj, &adjncy, ranks).map_err(Error::from),
         )?;
-        let counts: Vec<i32> = (0..ranks)
-            .map(|r| (n * (r + 1) / ranks - n * r / ranks) as i32)
-            .collect();
-        let displs = crate::comm::offsets(&counts);
-        let mut all = vec![0i32; n];
+        let all = crate::comm::all_gather(world, &mine);
+        if all.len() != n
+            || all.iter().any(|&p| p < 0 || p as usize >= ranks)
+            || (0..ranks as i32).any(|r| !all.contains(&r))
         {
-            let mut part = mpi::datatype::PartitionMut::new(&mut all[..], counts, displs);
-            world.all_gather_varcount_into(&mine[..], &mut part);
-        }
-        if all.iter().any(|&p| p < 0 || p as usize >= ranks) || (0..ranks as i32).any(|r| !all.contains(&r)) {
             return Err(Error::Numerical(format!(
-                "PT-Scotch returned parts outside 0..{ranks} or left a rank without particles"
+                "PT-Scotch returned parts outside 0..{ranks}, not one per particle, or left a rank without particles"
             )));
         }
         return Ok(all);
@@ -366,24 +361,10 @@ impl generate::Team for MpiTeam<'_> {
         all == 1
     }
     fn gather(&self, mine: &[f64]) -> Vec<f64> {
-        let n = self.0.size() as usize;
-        let mut counts = vec![0i32; n];
-        self.0.all_gather_into(&(mine.len() as i32), &mut counts[..]);
-        let displs = offsets(&counts);
-        let mut all = vec![0.0; counts.iter().map(|&c| c as usize).sum()];
-        let mut part = mpi::datatype::PartitionMut::new(&mut all[..], counts, displs);
-        self.0.all_gather_varcount_into(mine, &mut part);
-        all
+        crate::comm::all_gather(self.0, mine)
     }
     fn gather_u32(&self, mine: &[u32]) -> Vec<u32> {
-        let n = self.0.size() as usize;
-        let mut counts = vec![0i32; n];
-        self.0.all_gather_into(&(mine.len() as i32), &mut counts[..]);
-        let displs = offsets(&counts);
-        let mut all = vec![0u32; counts.iter().map(|&c| c as usize).sum()];
-        let mut part = mpi::datatype::PartitionMut::new(&mut all[..], counts, displs);
-        self.0.all_gather_varcount_into(mine, &mut part);
-        all
+        crate::comm::all_gather(self.0, mine)
     }
 }
 

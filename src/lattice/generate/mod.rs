@@ -12,8 +12,7 @@ mod perturbation;
 mod sampling;
 mod smoothing;
 
-pub(crate) use ordering::hilbert_index;
-use ordering::*;
+pub(crate) use ordering::{hilbert_index, HILBERT_BITS};
 use perturbation::*;
 pub(crate) use sampling::row_layout;
 use sampling::*;

@@ -2,7 +2,7 @@
 //! matrix and the partition).
 
 /// Resolution of the Hilbert ordering: 2^16 cells per side of the plate.
-pub(super) const HILBERT_BITS: u32 = 16;
+pub(crate) const HILBERT_BITS: u32 = 16;
 
 /// Position of cell `(x, y)` (each below 2^HILBERT_BITS) along the Hilbert
 /// curve that fills the square of side 2^HILBERT_BITS.
