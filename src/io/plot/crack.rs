@@ -4,7 +4,7 @@
 //! in metres and a colour bar.
 
 use super::ticks::linear_ticks;
-use super::{err, render, text, text_size, Anchor, Drawing, Format, INK};
+use super::{err, render, text, text_size, tick_labels, titles, Anchor, Drawing, Format, INK};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, VPos};
@@ -334,75 +334,41 @@ impl Drawing for CrackLayout<'_> {
 
     fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), String> {
         let c = self.c;
-        let f = self.frame;
-        let (fx0, fy0, fx1, fy1) = (
-            f.x0.round() as i32,
-            f.y0.round() as i32,
-            f.x1.round() as i32,
-            f.y1.round() as i32,
-        );
+        let (fx0, fy0, fx1, fy1) = self.frame.rounded();
         let axis = ShapeStyle::from(&INK).stroke_width(1);
         // Frame, ticks and their labels (metres).
         area.draw(&Rectangle::new([(fx0, fy0), (fx1, fy1)], axis))
             .map_err(err)?;
         let xt = linear_ticks(self.view.x0, self.view.x1, 5);
-        for (v, l) in xt.major.iter().zip(&xt.labels) {
-            let (x, _) = self.ipx([*v, self.view.y0]);
+        let yt = linear_ticks(self.view.y0, self.view.y1, 5);
+        let xs: Vec<i32> = xt.major.iter().map(|&v| self.ipx([v, self.view.y0]).0).collect();
+        let ys: Vec<i32> = yt.major.iter().map(|&v| self.ipx([self.view.x0, v]).1).collect();
+        for &x in &xs {
             area.draw(&PathElement::new(vec![(x, fy1), (x, fy1 + TICK)], axis))
                 .map_err(err)?;
-            text(
-                area,
-                l,
-                (x, fy1 + 2 * TICK),
-                TICK_FONT,
-                Anchor(HPos::Center, VPos::Top),
-                false,
-                &INK,
-            )?;
         }
-        let yt = linear_ticks(self.view.y0, self.view.y1, 5);
-        for (v, l) in yt.major.iter().zip(&yt.labels) {
-            let (_, y) = self.ipx([self.view.x0, *v]);
+        for &y in &ys {
             area.draw(&PathElement::new(vec![(fx0 - TICK, y), (fx0, y)], axis))
                 .map_err(err)?;
-            text(
-                area,
-                l,
-                (fx0 - 2 * TICK, y),
-                TICK_FONT,
-                Anchor(HPos::Right, VPos::Center),
-                false,
-                &INK,
-            )?;
         }
+        let f = (fx0, fy0, fx1, fy1);
+        tick_labels(
+            area,
+            f,
+            TICK,
+            TICK_FONT,
+            xs.into_iter().zip(&xt.labels),
+            ys.into_iter().zip(&yt.labels),
+        )?;
         let (wd, ht) = (self.size.0 as i32, self.size.1 as i32);
         let lh = text_size("Xg", LABEL_FONT).1;
-        text(
+        titles(
             area,
-            "x (m)",
-            ((fx0 + fx1) / 2, ht - 14),
+            f,
+            ht,
+            ["x (m)", "y (m)"],
             LABEL_FONT,
-            Anchor(HPos::Center, VPos::Bottom),
-            false,
-            &INK,
-        )?;
-        text(
-            area,
-            "y (m)",
-            (16 + lh / 2, (fy0 + fy1) / 2),
-            LABEL_FONT,
-            Anchor(HPos::Center, VPos::Center),
-            true,
-            &INK,
-        )?;
-        text(
-            area,
-            c.title,
-            ((fx0 + fx1) / 2, 16),
-            TITLE_FONT,
-            Anchor(HPos::Center, VPos::Top),
-            false,
-            &INK,
+            (c.title, (fx0 + fx1) / 2, TITLE_FONT),
         )?;
         // The cut-outs hatched under the particles; the outline and the
         // cut-outs' faces over them.

@@ -3,7 +3,9 @@
 //! text at points.
 
 use super::ticks::{linear_ticks, log_ticks, Ticks};
-use super::{err, render, text, text_size, Anchor, Drawing, Format, PixelBox, COLOURS, INK};
+use super::{
+    err, render, text, text_size, tick_labels, titles, Anchor, Drawing, Format, PixelBox, COLOURS, INK,
+};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, VPos};
@@ -506,12 +508,7 @@ impl Drawing for Layout<'_> {
 
     fn draw<DB: DrawingBackend>(&self, area: &DrawingArea<DB, Shift>) -> Result<(), String> {
         let f = self.frame;
-        let (fx0, fy0, fx1, fy1) = (
-            f.x0.round() as i32,
-            f.y0.round() as i32,
-            f.x1.round() as i32,
-            f.y1.round() as i32,
-        );
+        let (fx0, fy0, fx1, fy1) = f.rounded();
         let grid = RGBColor(225, 225, 225);
         let minor_grid = RGBColor(242, 242, 242);
         let axis_style = ShapeStyle::from(&INK).stroke_width(1);
@@ -544,60 +541,36 @@ impl Drawing for Layout<'_> {
         }
         area.draw(&Rectangle::new([(fx0, fy0), (fx1, fy1)], axis_style))
             .map_err(err)?;
-        // Tick labels.
-        for (v, l) in self.x.ticks.major.iter().zip(&self.x.ticks.labels) {
-            let px = f.x0 + self.x.frac(*v) * (f.x1 - f.x0);
-            text(
-                area,
-                l,
-                (px.round() as i32, fy1 + 2 * TICK),
-                TICK_FONT,
-                Anchor(HPos::Center, VPos::Top),
-                false,
-                &INK,
-            )?;
-        }
-        for (v, l) in self.y.ticks.major.iter().zip(&self.y.ticks.labels) {
-            let py = f.y1 - self.y.frac(*v) * (f.y1 - f.y0);
-            text(
-                area,
-                l,
-                (fx0 - 2 * TICK, py.round() as i32),
-                TICK_FONT,
-                Anchor(HPos::Right, VPos::Center),
-                false,
-                &INK,
-            )?;
-        }
-        // Axis labels and title.
+        // Tick labels, axis titles and the title.
+        let xs = self
+            .x
+            .ticks
+            .major
+            .iter()
+            .map(|&v| (f.x0 + self.x.frac(v) * (f.x1 - f.x0)).round() as i32);
+        let ys = self
+            .y
+            .ticks
+            .major
+            .iter()
+            .map(|&v| (f.y1 - self.y.frac(v) * (f.y1 - f.y0)).round() as i32);
+        let fr = (fx0, fy0, fx1, fy1);
+        tick_labels(
+            area,
+            fr,
+            TICK,
+            TICK_FONT,
+            xs.zip(&self.x.ticks.labels),
+            ys.zip(&self.y.ticks.labels),
+        )?;
         let (wd, ht) = (SIZE.0 as i32, SIZE.1 as i32);
-        text(
+        titles(
             area,
-            self.p.xlabel,
-            (((f.x0 + f.x1) / 2.0) as i32, ht - 14),
+            fr,
+            ht,
+            [self.p.xlabel, self.p.ylabel],
             LABEL_FONT,
-            Anchor(HPos::Center, VPos::Bottom),
-            false,
-            &INK,
-        )?;
-        let lh = text_size("Xg", LABEL_FONT).1;
-        text(
-            area,
-            self.p.ylabel,
-            (16 + lh / 2, ((f.y0 + f.y1) / 2.0) as i32),
-            LABEL_FONT,
-            Anchor(HPos::Center, VPos::Center),
-            true,
-            &INK,
-        )?;
-        text(
-            area,
-            self.p.title,
-            (wd / 2, 16),
-            TITLE_FONT,
-            Anchor(HPos::Center, VPos::Top),
-            false,
-            &INK,
+            (self.p.title, wd / 2, TITLE_FONT),
         )?;
         // Curves: lines, then markers.
         for (k, c) in self.curves.iter().enumerate() {

@@ -157,6 +157,85 @@ fn text<DB: DrawingBackend>(
 }
 
 /// A `plotters` drawing error as text.
+/// Tick labels of a frame (pixel corners `f`, tick length `tick`): each
+/// x label centred under its pixel column, each y label right-aligned left
+/// of its pixel row.
+#[allow(clippy::too_many_arguments)]
+fn tick_labels<'l, DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    f: (i32, i32, i32, i32),
+    tick: i32,
+    font: f64,
+    x: impl IntoIterator<Item = (i32, &'l String)>,
+    y: impl IntoIterator<Item = (i32, &'l String)>,
+) -> Result<(), String> {
+    for (px, l) in x {
+        text(
+            area,
+            l,
+            (px, f.3 + 2 * tick),
+            font,
+            Anchor(HPos::Center, VPos::Top),
+            false,
+            &INK,
+        )?;
+    }
+    for (py, l) in y {
+        text(
+            area,
+            l,
+            (f.0 - 2 * tick, py),
+            font,
+            Anchor(HPos::Right, VPos::Center),
+            false,
+            &INK,
+        )?;
+    }
+    Ok(())
+}
+
+/// The axis titles of a frame (pixel corners `f`, picture height
+/// `height`): x centred at the bottom, y turned upright at the left; and
+/// the picture's title at the top, centred at `title_x`.
+#[allow(clippy::too_many_arguments)]
+fn titles<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    f: (i32, i32, i32, i32),
+    height: i32,
+    [xlabel, ylabel]: [&str; 2],
+    label_font: f64,
+    (title, title_x, title_font): (&str, i32, f64),
+) -> Result<(), String> {
+    let lh = text_size("Xg", label_font).1;
+    text(
+        area,
+        xlabel,
+        ((f.0 + f.2) / 2, height - 14),
+        label_font,
+        Anchor(HPos::Center, VPos::Bottom),
+        false,
+        &INK,
+    )?;
+    text(
+        area,
+        ylabel,
+        (16 + lh / 2, (f.1 + f.3) / 2),
+        label_font,
+        Anchor(HPos::Center, VPos::Center),
+        true,
+        &INK,
+    )?;
+    text(
+        area,
+        title,
+        (title_x, 16),
+        title_font,
+        Anchor(HPos::Center, VPos::Top),
+        false,
+        &INK,
+    )
+}
+
 fn err<E: std::error::Error + Send + Sync>(e: DrawingAreaErrorKind<E>) -> String {
     e.to_string()
 }
@@ -175,6 +254,15 @@ pub struct PixelBox {
 }
 
 impl PixelBox {
+    /// The corners rounded to whole pixels: `(x0, y0, x1, y1)`.
+    fn rounded(&self) -> (i32, i32, i32, i32) {
+        (
+            self.x0.round() as i32,
+            self.y0.round() as i32,
+            self.x1.round() as i32,
+            self.y1.round() as i32,
+        )
+    }
     /// The box with `d` pixels more on every side.
     pub fn grown(&self, d: f64) -> PixelBox {
         PixelBox {
