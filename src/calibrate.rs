@@ -226,35 +226,9 @@ fn bounding_box(points: &[[f64; 2]]) -> Option<Rect> {
     Some(r)
 }
 
-/// Whether segment `s` has a point in the closed rectangle `r`
-/// (Liang-Barsky clipping).
+/// Whether segment `s` has a point in the closed rectangle `r`.
 fn segment_meets(s: &[[f64; 2]; 2], r: &Rect) -> bool {
-    let [a, b] = *s;
-    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
-    let (mut t0, mut t1) = (0.0f64, 1.0f64);
-    for (p, q) in [
-        (-dx, a[0] - r.x0),
-        (dx, r.x1 - a[0]),
-        (-dy, a[1] - r.y0),
-        (dy, r.y1 - a[1]),
-    ] {
-        if p == 0.0 {
-            if q < 0.0 {
-                return false;
-            }
-        } else {
-            let t = q / p;
-            if p < 0.0 {
-                t0 = t0.max(t);
-            } else {
-                t1 = t1.min(t);
-            }
-            if t0 > t1 {
-                return false;
-            }
-        }
-    }
-    true
+    crate::io::plot::segment_meets_rect(s[0], s[1], [r.x0, r.y0, r.x1, r.y1])
 }
 
 /// The windows in `o` where `clear` holds: the largest that fit (each side

@@ -278,32 +278,40 @@ impl PixelBox {
     }
     /// Whether the segment from `a` to `b` touches the box (Liang-Barsky).
     pub fn touches_segment(&self, a: (f64, f64), b: (f64, f64)) -> bool {
-        let (dx, dy) = (b.0 - a.0, b.1 - a.1);
-        let (mut t0, mut t1) = (0.0f64, 1.0f64);
-        for (p, q) in [
-            (-dx, a.0 - self.x0),
-            (dx, self.x1 - a.0),
-            (-dy, a.1 - self.y0),
-            (dy, self.y1 - a.1),
-        ] {
-            if p == 0.0 {
-                if q < 0.0 {
-                    return false;
-                }
+        segment_meets_rect([a.0, a.1], [b.0, b.1], [self.x0, self.y0, self.x1, self.y1])
+    }
+}
+
+/// Whether the segment from `a` to `b` has a point in the closed rectangle
+/// `[x0, y0, x1, y1]` (Liang-Barsky clipping). Used for pixel boxes here
+/// and for the calibration windows of a mesh (whether a boundary edge
+/// crosses one).
+pub fn segment_meets_rect(a: [f64; 2], b: [f64; 2], [x0, y0, x1, y1]: [f64; 4]) -> bool {
+    let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for (p, q) in [
+        (-dx, a[0] - x0),
+        (dx, x1 - a[0]),
+        (-dy, a[1] - y0),
+        (dy, y1 - a[1]),
+    ] {
+        if p == 0.0 {
+            if q < 0.0 {
+                return false;
+            }
+        } else {
+            let r = q / p;
+            if p < 0.0 {
+                t0 = t0.max(r);
             } else {
-                let r = q / p;
-                if p < 0.0 {
-                    t0 = t0.max(r);
-                } else {
-                    t1 = t1.min(r);
-                }
-                if t0 > t1 {
-                    return false;
-                }
+                t1 = t1.min(r);
+            }
+            if t0 > t1 {
+                return false;
             }
         }
-        true
     }
+    true
 }
 
 #[cfg(test)]
