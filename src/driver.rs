@@ -95,6 +95,7 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
     crate::io::vtk::Compression::choose(settings.vtk_compression);
     crate::io::Formats::choose(settings.formats);
     crate::partition::Partitioner::choose(settings.partitioner);
+    crate::certificate::StabilityCheck::choose(settings.stability_check);
     if let Some((spec, out)) = &settings.plot_load {
         return if rank == 0 {
             plot_load_curves(spec, out.as_deref())

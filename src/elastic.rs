@@ -30,12 +30,17 @@ pub(crate) fn run(
     let a = k;
     // The strategy depends on every bond's springs: chosen while each rank
     // still holds them all, so that every rank chooses the same.
-    let strategy = Strategy::for_springs(setup.weakest_springs());
+    let mut strategy = Strategy::for_springs(setup.weakest_springs());
     let stats = setup.lattice.stats();
     let bytes_setup = setup.heap_bytes();
     setup.keep_own_bonds();
     let bytes_kept = setup.heap_bytes();
     setup.times.end(t);
+
+    // k_s < 0: is the matrix definite? The certificate (then CG + GAMG),
+    // or MUMPS's inertia; with k_s >= 0 every term is positive
+    // semi-definite by construction.
+    let stability = stability_check(&mut setup, &a, &coords, diag, &mut strategy)?;
 
     let t = Instant::now();
     let x = b.duplicate()?;
@@ -125,13 +130,113 @@ pub(crate) fn run(
             [mallocs, nonzeros, spmv_seconds],
             &stats,
             [rss_total, rss_max],
-            [rss_stages, project],
+            [rss_stages, project, stability],
         )
     } else {
         staged.release();
         Ok(())
     };
     agree(world, committed)
+}
+
+/// How the run knows its matrix is definite, for summary.json, deciding
+/// `strategy` on the way (see [`crate::certificate`]):
+/// - k_s >= 0 everywhere: nothing to check (every bond's and triangle's
+///   term is positive semi-definite, and the supports fix the rigid modes);
+/// - k_s < 0 and `-stability_check` takes the certificate: LOBPCG + GAMG.
+///   Definite: CG + GAMG solves. Indefinite: refused here, with the Ritz
+///   value, the count and where the mode lives. Inconclusive: MUMPS, whose
+///   inertia decides (`solver::check_definite`);
+/// - otherwise MUMPS and its inertia.
+fn stability_check(
+    setup: &mut Setup,
+    a: &crate::petsc::Mat,
+    coords: &crate::petsc::PVec,
+    diag: f64,
+    strategy: &mut Strategy,
+) -> Result<serde_json::Value> {
+    use crate::certificate::{certify, StabilityCheck, Verdict};
+    let n = setup.lattice.points.len();
+    let choice = StabilityCheck::get();
+    if *strategy != Strategy::MumpsCholesky {
+        return Ok(serde_json::json!({
+            "option": choice.name(),
+            "method": "none: k_s >= 0 on every bond, every term positive semi-definite by construction",
+            "solver": "cg + gamg",
+        }));
+    }
+    if !choice.certifies(n) {
+        setup.say(&format!(
+            "dlsm-petsc: k_s < 0: MUMPS LDL^T, whose inertia decides whether the matrix is definite (-stability_check {}{})",
+            choice.name(),
+            if choice == StabilityCheck::Auto {
+                format!(": below {} particles", crate::certificate::AUTO_FROM)
+            } else {
+                String::new()
+            }
+        ));
+        return Ok(serde_json::json!({
+            "option": choice.name(),
+            "method": "inertia of the MUMPS LDL^T factorization",
+            "why": if choice == StabilityCheck::Auto { "auto: fewer particles than the certificate pays for" } else { "chosen" },
+            "solver": "mumps ldl^t",
+        }));
+    }
+    let t = crate::stages::Stage::start("certificate")?;
+    let out = certify(a, coords, diag)?;
+    let c = &out.certificate;
+    let json = |solver: &str| {
+        let mut v = serde_json::to_value(c).expect("a certificate serialises");
+        v["option"] = serde_json::json!(choice.name());
+        v["solver"] = serde_json::json!(solver);
+        v
+    };
+    let record = match c.verdict {
+        Verdict::Definite => {
+            setup.say(&format!(
+                "dlsm-petsc: k_s < 0: LOBPCG + GAMG certificate: smallest eigenvalue {:.4e} (residual {:.2e}, so >= {:.4e}; {} iterations, {:.2} s): positive definite, solved with CG + GAMG",
+                c.lambda_min, c.residual, c.lower_bound, c.iterations, c.seconds
+            ));
+            *strategy = Strategy::CgGamg;
+            json("cg + gamg")
+        }
+        Verdict::Inconclusive => {
+            setup.say(&format!(
+                "dlsm-petsc: k_s < 0: the LOBPCG + GAMG certificate was inconclusive ({}); MUMPS LDL^T's inertia decides",
+                c.note.as_deref().unwrap_or("?")
+            ));
+            json("mumps ldl^t")
+        }
+        Verdict::Indefinite => {
+            let mode = out.mode.as_ref().expect("an indefinite outcome has its mode");
+            let u = setup.to_particles(&mode.gather_to_all()?);
+            let mut at: Vec<(f64, usize)> = u
+                .iter()
+                .enumerate()
+                .map(|(p, v)| (v[0] * v[0] + v[1] * v[1], p))
+                .collect();
+            at.sort_by(|x, y| y.0.total_cmp(&x.0).then(x.1.cmp(&y.1)));
+            let places: Vec<String> = at
+                .iter()
+                .take(5)
+                .map(|&(_, p)| {
+                    let x = setup.lattice.points[p];
+                    format!("particle {p} ({:.4}, {:.4})", x[0], x[1])
+                })
+                .collect();
+            return Err(crate::error::Error::Numerical(format!(
+                "the stiffness matrix is not positive definite: LOBPCG + GAMG found {} negative Ritz value(s), the smallest {:.4e} (mean diagonal {:.4e}), which proves at least {} negative eigenvalue(s); the mode is largest at {}: this lattice cannot represent {} stably with k_s < 0; use the default springs (-springs local with -bulk, positive semi-definite by construction), a smaller nu, or a regular lattice (structure b); no result was written",
+                c.negative_ritz_values,
+                c.lambda_min,
+                c.diagonal_scale,
+                c.negative_ritz_values,
+                places.join(", "),
+                material_text(setup)
+            )));
+        }
+    };
+    setup.times.end(t);
+    Ok(record)
 }
 
 /// Rank 0's end of an elastic run: summary.json (with the errors against
@@ -146,7 +251,7 @@ fn finish_elastic(
     [mallocs, nonzeros, spmv_seconds]: [f64; 3],
     stats: &LatticeStats,
     [rss_total, rss_max]: [u64; 2],
-    [rss_stages, project]: [serde_json::Value; 2],
+    [rss_stages, project, stability]: [serde_json::Value; 3],
 ) -> Result<()> {
     let work: f64 = setup
         .loading
@@ -161,6 +266,7 @@ fn finish_elastic(
     summary["peak_rss_bytes_max_rank"] = serde_json::json!(rss_max);
     summary["peak_rss_bytes_after_stage"] = rss_stages;
     summary["project_bytes"] = project;
+    summary["stability_check"] = stability;
     summary["spmv_seconds"] = serde_json::json!(spmv_seconds);
     // Bytes one AIJ SpMV must move at least: values and column indices,
     // row pointers, x read once, y written once.

@@ -11,6 +11,7 @@
 pub mod assembly;
 pub mod bc;
 pub mod calibrate;
+pub mod certificate;
 pub mod comm;
 pub mod driver;
 pub mod elastic;

@@ -125,6 +125,7 @@ pub const OPTIONS: &[OptionSpec] = &[
     spec("-csv_max_particles", Integer, "10000000", Run, "elastic runs: particles.csv only up to N particles; above, result.h5 + result.xmf instead"),
     spec("-vtk_compression", Integer, "1", Run, "zlib level of the ParaView files, 1 (fastest) to 9 (smallest); 0: uncompressed"),
     spec("-solver_fallback", Flag, "true, false if -ksp_type or -pc_type is given", Run, "retry a failed iterative solve with MUMPS LDL^T (summary.json fallback says why)"),
+    spec("-stability_check", Text, "auto", Run, "elastic runs with k_s < 0: certificate (LOBPCG + GAMG bounds the smallest eigenvalue; definite: CG + GAMG solves, inconclusive: MUMPS), inertia (MUMPS LDL^T's inertia) or auto (inertia below 20000 particles, certificate above)"),
     spec("-memory_check", Flag, "true", Run, "refuse a run whose estimated memory exceeds what the node or ulimit -v allows"),
     spec("-gamma_t", Real, "scene's", Fracture, "limit normal deformation of a bond (m), > 0 (the paper's criterion)"),
     spec("-fracture_energy", Real, "scene's", Fracture, "fracture energy G_f (MPa m), > 0: each bond's limit from its length, area and spring, so that a unit of crack costs G_f at any h"),
@@ -273,6 +274,8 @@ pub struct Settings {
     pub formats: crate::io::Formats,
     /// `-partitioner`.
     pub partitioner: crate::partition::Partitioner,
+    /// `-stability_check`.
+    pub stability_check: crate::certificate::StabilityCheck,
     /// `-vtk_compression` (checked: 0 to 9).
     pub vtk_compression: crate::io::vtk::Compression,
     /// Every option of the table that was given.
@@ -294,7 +297,9 @@ impl Settings {
                 let exception = match *n {
                     "-reference_cache" | "-memory_check" if fem => Some("lattice runs"),
                     "-solver_fallback" if fracture => Some("elastic and FEM runs"),
-                    "-hdf5" | "-csv_max_particles" if fracture || fem => Some("elastic runs"),
+                    "-hdf5" | "-csv_max_particles" | "-stability_check" if fracture || fem => {
+                        Some("elastic runs")
+                    }
                     _ => None,
                 };
                 if let Some(by) = exception {
@@ -552,6 +557,15 @@ pub fn read() -> Result<Settings> {
             )))
         }
     };
+    let check = g.text("-stability_check");
+    let stability_check = match check.as_deref() {
+        None => crate::certificate::StabilityCheck::Auto,
+        Some(v) => crate::certificate::StabilityCheck::parse(v).ok_or_else(|| {
+            Error::Input(format!(
+                "-stability_check {v}: must be auto, certificate or inertia"
+            ))
+        })?,
+    };
     Ok(Settings {
         case,
         overrides,
@@ -565,6 +579,7 @@ pub fn read() -> Result<Settings> {
         vtk_compression,
         formats,
         partitioner,
+        stability_check,
         given: g,
     })
 }

@@ -241,6 +241,49 @@ impl LinearSolver {
     }
 }
 
+/// One GAMG V-cycle on a matrix as an operator (`z = T r`), set up as the
+/// solve's own preconditioner (rigid-body near-null space, the tuned
+/// defaults, options under `certificate_`): the preconditioner of the
+/// stability certificate.
+pub struct Preconditioner {
+    ksp: Ksp,
+    _null_space: NullSpace,
+}
+
+impl Preconditioner {
+    /// GAMG on `a` (`coords`: block size 2). A set-up that fails
+    /// numerically (say, on an indefinite matrix) is `Error::Numerical`.
+    pub fn gamg(a: &Mat, coords: &PVec) -> Result<Preconditioner> {
+        a.set_symmetric()?;
+        let ns = NullSpace::rigid_body(coords)?;
+        a.set_near_null_space(&ns)?;
+        let ksp = Ksp::new(a)?;
+        ksp.set_options_prefix("certificate_")?;
+        ksp.set_type("preonly")?;
+        ksp.set_pc_type("gamg")?;
+        for (k, v) in GAMG_DEFAULTS {
+            Options::set_default(&format!("-certificate_{k}"), v)?;
+        }
+        ksp.set_from_options()
+            .map_err(|e| crate::error::petsc_option_error(e, "certificate_"))?;
+        ksp.set_up()
+            .map_err(|e| Error::Numerical(format!("GAMG set-up failed: {e}")))?;
+        Ok(Preconditioner { ksp, _null_space: ns })
+    }
+
+    /// `z = T r`.
+    pub fn apply(&self, r: &PVec, z: &PVec) -> Result<()> {
+        let rep = self.ksp.solve(r, z)?;
+        if rep.reason < 0 {
+            return Err(Error::Numerical(format!(
+                "the preconditioner failed: {}",
+                rep.reason_name
+            )));
+        }
+        Ok(())
+    }
+}
+
 /// Solves `A x = b` once (see [`LinearSolver`]). If the iterative solver
 /// fails (indefinite matrix or preconditioner, breakdown, iteration cap),
 /// the solve is retried with MUMPS LDL^T and the returned info says why,

@@ -27,7 +27,7 @@ const LAYERS: &[(&str, &[&str])] = &[
     ),
     ("configuration", &["scene", "fracture::crack"]),
     ("problem", &["problem"]),
-    ("solver", &["solver", "calibrate"]),
+    ("solver", &["solver", "certificate", "calibrate"]),
     ("set-up", &["prepare"]),
     ("report", &["report"]),
     (

@@ -1,0 +1,425 @@
+//! Is the constrained stiffness matrix positive definite? A certificate
+//! whose cost grows like an iterative solve's, for springs with k_s < 0
+//! (issue "Negative shear springs at scale").
+//!
+//! LOBPCG (Knyazev 2001) for the smallest eigenvalues of the symmetric
+//! matrix A, preconditioned by one GAMG V-cycle on A (with the rigid-body
+//! near-null space, the preconditioner of the solve itself). Each
+//! iteration does a Rayleigh-Ritz step on the span of the block X, the
+//! preconditioned residuals W = T (A X - X Theta) and the previous search
+//! directions P, so each costs a few matrix products and V-cycles, and
+//! the iteration count does not grow with N when T is a good
+//! preconditioner.
+//!
+//! What the outcome means:
+//! - **Indefinite** is a proof: a Ritz value is a Rayleigh quotient
+//!   x^T A x / x^T x, and lambda_min is at most every Rayleigh quotient
+//!   (Courant-Fischer), so a Ritz value below zero shows a negative
+//!   eigenvalue. The number of negative Ritz values is a lower bound on
+//!   the number of negative eigenvalues.
+//! - **Definite** is numerical: the smallest Ritz value theta with a
+//!   residual ||A x - theta x|| <= tol theta (x of unit norm) has an
+//!   eigenvalue within that residual of it (Bauer-Fike for symmetric
+//!   matrices), so theta (1 - tol) > 0 bounds that eigenvalue from below.
+//!   That this eigenvalue is the smallest rests on LOBPCG converging to
+//!   the bottom of the spectrum from a random start, which is what it does
+//!   in practice; the tests hold it against MUMPS's inertia on matrices
+//!   built to be indefinite.
+//! - **Inconclusive**: not converged within the iteration cap, or the
+//!   preconditioner failed: the caller falls back to the inertia of a
+//!   MUMPS LDL^T factorization.
+
+use crate::error::{Error, Result};
+use crate::petsc::{Mat, PVec};
+use crate::solver::Preconditioner;
+use nalgebra::{DMatrix, SymmetricEigen};
+use serde::Serialize;
+use std::time::Instant;
+
+/// How a run with k_s < 0 establishes that its matrix is definite
+/// (`-stability_check`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StabilityCheck {
+    /// The inertia of a MUMPS LDL^T below [`AUTO_FROM`] particles (cheaper
+    /// there), the certificate from there on.
+    Auto,
+    /// Always the certificate (then CG + GAMG, or the inertia if it is
+    /// inconclusive).
+    Certificate,
+    /// Always the MUMPS LDL^T, whose inertia decides.
+    Inertia,
+}
+
+/// Particles from which `auto` takes the certificate (below, a MUMPS
+/// LDL^T factorization is cheaper than LOBPCG: docs/PERFORMANCE.md).
+pub const AUTO_FROM: usize = 20_000;
+
+static CHOSEN: std::sync::OnceLock<StabilityCheck> = std::sync::OnceLock::new();
+
+impl StabilityCheck {
+    /// Parses the option's value.
+    pub fn parse(s: &str) -> Option<StabilityCheck> {
+        match s {
+            "auto" => Some(StabilityCheck::Auto),
+            "certificate" => Some(StabilityCheck::Certificate),
+            "inertia" => Some(StabilityCheck::Inertia),
+            _ => None,
+        }
+    }
+    /// Sets the run's choice (the first call wins).
+    pub fn choose(c: StabilityCheck) {
+        let _ = CHOSEN.set(c);
+    }
+    /// The run's choice (`auto` unless chosen).
+    pub fn get() -> StabilityCheck {
+        CHOSEN.get().copied().unwrap_or(StabilityCheck::Auto)
+    }
+    /// The option's value.
+    pub fn name(self) -> &'static str {
+        match self {
+            StabilityCheck::Auto => "auto",
+            StabilityCheck::Certificate => "certificate",
+            StabilityCheck::Inertia => "inertia",
+        }
+    }
+    /// Whether a run of `particles` takes the certificate.
+    pub fn certifies(self, particles: usize) -> bool {
+        match self {
+            StabilityCheck::Auto => particles >= AUTO_FROM,
+            StabilityCheck::Certificate => true,
+            StabilityCheck::Inertia => false,
+        }
+    }
+}
+
+/// Block size, relative residual tolerance and iteration cap.
+pub const BLOCK: usize = 3;
+/// See [`BLOCK`].
+pub const TOLERANCE: f64 = 1e-2;
+/// See [`BLOCK`].
+pub const MAX_ITERATIONS: usize = 300;
+
+/// What the certificate concluded.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Verdict {
+    /// Converged smallest Ritz value > 0 (bounded below by
+    /// `lower_bound`).
+    Definite,
+    /// A Ritz value < 0: a proof of a negative eigenvalue.
+    Indefinite,
+    /// Neither within the iteration cap (or the preconditioner failed).
+    Inconclusive,
+}
+
+/// The certificate's record (summary.json `stability_certificate`).
+#[derive(Debug, Clone, Serialize)]
+pub struct Certificate {
+    /// "lobpcg + gamg".
+    pub method: &'static str,
+    /// The outcome.
+    pub verdict: Verdict,
+    /// The smallest Ritz value (an upper bound on lambda_min).
+    pub lambda_min: f64,
+    /// Its residual norm ||A x - theta x|| (x of unit norm).
+    pub residual: f64,
+    /// theta - residual: with `Definite`, a lower bound on the eigenvalue
+    /// theta approximates.
+    pub lower_bound: f64,
+    /// The relative residual required: residual <= tolerance |theta|.
+    pub tolerance: f64,
+    /// The mean diagonal of A (the scale of its eigenvalues; the
+    /// prescribed dofs' rows hold it).
+    pub diagonal_scale: f64,
+    /// Ritz values below zero at the end (a lower bound on the negative
+    /// eigenvalues).
+    pub negative_ritz_values: usize,
+    /// All Ritz values at the end, ascending.
+    pub ritz_values: Vec<f64>,
+    /// Block size.
+    pub block: usize,
+    /// LOBPCG iterations.
+    pub iterations: usize,
+    /// Why it is inconclusive, if it is.
+    pub note: Option<String>,
+    /// Wall seconds (preconditioner set-up included).
+    pub seconds: f64,
+}
+
+/// The certificate and, when indefinite, the Ritz vector of the most
+/// negative Ritz value (where the mode lives).
+pub struct Outcome {
+    /// The record.
+    pub certificate: Certificate,
+    /// The mode, if indefinite.
+    pub mode: Option<PVec>,
+}
+
+/// A deterministic start vector entry for global row `g` and column `j`
+/// (splitmix64 of both, in [-1, 1)): the same on any number of ranks.
+fn start_value(g: u64, j: u64) -> f64 {
+    let mut z =
+        g.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (j.wrapping_add(1)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    (z >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+}
+
+/// The Rayleigh-Ritz step on the basis `s` (with `a s`): Ritz values
+/// ascending and the coefficients of the Ritz vectors in `s`. The Gram
+/// matrix is diagonalised and its near-null directions dropped, so a
+/// basis that has become nearly dependent does not break it.
+pub fn rayleigh_ritz(gram: &DMatrix<f64>, stiff: &DMatrix<f64>) -> Result<(Vec<f64>, DMatrix<f64>)> {
+    let n = gram.nrows();
+    let g = SymmetricEigen::new(0.5 * (gram + gram.transpose()));
+    let top = g.eigenvalues.iter().cloned().fold(0.0, f64::max);
+    let keep: Vec<usize> = (0..n).filter(|&i| g.eigenvalues[i] > 1e-12 * top).collect();
+    if keep.is_empty() {
+        return Err(Error::Numerical("LOBPCG: the search space collapsed".into()));
+    }
+    let mut q = DMatrix::zeros(n, keep.len());
+    for (c, &i) in keep.iter().enumerate() {
+        let s = 1.0 / g.eigenvalues[i].sqrt();
+        for r in 0..n {
+            q[(r, c)] = g.eigenvectors[(r, i)] * s;
+        }
+    }
+    let h = q.transpose() * (0.5 * (stiff + stiff.transpose())) * &q;
+    let e = SymmetricEigen::new(h);
+    let mut order: Vec<usize> = (0..keep.len()).collect();
+    order.sort_by(|&a, &b| e.eigenvalues[a].total_cmp(&e.eigenvalues[b]));
+    let values = order.iter().map(|&i| e.eigenvalues[i]).collect();
+    let mut y = DMatrix::zeros(keep.len(), keep.len());
+    for (c, &i) in order.iter().enumerate() {
+        y.set_column(c, &e.eigenvectors.column(i));
+    }
+    Ok((values, q * y))
+}
+
+/// `sum_i c[i] v[i]` into a new vector shaped like `like`.
+fn combine(like: &PVec, v: &[&PVec], c: &[f64]) -> Result<PVec> {
+    let out = like.duplicate()?;
+    for (x, &ci) in v.iter().zip(c) {
+        if ci != 0.0 {
+            out.axpy(ci, x)?;
+        }
+    }
+    Ok(out)
+}
+
+/// Runs the certificate on the constrained matrix `a` (`coords`: the
+/// particles' coordinates, block size 2, for GAMG's rigid-body modes;
+/// `diagonal_scale`: its mean diagonal). Collective.
+pub fn certify(a: &Mat, coords: &PVec, diagonal_scale: f64) -> Result<Outcome> {
+    let t0 = Instant::now();
+    let record = |verdict, theta: f64, res: f64, ritz: Vec<f64>, its, note: Option<String>| Certificate {
+        method: "lobpcg + gamg",
+        verdict,
+        lambda_min: theta,
+        residual: res,
+        lower_bound: theta - res,
+        tolerance: TOLERANCE,
+        diagonal_scale,
+        negative_ritz_values: ritz.iter().filter(|&&v| v < 0.0).count(),
+        ritz_values: ritz,
+        block: BLOCK,
+        iterations: its,
+        note,
+        seconds: t0.elapsed().as_secs_f64(),
+    };
+    let pc = match Preconditioner::gamg(a, coords) {
+        Ok(pc) => pc,
+        Err(Error::Numerical(m)) => {
+            let c = record(Verdict::Inconclusive, f64::NAN, f64::NAN, vec![], 0, Some(m));
+            return Ok(Outcome {
+                certificate: c,
+                mode: None,
+            });
+        }
+        Err(e) => return Err(e),
+    };
+    let (start, _) = a.ownership_range()?;
+    let template = coords.duplicate()?;
+    let m = BLOCK;
+    let mut x: Vec<PVec> = Vec::with_capacity(m);
+    for j in 0..m {
+        let v = template.duplicate()?;
+        v.write(|s| {
+            for (k, e) in s.iter_mut().enumerate() {
+                *e = start_value(start as u64 + k as u64, j as u64);
+            }
+        })?;
+        x.push(v);
+    }
+    let apply = |v: &PVec| -> Result<PVec> {
+        let y = v.duplicate()?;
+        a.mult(v, &y)?;
+        Ok(y)
+    };
+    let mut ax: Vec<PVec> = x.iter().map(apply).collect::<Result<_>>()?;
+    let mut w: Vec<PVec> = Vec::new();
+    let mut aw: Vec<PVec> = Vec::new();
+    let mut p: Vec<PVec> = Vec::new();
+    let mut ap: Vec<PVec> = Vec::new();
+    let mut theta = vec![0.0; m];
+    let mut res = vec![f64::INFINITY; m];
+    for it in 0..=MAX_ITERATIONS {
+        // The basis [X, W, P] and its Gram and stiffness matrices.
+        let s: Vec<&PVec> = x.iter().chain(w.iter()).chain(p.iter()).collect();
+        let as_: Vec<&PVec> = ax.iter().chain(aw.iter()).chain(ap.iter()).collect();
+        let n = s.len();
+        let mut gram = DMatrix::zeros(n, n);
+        let mut stiff = DMatrix::zeros(n, n);
+        for i in 0..n {
+            for j in i..n {
+                let g = s[i].dot(s[j])?;
+                let k = s[i].dot(as_[j])?;
+                gram[(i, j)] = g;
+                gram[(j, i)] = g;
+                stiff[(i, j)] = k;
+                stiff[(j, i)] = k;
+            }
+        }
+        let (values, c) = rayleigh_ritz(&gram, &stiff)?;
+        if values.len() < m {
+            return Err(Error::Numerical("LOBPCG: the block lost rank".into()));
+        }
+        let nx = x.len();
+        let nw = w.len();
+        let mut nxs = Vec::with_capacity(m);
+        let mut naxs = Vec::with_capacity(m);
+        let mut nps = Vec::with_capacity(m);
+        let mut naps = Vec::with_capacity(m);
+        for j in 0..m {
+            let col: Vec<f64> = (0..n).map(|i| c[(i, j)]).collect();
+            nxs.push(combine(&template, &s, &col)?);
+            naxs.push(combine(&template, &as_, &col)?);
+            if nw > 0 {
+                // The new directions: the W and P parts of the Ritz vector.
+                let mut dir = col.clone();
+                dir[..nx].iter_mut().for_each(|v| *v = 0.0);
+                nps.push(combine(&template, &s, &dir)?);
+                naps.push(combine(&template, &as_, &dir)?);
+            }
+        }
+        x = nxs;
+        ax = naxs;
+        p = nps;
+        ap = naps;
+        theta.copy_from_slice(&values[..m]);
+        // Residuals R = A X - X Theta (X has unit norm: C^T G C = I).
+        let mut r = Vec::with_capacity(m);
+        for j in 0..m {
+            let rj = ax[j].duplicate()?;
+            rj.copy_from(&ax[j])?;
+            rj.axpy(-theta[j], &x[j])?;
+            res[j] = rj.norm2()?;
+            r.push(rj);
+        }
+        if !theta.iter().chain(res.iter()).all(|v| v.is_finite()) {
+            let c = record(
+                Verdict::Inconclusive,
+                theta[0],
+                res[0],
+                theta.clone(),
+                it,
+                Some("NaN in LOBPCG".into()),
+            );
+            return Ok(Outcome {
+                certificate: c,
+                mode: None,
+            });
+        }
+        let converged = res[0] <= TOLERANCE * theta[0].abs();
+        // A negative Ritz value is a proof; iterate on until converged (a
+        // sharper picture of where the mode lives) or the cap.
+        if converged || it == MAX_ITERATIONS {
+            let verdict = if theta[0] < 0.0 {
+                Verdict::Indefinite
+            } else if converged {
+                Verdict::Definite
+            } else {
+                Verdict::Inconclusive
+            };
+            let note = (verdict == Verdict::Inconclusive).then(|| {
+                format!(
+                    "not converged in {MAX_ITERATIONS} iterations (relative residual {:.2e})",
+                    res[0] / theta[0].abs()
+                )
+            });
+            let mode = if verdict == Verdict::Indefinite {
+                let v = template.duplicate()?;
+                v.copy_from(&x[0])?;
+                Some(v)
+            } else {
+                None
+            };
+            let c = record(verdict, theta[0], res[0], theta.clone(), it, note);
+            return Ok(Outcome { certificate: c, mode });
+        }
+        // Preconditioned residuals.
+        w = Vec::with_capacity(m);
+        aw = Vec::with_capacity(m);
+        for rj in &r {
+            let z = template.duplicate()?;
+            if let Err(e) = pc.apply(rj, &z) {
+                let note = format!("the GAMG preconditioner failed: {e}");
+                let c = record(
+                    Verdict::Inconclusive,
+                    theta[0],
+                    res[0],
+                    theta.clone(),
+                    it,
+                    Some(note),
+                );
+                return Ok(Outcome {
+                    certificate: c,
+                    mode: None,
+                });
+            }
+            aw.push(apply(&z)?);
+            w.push(z);
+        }
+    }
+    unreachable!("the loop returns at its last iteration")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Rayleigh-Ritz on a basis of a known symmetric matrix's space gives
+    /// its eigenvalues, also when the basis has a dependent column.
+    #[test]
+    fn rayleigh_ritz_on_a_dependent_basis() {
+        // A = diag(-1, 2, 5) in a basis s = [e1, e1 + e2, e3, e1 + e2] (the
+        // last column repeats the second).
+        let s = DMatrix::from_row_slice(
+            3,
+            4,
+            &[1.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0],
+        );
+        let a = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![-1.0, 2.0, 5.0]));
+        let gram = s.transpose() * &s;
+        let stiff = s.transpose() * &a * &s;
+        let (v, c) = rayleigh_ritz(&gram, &stiff).unwrap();
+        assert_eq!(v.len(), 3);
+        for (got, want) in v.iter().zip([-1.0, 2.0, 5.0]) {
+            assert!((got - want).abs() < 1e-12, "{v:?}");
+        }
+        // The Ritz vectors are orthonormal: C^T G C = I.
+        let i = c.transpose() * &gram * &c;
+        assert!((i - DMatrix::identity(3, 3)).norm() < 1e-10);
+    }
+
+    #[test]
+    fn start_values_are_spread_and_reproducible() {
+        let v: Vec<f64> = (0..1000).map(|g| start_value(g, 0)).collect();
+        assert!(v.iter().all(|x| (-1.0..1.0).contains(x)));
+        let mean = v.iter().sum::<f64>() / v.len() as f64;
+        assert!(mean.abs() < 0.1, "{mean}");
+        assert_eq!(start_value(17, 2), start_value(17, 2));
+        assert_ne!(start_value(17, 2), start_value(17, 1));
+    }
+}
