@@ -97,7 +97,10 @@ pub const BLOCK: usize = 3;
 /// See [`BLOCK`].
 pub const TOLERANCE: f64 = 1e-2;
 /// See [`BLOCK`].
-pub const MAX_ITERATIONS: usize = 300;
+pub const MAX_ITERATIONS: usize = 100;
+/// Iterations after the first negative Ritz value (a proof already) spent
+/// sharpening the mode's picture.
+pub const AFTER_NEGATIVE: usize = 20;
 
 /// What the certificate concluded.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -156,7 +159,7 @@ pub struct Outcome {
 }
 
 /// A deterministic start vector entry for global row `g` and column `j`
-/// (splitmix64 of both, in [-1, 1)): the same on any number of ranks.
+/// (splitmix64 of both, in [-1, 1)).
 fn start_value(g: u64, j: u64) -> f64 {
     let mut z =
         g.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (j.wrapping_add(1)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
@@ -208,46 +211,74 @@ fn combine(like: &PVec, v: &[&PVec], c: &[f64]) -> Result<PVec> {
     Ok(out)
 }
 
+/// The fresh Rayleigh quotient and residual of `v` (one new product with
+/// `a`, not the iteration's recurrences): `(q, ||A v - q v|| / ||v||)`.
+fn fresh(a: &Mat, v: &PVec) -> Result<(f64, f64)> {
+    let y = v.duplicate()?;
+    a.mult(v, &y)?;
+    let vv = v.dot(v)?;
+    let q = v.dot(&y)? / vv;
+    y.axpy(-q, v)?;
+    Ok((q, y.norm2()? / vv.sqrt()))
+}
+
+/// Scales `v` and its image `av` to unit norm (LOBPCG's W and P grow or
+/// shrink by orders of magnitude; unscaled they would skew the Gram
+/// matrix's threshold for dependent directions).
+fn normalise(v: &PVec, av: &PVec) -> Result<()> {
+    let n = v.norm2()?;
+    if n > 0.0 && n.is_finite() {
+        v.scale(1.0 / n)?;
+        av.scale(1.0 / n)?;
+    }
+    Ok(())
+}
+
 /// Runs the certificate on the constrained matrix `a` (`coords`: the
 /// particles' coordinates, block size 2, for GAMG's rigid-body modes;
-/// `diagonal_scale`: its mean diagonal). Collective.
-pub fn certify(a: &Mat, coords: &PVec, diagonal_scale: f64) -> Result<Outcome> {
+/// `diagonal_scale`: its mean diagonal; `row_keys`: for each local row, a
+/// key of its dof that does not depend on the partition, e.g. 2 particle +
+/// component, which seeds the start block, so that the start is the same
+/// field on any number of ranks). Collective: every decision is on
+/// reduced values (dot products, norms), the same on every rank.
+pub fn certify(a: &Mat, coords: &PVec, diagonal_scale: f64, row_keys: &[u64]) -> Result<Outcome> {
     let t0 = Instant::now();
-    let record = |verdict, theta: f64, res: f64, ritz: Vec<f64>, its, note: Option<String>| Certificate {
-        method: "lobpcg + gamg",
-        verdict,
-        lambda_min: theta,
-        residual: res,
-        lower_bound: theta - res,
-        tolerance: TOLERANCE,
-        diagonal_scale,
-        negative_ritz_values: ritz.iter().filter(|&&v| v < 0.0).count(),
-        ritz_values: ritz,
-        block: BLOCK,
-        iterations: its,
-        note,
-        seconds: t0.elapsed().as_secs_f64(),
+    // Round-off floor of a quotient of A (its eigenvalues are of the
+    // diagonal's order at most a few times): nothing within it is a sign.
+    let floor = 1e3 * f64::EPSILON * diagonal_scale;
+    let record =
+        |verdict, theta: f64, res: f64, ritz: Vec<f64>, negative, its, note: Option<String>| Certificate {
+            method: "lobpcg + gamg",
+            verdict,
+            lambda_min: theta,
+            residual: res,
+            lower_bound: theta - res,
+            tolerance: TOLERANCE,
+            diagonal_scale,
+            negative_ritz_values: negative,
+            ritz_values: ritz,
+            block: BLOCK,
+            iterations: its,
+            note,
+            seconds: t0.elapsed().as_secs_f64(),
+        };
+    let inconclusive = |theta: f64, res: f64, ritz: Vec<f64>, its, why: String| Outcome {
+        certificate: record(Verdict::Inconclusive, theta, res, ritz, 0, its, Some(why)),
+        mode: None,
     };
     let pc = match Preconditioner::gamg(a, coords) {
         Ok(pc) => pc,
-        Err(Error::Numerical(m)) => {
-            let c = record(Verdict::Inconclusive, f64::NAN, f64::NAN, vec![], 0, Some(m));
-            return Ok(Outcome {
-                certificate: c,
-                mode: None,
-            });
-        }
+        Err(Error::Numerical(m)) => return Ok(inconclusive(f64::NAN, f64::NAN, vec![], 0, m)),
         Err(e) => return Err(e),
     };
-    let (start, _) = a.ownership_range()?;
     let template = coords.duplicate()?;
     let m = BLOCK;
     let mut x: Vec<PVec> = Vec::with_capacity(m);
     for j in 0..m {
         let v = template.duplicate()?;
         v.write(|s| {
-            for (k, e) in s.iter_mut().enumerate() {
-                *e = start_value(start as u64 + k as u64, j as u64);
+            for (e, &k) in s.iter_mut().zip(row_keys) {
+                *e = start_value(k, j as u64);
             }
         })?;
         x.push(v);
@@ -264,6 +295,7 @@ pub fn certify(a: &Mat, coords: &PVec, diagonal_scale: f64) -> Result<Outcome> {
     let mut ap: Vec<PVec> = Vec::new();
     let mut theta = vec![0.0; m];
     let mut res = vec![f64::INFINITY; m];
+    let mut negative_since: Option<usize> = None;
     for it in 0..=MAX_ITERATIONS {
         // The basis [X, W, P] and its Gram and stiffness matrices.
         let s: Vec<&PVec> = x.iter().chain(w.iter()).chain(p.iter()).collect();
@@ -281,10 +313,29 @@ pub fn certify(a: &Mat, coords: &PVec, diagonal_scale: f64) -> Result<Outcome> {
                 stiff[(j, i)] = k;
             }
         }
-        let (values, c) = rayleigh_ritz(&gram, &stiff)?;
-        if values.len() < m {
-            return Err(Error::Numerical("LOBPCG: the block lost rank".into()));
+        if !gram.iter().chain(stiff.iter()).all(|v| v.is_finite()) {
+            return Ok(inconclusive(
+                theta[0],
+                res[0],
+                theta.clone(),
+                it,
+                "NaN or Inf in LOBPCG's basis (from the preconditioner?)".into(),
+            ));
         }
+        let (values, c) = match rayleigh_ritz(&gram, &stiff) {
+            Ok(vc) if vc.0.len() >= m => vc,
+            Ok(_) => {
+                return Ok(inconclusive(
+                    theta[0],
+                    res[0],
+                    theta.clone(),
+                    it,
+                    "LOBPCG's block lost rank".into(),
+                ))
+            }
+            Err(Error::Numerical(why)) => return Ok(inconclusive(theta[0], res[0], theta.clone(), it, why)),
+            Err(e) => return Err(e),
+        };
         let nx = x.len();
         let nw = w.len();
         let mut nxs = Vec::with_capacity(m);
@@ -299,8 +350,10 @@ pub fn certify(a: &Mat, coords: &PVec, diagonal_scale: f64) -> Result<Outcome> {
                 // The new directions: the W and P parts of the Ritz vector.
                 let mut dir = col.clone();
                 dir[..nx].iter_mut().for_each(|v| *v = 0.0);
-                nps.push(combine(&template, &s, &dir)?);
-                naps.push(combine(&template, &as_, &dir)?);
+                let (pj, apj) = (combine(&template, &s, &dir)?, combine(&template, &as_, &dir)?);
+                normalise(&pj, &apj)?;
+                nps.push(pj);
+                naps.push(apj);
             }
         }
         x = nxs;
@@ -318,67 +371,81 @@ pub fn certify(a: &Mat, coords: &PVec, diagonal_scale: f64) -> Result<Outcome> {
             r.push(rj);
         }
         if !theta.iter().chain(res.iter()).all(|v| v.is_finite()) {
-            let c = record(
-                Verdict::Inconclusive,
+            return Ok(inconclusive(
                 theta[0],
                 res[0],
                 theta.clone(),
                 it,
-                Some("NaN in LOBPCG".into()),
-            );
-            return Ok(Outcome {
-                certificate: c,
-                mode: None,
-            });
+                "NaN in LOBPCG".into(),
+            ));
         }
+        if theta[0] < -floor && negative_since.is_none() {
+            negative_since = Some(it);
+        }
+        // Candidates for a verdict: the smallest Ritz pair converged, or a
+        // negative one sharpened for AFTER_NEGATIVE iterations, or the cap.
+        // Each is checked on fresh products, not on the recurrences.
         let converged = res[0] <= TOLERANCE * theta[0].abs();
-        // A negative Ritz value is a proof; iterate on until converged (a
-        // sharper picture of where the mode lives) or the cap.
-        if converged || it == MAX_ITERATIONS {
-            let verdict = if theta[0] < 0.0 {
-                Verdict::Indefinite
-            } else if converged {
-                Verdict::Definite
-            } else {
-                Verdict::Inconclusive
-            };
-            let note = (verdict == Verdict::Inconclusive).then(|| {
-                format!(
-                    "not converged in {MAX_ITERATIONS} iterations (relative residual {:.2e})",
-                    res[0] / theta[0].abs()
-                )
-            });
-            let mode = if verdict == Verdict::Indefinite {
+        let sharp_enough = negative_since.is_some_and(|i| it >= i + AFTER_NEGATIVE);
+        if converged || sharp_enough || it == MAX_ITERATIONS {
+            let checked: Vec<(f64, f64)> = x.iter().map(|v| fresh(a, v)).collect::<Result<_>>()?;
+            let negative = checked.iter().filter(|(q, _)| *q < -floor).count();
+            let (q0, r0) = checked[0];
+            let ritz: Vec<f64> = checked.iter().map(|c| c.0).collect();
+            if negative > 0 {
+                // A fresh Rayleigh quotient below zero: a proof.
+                let k = (0..m)
+                    .min_by(|&i, &j| checked[i].0.total_cmp(&checked[j].0))
+                    .unwrap_or(0);
                 let v = template.duplicate()?;
-                v.copy_from(&x[0])?;
-                Some(v)
-            } else {
-                None
-            };
-            let c = record(verdict, theta[0], res[0], theta.clone(), it, note);
-            return Ok(Outcome { certificate: c, mode });
-        }
-        // Preconditioned residuals.
-        w = Vec::with_capacity(m);
-        aw = Vec::with_capacity(m);
-        for rj in &r {
-            let z = template.duplicate()?;
-            if let Err(e) = pc.apply(rj, &z) {
-                let note = format!("the GAMG preconditioner failed: {e}");
+                v.copy_from(&x[k])?;
                 let c = record(
-                    Verdict::Inconclusive,
-                    theta[0],
-                    res[0],
-                    theta.clone(),
+                    Verdict::Indefinite,
+                    checked[k].0,
+                    checked[k].1,
+                    ritz,
+                    negative,
                     it,
-                    Some(note),
+                    None,
                 );
+                return Ok(Outcome {
+                    certificate: c,
+                    mode: Some(v),
+                });
+            }
+            if q0 - r0 > floor && r0 <= TOLERANCE * q0 {
+                let c = record(Verdict::Definite, q0, r0, ritz, 0, it, None);
                 return Ok(Outcome {
                     certificate: c,
                     mode: None,
                 });
             }
-            aw.push(apply(&z)?);
+            if it == MAX_ITERATIONS {
+                let why = format!(
+                    "not converged in {MAX_ITERATIONS} iterations: smallest Ritz value {q0:.3e}, relative residual {:.2e}",
+                    r0 / q0.abs()
+                );
+                return Ok(inconclusive(q0, r0, ritz, it, why));
+            }
+            // The recurrences drifted from the fresh values: go on.
+        }
+        // Preconditioned residuals, scaled to unit norm.
+        w = Vec::with_capacity(m);
+        aw = Vec::with_capacity(m);
+        for rj in &r {
+            let z = template.duplicate()?;
+            if let Err(e) = pc.apply(rj, &z) {
+                return Ok(inconclusive(
+                    theta[0],
+                    res[0],
+                    theta.clone(),
+                    it,
+                    format!("the GAMG preconditioner failed: {e}"),
+                ));
+            }
+            let azj = apply(&z)?;
+            normalise(&z, &azj)?;
+            aw.push(azj);
             w.push(z);
         }
     }

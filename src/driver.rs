@@ -252,16 +252,17 @@ fn check_memory(
         return Ok(());
     };
     // The direct solver where the springs it will use have k_s < 0 (the
-    // bulk term keeps k_s >= 0); solver options are not looked at.
-    let direct = crate::calibrate::affine_split(scene).1 < 0.0;
-    let need = crate::resources::need(
-        d.area(),
-        scene.h,
-        scene.structure,
-        ranks,
-        direct,
-        scene.effects.contains(&Effect::Fracture),
-    );
+    // bulk term keeps k_s >= 0) and no certificate replaces it (elastic
+    // runs from -stability_check's size on); solver options are not looked
+    // at. An inconclusive certificate checks the direct solver's need again
+    // before it falls back to it.
+    let fracture = scene.effects.contains(&Effect::Fracture);
+    let estimate =
+        |direct| crate::resources::need(d.area(), scene.h, scene.structure, ranks, direct, fracture);
+    let certified =
+        !fracture && crate::certificate::StabilityCheck::get().certifies(estimate(false).particles as usize);
+    let direct = crate::calibrate::affine_split(scene).1 < 0.0 && !certified;
+    let need = estimate(direct);
     match crate::resources::available(on_node) {
         Some(avail) => crate::resources::check(&need, &avail, scene.h, ranks)
             .map_err(|m| Error::Input(format!("{}: {m}", scene.source.display()))),

@@ -40,7 +40,7 @@ pub(crate) fn run(
     // k_s < 0: is the matrix definite? The certificate (then CG + GAMG),
     // or MUMPS's inertia; with k_s >= 0 every term is positive
     // semi-definite by construction.
-    let stability = stability_check(&mut setup, &a, &coords, diag, &mut strategy)?;
+    let stability = stability_check(world, &mut setup, &a, &coords, diag, &mut strategy)?;
 
     let t = Instant::now();
     let x = b.duplicate()?;
@@ -149,6 +149,7 @@ pub(crate) fn run(
 ///   inertia decides (`solver::check_definite`);
 /// - otherwise MUMPS and its inertia.
 fn stability_check(
+    world: &mpi::topology::SimpleCommunicator,
     setup: &mut Setup,
     a: &crate::petsc::Mat,
     coords: &crate::petsc::PVec,
@@ -183,7 +184,16 @@ fn stability_check(
         }));
     }
     let t = crate::stages::Stage::start("certificate")?;
-    let out = certify(a, coords, diag)?;
+    // Start keys: 2 particle + component of each local row (the rows are
+    // the partition's numbering), so the start is the same on any ranks.
+    let (start, end) = a.ownership_range()?;
+    let keys: Vec<u64> = (start..end)
+        .map(|row| {
+            let row = row as usize;
+            2 * setup.map.old_of_new[row / 2] as u64 + (row % 2) as u64
+        })
+        .collect();
+    let out = certify(a, coords, diag, &keys)?;
     let c = &out.certificate;
     let json = |solver: &str| {
         let mut v = serde_json::to_value(c).expect("a certificate serialises");
@@ -194,13 +204,19 @@ fn stability_check(
     let record = match c.verdict {
         Verdict::Definite => {
             setup.say(&format!(
-                "dlsm-petsc: k_s < 0: LOBPCG + GAMG certificate: smallest eigenvalue {:.4e} (residual {:.2e}, so >= {:.4e}; {} iterations, {:.2} s): positive definite, solved with CG + GAMG",
+                "dlsm-petsc: k_s < 0: LOBPCG + GAMG: smallest Ritz value {:.4e}, residual {:.2e} (the eigenvalue it converged to is >= {:.4e}; {} iterations, {:.2} s): taken as positive definite, solved with CG + GAMG",
                 c.lambda_min, c.residual, c.lower_bound, c.iterations, c.seconds
             ));
             *strategy = Strategy::CgGamg;
             json("cg + gamg")
         }
         Verdict::Inconclusive => {
+            if let Err(m) = direct_fits(world, setup) {
+                return Err(crate::error::Error::Numerical(format!(
+                    "k_s < 0: the LOBPCG + GAMG certificate was inconclusive ({}), and the MUMPS LDL^T whose inertia would decide does not fit: {m}; use the default springs (-springs local with -bulk: k_s >= 0, no check needed), fewer particles or more nodes; no result was written",
+                    c.note.as_deref().unwrap_or("?")
+                )));
+            }
             setup.say(&format!(
                 "dlsm-petsc: k_s < 0: the LOBPCG + GAMG certificate was inconclusive ({}); MUMPS LDL^T's inertia decides",
                 c.note.as_deref().unwrap_or("?")
@@ -237,6 +253,32 @@ fn stability_check(
     };
     setup.times.end(t);
     Ok(record)
+}
+
+/// Whether a MUMPS LDL^T of this generated lattice fits the node's memory
+/// (the estimate of the start-up memory check, with the direct solver);
+/// mesh lattices and nodes whose memory is unknown pass. Every rank
+/// decides alike (the estimate and the node's limit are the same on all;
+/// the outcome is agreed).
+fn direct_fits(world: &mpi::topology::SimpleCommunicator, setup: &Setup) -> std::result::Result<(), String> {
+    let scene = &setup.scene;
+    let crate::scene::Geometry::Generated(d) = &scene.geometry else {
+        return Ok(());
+    };
+    let need = crate::resources::need(d.area(), scene.h, scene.structure, setup.ranks, true, false);
+    let on_node = world.split_shared(world.rank()).size() as usize;
+    let mine = match crate::resources::available(on_node) {
+        Some(avail) => crate::resources::check(&need, &avail, scene.h, setup.ranks),
+        None => Ok(()),
+    };
+    let bad = i32::from(mine.is_err());
+    let mut any = 0;
+    world.all_reduce_into(&bad, &mut any, mpi::collective::SystemOperation::max());
+    match mine {
+        Err(m) => Err(m),
+        Ok(()) if any > 0 => Err("not on every rank".into()),
+        Ok(()) => Ok(()),
+    }
 }
 
 /// Rank 0's end of an elastic run: summary.json (with the errors against

@@ -261,11 +261,19 @@ impl Preconditioner {
         ksp.set_options_prefix("certificate_")?;
         ksp.set_type("preonly")?;
         ksp.set_pc_type("gamg")?;
-        for (k, v) in GAMG_DEFAULTS {
-            Options::set_default(&format!("-certificate_{k}"), v)?;
+        let from_options = |ksp: &Ksp| {
+            ksp.set_from_options()
+                .map_err(|e| crate::error::petsc_option_error(e, "certificate_"))
+        };
+        from_options(&ksp)?;
+        // The tuned GAMG defaults, once GAMG is known to be the PC (as for
+        // the solve: no "unused option" notes under -certificate_pc_type).
+        if ksp.pc_type()? == "gamg" {
+            for (k, v) in GAMG_DEFAULTS {
+                Options::set_default(&format!("-certificate_{k}"), v)?;
+            }
+            from_options(&ksp)?;
         }
-        ksp.set_from_options()
-            .map_err(|e| crate::error::petsc_option_error(e, "certificate_"))?;
         ksp.set_up()
             .map_err(|e| Error::Numerical(format!("GAMG set-up failed: {e}")))?;
         Ok(Preconditioner { ksp, _null_space: ns })
