@@ -52,7 +52,7 @@ pub enum StabilityCheck {
 
 /// Particles from which `auto` takes the certificate (below, a MUMPS
 /// LDL^T factorization is cheaper than LOBPCG: docs/PERFORMANCE.md).
-pub const AUTO_FROM: usize = 20_000;
+pub const AUTO_FROM: usize = 500_000;
 
 static CHOSEN: std::sync::OnceLock<StabilityCheck> = std::sync::OnceLock::new();
 

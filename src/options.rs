@@ -125,7 +125,7 @@ pub const OPTIONS: &[OptionSpec] = &[
     spec("-csv_max_particles", Integer, "10000000", Run, "elastic runs: particles.csv only up to N particles; above, result.h5 + result.xmf instead"),
     spec("-vtk_compression", Integer, "1", Run, "zlib level of the ParaView files, 1 (fastest) to 9 (smallest); 0: uncompressed"),
     spec("-solver_fallback", Flag, "true, false if -ksp_type or -pc_type is given", Run, "retry a failed iterative solve with MUMPS LDL^T (summary.json fallback says why)"),
-    spec("-stability_check", Text, "auto", Run, "elastic runs with k_s < 0: certificate (LOBPCG + GAMG bounds the smallest eigenvalue; definite: CG + GAMG solves, inconclusive: MUMPS), inertia (MUMPS LDL^T's inertia) or auto (inertia below 20000 particles, certificate above)"),
+    spec("-stability_check", Text, "auto", Run, "elastic runs with k_s < 0: certificate (LOBPCG + GAMG bounds the smallest eigenvalue; definite: CG + GAMG solves, inconclusive: MUMPS), inertia (MUMPS LDL^T's inertia) or auto (inertia below 500000 particles, certificate from there: faster from about 1e6, and half the memory or less)"),
     spec("-memory_check", Flag, "true", Run, "refuse a run whose estimated memory exceeds what the node or ulimit -v allows"),
     spec("-gamma_t", Real, "scene's", Fracture, "limit normal deformation of a bond (m), > 0 (the paper's criterion)"),
     spec("-fracture_energy", Real, "scene's", Fracture, "fracture energy G_f (MPa m), > 0: each bond's limit from its length, area and spring, so that a unit of crack costs G_f at any h"),

@@ -118,15 +118,19 @@ fn indefinite_matrices_are_refused_as_the_inertia_refuses_them() {
 
 /// A nearly singular definite case (paper springs, nu = 0.4, 1.0e5
 /// particles, h = 0.28682: smallest eigenvalue near 8e-4 against a mean
-/// diagonal of 2.4e3): `auto` takes the certificate at this size, it
-/// converges and agrees with MUMPS's inertia (0 negative, 0 zero). At h =
+/// diagonal of 2.4e3): the certificate converges and agrees with MUMPS's inertia (0 negative, 0 zero). At h =
 /// 0.287 the lattice has one negative mode: both refuse it.
 #[test]
 fn nearly_singular_cases_agree_with_the_inertia() {
     let d = out_dir("cert_near_singular");
-    run_ok(2, &args(&["-nu", "0.4", "-h", "0.28682"], d.to_str().unwrap()));
+    run_ok(
+        2,
+        &args(
+            &["-nu", "0.4", "-h", "0.28682", "-stability_check", "certificate"],
+            d.to_str().unwrap(),
+        ),
+    );
     let c = &summary(&d)["stability_check"];
-    assert_eq!(c["option"], "auto");
     assert_eq!(c["verdict"], "definite", "{c}");
     let lam = c["lambda_min"].as_f64().unwrap();
     assert!(lam > 0.0 && lam < 1e-2, "{c}");
@@ -186,7 +190,7 @@ fn inconclusive_certificate_falls_back_to_the_inertia() {
     assert!(!out.contains("never used"), "{out}");
 }
 
-/// `auto` takes the inertia below 20000 particles and says why; with
+/// `auto` takes the inertia below 500000 particles and says why; with
 /// k_s >= 0 (the default springs) nothing needs checking; a bad value is
 /// refused before anything runs.
 #[test]
@@ -203,12 +207,6 @@ fn auto_choice_and_bad_value() {
     );
     let c = &summary(&d)["stability_check"];
     assert!(c["method"].as_str().unwrap().starts_with("none: k_s >= 0"), "{c}");
-    // From 20000 particles on, auto takes the certificate (the issue's
-    // fine-h case, 3.4e4 particles, one negative mode).
-    let d = out_dir("cert_auto_fine");
-    let o = run(2, &args(&["-nu", "0.4", "-h", "0.5"], d.to_str().unwrap()));
-    assert_eq!(o.status.code(), Some(3));
-    assert!(stderr(&o).contains("LOBPCG + GAMG found"), "{}", stderr(&o));
     let d = out_dir("cert_bad");
     let o = run(1, &args(&["-stability_check", "maybe"], d.to_str().unwrap()));
     assert_eq!(o.status.code(), Some(2));
