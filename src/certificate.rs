@@ -2,7 +2,7 @@
 //! whose cost grows like an iterative solve's, for springs with k_s < 0
 //! (issue "Negative shear springs at scale").
 //!
-//! LOBPCG (Knyazev 2001) for the smallest eigenvalues of the symmetric
+//! LOBPCG (Knyazev 2001) for the smallest eigenvalue(s) of the symmetric
 //! matrix A, preconditioned by one GAMG V-cycle on A (with the rigid-body
 //! near-null space, the preconditioner of the solve itself). Each
 //! iteration does a Rayleigh-Ritz step on the span of the block X, the
@@ -92,8 +92,12 @@ impl StabilityCheck {
     }
 }
 
-/// Block size, relative residual tolerance and iteration cap.
-pub const BLOCK: usize = 3;
+/// Block size (`-certificate_block`), relative residual tolerance
+/// (`-certificate_rtol`) and iteration cap. One vector: at 1.2e6 particles
+/// it took 13.4 s against 21.3 s for a block of 2 and 31.0 s for 3, with
+/// the same smallest eigenvalue, and it found every negative mode of the
+/// tests (a larger block reports more of them).
+pub const BLOCK: usize = 1;
 /// See [`BLOCK`].
 pub const TOLERANCE: f64 = 1e-2;
 /// See [`BLOCK`].
@@ -243,6 +247,17 @@ fn normalise(v: &PVec, av: &PVec) -> Result<()> {
 /// reduced values (dot products, norms), the same on every rank.
 pub fn certify(a: &Mat, coords: &PVec, diagonal_scale: f64, row_keys: &[u64]) -> Result<Outcome> {
     let t0 = Instant::now();
+    // PETSc options under the certificate's prefix tune it.
+    let block = match crate::petsc::Options::int("-certificate_block")? {
+        None => BLOCK,
+        Some(b) if (1..=8).contains(&b) => b as usize,
+        Some(b) => return Err(Error::Input(format!("-certificate_block {b}: must be 1 to 8"))),
+    };
+    let tolerance = match crate::petsc::Options::real("-certificate_rtol")? {
+        None => TOLERANCE,
+        Some(t) if t > 0.0 && t < 1.0 => t,
+        Some(t) => return Err(Error::Input(format!("-certificate_rtol {t}: must be in (0, 1)"))),
+    };
     // Round-off floor of a quotient of A (its eigenvalues are of the
     // diagonal's order at most a few times): nothing within it is a sign.
     let floor = 1e3 * f64::EPSILON * diagonal_scale;
@@ -253,11 +268,11 @@ pub fn certify(a: &Mat, coords: &PVec, diagonal_scale: f64, row_keys: &[u64]) ->
             lambda_min: theta,
             residual: res,
             lower_bound: theta - res,
-            tolerance: TOLERANCE,
+            tolerance,
             diagonal_scale,
             negative_ritz_values: negative,
             ritz_values: ritz,
-            block: BLOCK,
+            block,
             iterations: its,
             note,
             seconds: t0.elapsed().as_secs_f64(),
@@ -272,7 +287,7 @@ pub fn certify(a: &Mat, coords: &PVec, diagonal_scale: f64, row_keys: &[u64]) ->
         Err(e) => return Err(e),
     };
     let template = coords.duplicate()?;
-    let m = BLOCK;
+    let m = block;
     let mut x: Vec<PVec> = Vec::with_capacity(m);
     for j in 0..m {
         let v = template.duplicate()?;
@@ -385,7 +400,7 @@ pub fn certify(a: &Mat, coords: &PVec, diagonal_scale: f64, row_keys: &[u64]) ->
         // Candidates for a verdict: the smallest Ritz pair converged, or a
         // negative one sharpened for AFTER_NEGATIVE iterations, or the cap.
         // Each is checked on fresh products, not on the recurrences.
-        let converged = res[0] <= TOLERANCE * theta[0].abs();
+        let converged = res[0] <= tolerance * theta[0].abs();
         let sharp_enough = negative_since.is_some_and(|i| it >= i + AFTER_NEGATIVE);
         if converged || sharp_enough || it == MAX_ITERATIONS {
             let checked: Vec<(f64, f64)> = x.iter().map(|v| fresh(a, v)).collect::<Result<_>>()?;
@@ -413,7 +428,7 @@ pub fn certify(a: &Mat, coords: &PVec, diagonal_scale: f64, row_keys: &[u64]) ->
                     mode: Some(v),
                 });
             }
-            if q0 - r0 > floor && r0 <= TOLERANCE * q0 {
+            if q0 - r0 > floor && r0 <= tolerance * q0 {
                 let c = record(Verdict::Definite, q0, r0, ritz, 0, it, None);
                 return Ok(Outcome {
                     certificate: c,
