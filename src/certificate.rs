@@ -17,14 +17,16 @@
 //!   (Courant-Fischer), so a Ritz value below zero shows a negative
 //!   eigenvalue. The number of negative Ritz values is a lower bound on
 //!   the number of negative eigenvalues.
-//! - **Definite** is numerical: the smallest Ritz value theta with a
-//!   residual ||A x - theta x|| <= tol theta (x of unit norm) has an
-//!   eigenvalue within that residual of it (Bauer-Fike for symmetric
-//!   matrices), so theta (1 - tol) > 0 bounds that eigenvalue from below.
-//!   That this eigenvalue is the smallest rests on LOBPCG converging to
-//!   the bottom of the spectrum from a random start, which is what it does
-//!   in practice; the tests hold it against MUMPS's inertia on matrices
-//!   built to be indefinite.
+//! - **Definite** is numerical, not a proof: the smallest Ritz value theta
+//!   with a residual ||A x - theta x|| <= tol theta (x of unit norm) has
+//!   an eigenvalue within that residual of it (for symmetric matrices), so
+//!   theta - residual > 0 bounds *that* eigenvalue from below. That it is
+//!   the smallest rests on LOBPCG converging to the bottom of the spectrum
+//!   from a random start, which is what it does in practice; the tests
+//!   hold it against MUMPS's inertia on matrices built to be indefinite.
+//! - Both are checked on fresh products A x (the iteration's A X and A P
+//!   are recurrences), and nothing within a round-off floor of 1e3 eps
+//!   times the mean diagonal counts as a sign.
 //! - **Inconclusive**: not converged within the iteration cap, or the
 //!   preconditioner failed: the caller falls back to the inertia of a
 //!   MUMPS LDL^T factorization.
@@ -119,7 +121,7 @@ pub enum Verdict {
     Inconclusive,
 }
 
-/// The certificate's record (summary.json `stability_certificate`).
+/// The certificate's record (in summary.json `stability_check`).
 #[derive(Debug, Clone, Serialize)]
 pub struct Certificate {
     /// "lobpcg + gamg".

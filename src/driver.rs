@@ -126,7 +126,7 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
         .or_else(|| settings.restart.clone())
         .unwrap_or_else(|| PathBuf::from("out").join(&scene.name));
     // Will it fit? Refused before anything is built or written.
-    agree(world, check_memory(world, &scene, ranks, settings.memory_check))?;
+    check_memory(world, &scene, ranks, settings.memory_check)?;
     // Check the output directory before any work is done.
     let staged = Staged::open(world, &out_dir, settings.restart.is_some())?;
     // The reference field is only used by rank 0 (it writes summary.json):
@@ -235,16 +235,16 @@ fn plot_load_curves(spec: &str, out: Option<&std::path::Path>) -> Result<()> {
     Ok(())
 }
 
-/// The memory the scene's run needs on this rank (estimated from its area
-/// and h) against what this node and process allow (`-memory_check false`
-/// skips it). Generated lattices only: a mesh file's size bounds its own.
+/// The memory the scene's run needs on this rank against what this node
+/// and process allow (`-memory_check false` skips it;
+/// [`crate::prepare::check_memory`]). Generated lattices only: a mesh
+/// file's size bounds its own.
 fn check_memory(
     world: &mpi::topology::SimpleCommunicator,
     scene: &Scene,
     ranks: usize,
     enabled: bool,
 ) -> Result<()> {
-    let on_node = world.split_shared(world.rank()).size() as usize;
     if !enabled || scene.fem.is_some() {
         return Ok(());
     }
@@ -257,17 +257,11 @@ fn check_memory(
     // at. An inconclusive certificate checks the direct solver's need again
     // before it falls back to it.
     let fracture = scene.effects.contains(&Effect::Fracture);
-    let estimate =
-        |direct| crate::resources::need(d.area(), scene.h, scene.structure, ranks, direct, fracture);
-    let certified =
-        !fracture && crate::certificate::StabilityCheck::get().certifies(estimate(false).particles as usize);
+    let particles =
+        crate::resources::need(d.area(), scene.h, scene.structure, ranks, false, fracture).particles;
+    let certified = !fracture && crate::certificate::StabilityCheck::get().certifies(particles as usize);
     let direct = crate::calibrate::affine_split(scene).1 < 0.0 && !certified;
-    let need = estimate(direct);
-    match crate::resources::available(on_node) {
-        Some(avail) => crate::resources::check(&need, &avail, scene.h, ranks)
-            .map_err(|m| Error::Input(format!("{}: {m}", scene.source.display()))),
-        None => Ok(()),
-    }
+    crate::prepare::check_memory(world, scene, ranks, direct)
 }
 
 /// Reports options that nothing used (rank 0), as -options_left does.

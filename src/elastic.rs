@@ -211,7 +211,13 @@ fn stability_check(
             json("cg + gamg")
         }
         Verdict::Inconclusive => {
-            if let Err(m) = direct_fits(world, setup) {
+            // The start-up check counted CG for this run; MUMPS may not fit.
+            let fits = if crate::petsc::Options::bool("-memory_check")?.unwrap_or(true) {
+                crate::prepare::check_memory(world, &setup.scene, setup.ranks, true)
+            } else {
+                Ok(())
+            };
+            if let Err(m) = fits {
                 return Err(crate::error::Error::Numerical(format!(
                     "k_s < 0: the LOBPCG + GAMG certificate was inconclusive ({}), and the MUMPS LDL^T whose inertia would decide does not fit: {m}; use the default springs (-springs local with -bulk: k_s >= 0, no check needed), fewer particles or more nodes; no result was written",
                     c.note.as_deref().unwrap_or("?")
@@ -253,32 +259,6 @@ fn stability_check(
     };
     setup.times.end(t);
     Ok(record)
-}
-
-/// Whether a MUMPS LDL^T of this generated lattice fits the node's memory
-/// (the estimate of the start-up memory check, with the direct solver);
-/// mesh lattices and nodes whose memory is unknown pass. Every rank
-/// decides alike (the estimate and the node's limit are the same on all;
-/// the outcome is agreed).
-fn direct_fits(world: &mpi::topology::SimpleCommunicator, setup: &Setup) -> std::result::Result<(), String> {
-    let scene = &setup.scene;
-    let crate::scene::Geometry::Generated(d) = &scene.geometry else {
-        return Ok(());
-    };
-    let need = crate::resources::need(d.area(), scene.h, scene.structure, setup.ranks, true, false);
-    let on_node = world.split_shared(world.rank()).size() as usize;
-    let mine = match crate::resources::available(on_node) {
-        Some(avail) => crate::resources::check(&need, &avail, scene.h, setup.ranks),
-        None => Ok(()),
-    };
-    let bad = i32::from(mine.is_err());
-    let mut any = 0;
-    world.all_reduce_into(&bad, &mut any, mpi::collective::SystemOperation::max());
-    match mine {
-        Err(m) => Err(m),
-        Ok(()) if any > 0 => Err("not on every rank".into()),
-        Ok(()) => Ok(()),
-    }
 }
 
 /// Rank 0's end of an elastic run: summary.json (with the errors against

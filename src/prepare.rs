@@ -92,3 +92,31 @@ pub(crate) fn setup(
     };
     Ok(setup)
 }
+
+/// The memory a generated lattice's run needs on this rank (estimated from
+/// its area and h, with the direct solver or CG + GAMG) against what this
+/// node and process allow: an input error naming the scene file if it does
+/// not fit, agreed over the ranks. Mesh lattices pass (a mesh file's size
+/// bounds its own), and so does a node whose memory is unknown.
+/// Collective.
+pub fn check_memory(
+    world: &mpi::topology::SimpleCommunicator,
+    scene: &Scene,
+    ranks: usize,
+    direct: bool,
+) -> Result<()> {
+    let on_node = world.split_shared(world.rank()).size() as usize;
+    let fits = match &scene.geometry {
+        crate::scene::Geometry::Generated(d) => {
+            let fracture = scene.effects.contains(&crate::scene::Effect::Fracture);
+            let need = crate::resources::need(d.area(), scene.h, scene.structure, ranks, direct, fracture);
+            match crate::resources::available(on_node) {
+                Some(avail) => crate::resources::check(&need, &avail, scene.h, ranks)
+                    .map_err(|m| Error::Input(format!("{}: {m}", scene.source.display()))),
+                None => Ok(()),
+            }
+        }
+        _ => Ok(()),
+    };
+    crate::comm::agree(world, fits)
+}
