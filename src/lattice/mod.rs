@@ -6,6 +6,7 @@
 pub mod generate;
 pub mod geometry;
 pub mod gmsh;
+pub mod local;
 pub mod rng;
 pub mod split;
 #[cfg(test)]
@@ -78,6 +79,70 @@ pub struct LatticeStats {
     pub n_triangles: usize,
     /// Mean distance from a particle to its nearest bonded neighbour.
     pub h_mean_nn: f64,
+}
+
+/// [`LatticeStats`]' counts and sums over one rank's items, to be added
+/// over the ranks ([`Lattice::owned_stats`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct OwnedStats {
+    /// Bonds.
+    pub n_bonds: u64,
+    /// Type-II bonds.
+    pub n_type2: u64,
+    /// Type-II bonds whose MLS stencil fell back to a triangle.
+    pub n_mls_fallback: u64,
+    /// Triangles.
+    pub n_triangles: u64,
+    /// Sliver triangles.
+    pub n_sliver_triangles: u64,
+    /// The smallest triangle angle, degrees.
+    pub min_angle_deg: f64,
+    /// Sum over the particles of the distance to the nearest bonded neighbour.
+    pub nn_sum: f64,
+    /// Particles.
+    pub n_points: u64,
+}
+
+impl OwnedStats {
+    /// The figures of two sets of items together.
+    pub fn add(self, o: OwnedStats) -> OwnedStats {
+        OwnedStats {
+            n_bonds: self.n_bonds + o.n_bonds,
+            n_type2: self.n_type2 + o.n_type2,
+            n_mls_fallback: self.n_mls_fallback + o.n_mls_fallback,
+            n_triangles: self.n_triangles + o.n_triangles,
+            n_sliver_triangles: self.n_sliver_triangles + o.n_sliver_triangles,
+            min_angle_deg: self.min_angle_deg.min(o.min_angle_deg),
+            nn_sum: self.nn_sum + o.nn_sum,
+            n_points: self.n_points + o.n_points,
+        }
+    }
+
+    /// As [`LatticeStats`].
+    pub fn finish(self) -> LatticeStats {
+        LatticeStats {
+            n_bonds: self.n_bonds as usize,
+            n_type1: (self.n_bonds - self.n_type2) as usize,
+            n_type2: self.n_type2 as usize,
+            n_mls_fallback: self.n_mls_fallback as usize,
+            min_angle_deg: self.min_angle_deg,
+            n_sliver_triangles: self.n_sliver_triangles as usize,
+            n_triangles: self.n_triangles as usize,
+            h_mean_nn: self.nn_sum / self.n_points.max(1) as f64,
+        }
+    }
+}
+
+/// The smallest angle of a triangle, degrees.
+fn min_angle_deg(p: [[f64; 2]; 3]) -> f64 {
+    let mut tmin = 180.0f64;
+    for i in 0..3 {
+        let (a, b, c) = (p[i], p[(i + 1) % 3], p[(i + 2) % 3]);
+        let (u, v) = ([b[0] - a[0], b[1] - a[1]], [c[0] - a[0], c[1] - a[1]]);
+        let cos = (u[0] * v[0] + u[1] * v[1]) / (u[0].hypot(u[1]) * v[0].hypot(v[1]));
+        tmin = tmin.min(cos.clamp(-1.0, 1.0).acos().to_degrees());
+    }
+    tmin
 }
 
 /// The particles whose displacements a bond's strain depends on.
@@ -255,6 +320,170 @@ impl Lattice {
         ))
     }
 
+    /// This rank's part of the lattice of generated particles, for the
+    /// distributed layout ([`local`]): the whole set's particles and
+    /// boundary parts, but only the triangles with a vertex that is an own
+    /// particle (`own`) or a neighbour of one, the bonds whose ends or
+    /// opposite vertices include an own particle (sorted by `(i, j)`,
+    /// numbered as the whole lattice numbers them), their stencils, and the
+    /// whole lattice's area (summed over `team`). The triangles come from a
+    /// triangulation of the own particles with a band around them; where a
+    /// check fails on any member, from the whole set (the flag is then
+    /// false). Collective over `team`.
+    pub fn from_particles_local(
+        domain: &Domain,
+        g: generate::Particles,
+        h: f64,
+        own: &dyn Fn(u32) -> bool,
+        team: &dyn generate::Team,
+    ) -> Result<(Lattice, bool), LatticeError> {
+        let edges: Vec<[usize; 2]> = g
+            .segments
+            .iter()
+            .map(|&(a, b, _)| [a as usize, b as usize])
+            .collect();
+        let inside = |c: [f64; 2]| domain.contains(c);
+        let mut found = None;
+        for reach in [local::LOCAL_REACH, 2 * local::LOCAL_REACH] {
+            let mine = local::local_triangles(&g.points, g.n_boundary, &edges, &inside, h, own, reach);
+            if team.all(mine.is_some()) {
+                found = mine;
+                break;
+            }
+        }
+        let split = found.is_some();
+        let triangles = match found {
+            Some(t) => t,
+            None => {
+                // The whole set, then this rank's part of it.
+                let all = triangulate(&g.points, edges, inside)?;
+                let mut in_v = vec![false; g.points.len()];
+                for t in all.iter().filter(|t| t.iter().any(|&p| own(p))) {
+                    for &p in t {
+                        in_v[p as usize] = true;
+                    }
+                }
+                all.into_iter()
+                    .filter(|t| t.iter().any(|&p| in_v[p as usize]))
+                    .collect()
+            }
+        };
+        let points = g.points;
+        let mut area = [0.0];
+        let mut used = std::collections::HashSet::new();
+        for (t, tri) in triangles.iter().enumerate() {
+            let [a, b, c] = tri.map(|k| points[k as usize]);
+            let twice = (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]);
+            if twice <= 0.0 || cst_gradients(&[a, b, c]).is_none() {
+                return Err(LatticeError::Degenerate(t as u32, tri[0], tri[1], tri[2]));
+            }
+            if own(tri[0]) {
+                area[0] += 0.5 * twice;
+            }
+            for &p in tri {
+                if own(p) {
+                    used.insert(p);
+                }
+            }
+        }
+        let isolated: Vec<u32> = (0..points.len() as u32)
+            .filter(|&p| own(p) && !used.contains(&p))
+            .collect();
+        drop(used);
+        team.sum(&mut area);
+        if !team.all(isolated.is_empty()) {
+            return Err(if isolated.is_empty() {
+                LatticeError::Empty("a particle of another rank is in no triangle".into())
+            } else {
+                LatticeError::Isolated(isolated)
+            });
+        }
+        let (bonds, stencils) = local::row_bonds(&points, &triangles, own)?;
+        let len = |b: &Bond| {
+            let (p, q) = (points[b.i as usize], points[b.j as usize]);
+            let (dx, dy) = (p[0] - q[0], p[1] - q[1]);
+            (dx * dx + dy * dy).sqrt()
+        };
+        let mean = bonds.iter().map(len).sum::<f64>() / bonds.len().max(1) as f64;
+        let near = bonds.iter().find(|b| len(b) < 1e-6 * mean);
+        if !team.all(near.is_none()) {
+            return Err(match near {
+                Some(b) => {
+                    let p = points[b.i as usize];
+                    LatticeError::NearCoincident(b.i, b.j, len(b), p[0], p[1])
+                }
+                None => LatticeError::Empty("near-coincident particles on another rank".into()),
+            });
+        }
+        let mut parts: BTreeMap<String, BoundaryPart> = BTreeMap::new();
+        for name in &g.part_names {
+            parts.insert(name.clone(), BoundaryPart::default());
+        }
+        for &(a, b, k) in &g.segments {
+            let p = parts.get_mut(&g.part_names[k]).expect("part registered");
+            p.segments.push([a, b]);
+            p.nodes.push(a);
+            p.nodes.push(b);
+        }
+        for p in parts.values_mut() {
+            p.nodes.sort_unstable();
+            p.nodes.dedup();
+        }
+        Ok((
+            Lattice {
+                points,
+                triangles,
+                bonds,
+                stencils,
+                parts,
+                area: area[0],
+            },
+            split,
+        ))
+    }
+
+    /// The counts and quality figures over the items `own` holds (the
+    /// particles it holds, the triangles whose smallest id it holds, the
+    /// bonds whose first end it holds); [`OwnedStats::add`] over ranks and
+    /// [`OwnedStats::finish`] give [`Lattice::stats`].
+    pub fn owned_stats(&self, own: &dyn Fn(u32) -> bool) -> OwnedStats {
+        let mut s = OwnedStats {
+            min_angle_deg: 180.0,
+            ..Default::default()
+        };
+        for (b, st) in self.bonds.iter().zip(&self.stencils).filter(|(b, _)| own(b.i)) {
+            s.n_bonds += 1;
+            if b.is_type2() {
+                s.n_type2 += 1;
+            }
+            if st.kind == StencilKind::MlsFallback {
+                s.n_mls_fallback += 1;
+            }
+        }
+        for t in self.triangles.iter().filter(|t| own(t[0])) {
+            let tmin = min_angle_deg(t.map(|k| self.points[k as usize]));
+            s.min_angle_deg = s.min_angle_deg.min(tmin);
+            s.n_triangles += 1;
+            if tmin < SLIVER_ANGLE_DEG {
+                s.n_sliver_triangles += 1;
+            }
+        }
+        let mut nn = std::collections::HashMap::<u32, f64>::new();
+        for b in &self.bonds {
+            let (p, q) = (self.points[b.i as usize], self.points[b.j as usize]);
+            let l = (p[0] - q[0]).hypot(p[1] - q[1]);
+            for e in [b.i, b.j] {
+                if own(e) {
+                    let m = nn.entry(e).or_insert(f64::INFINITY);
+                    *m = m.min(l);
+                }
+            }
+        }
+        s.n_points = (0..self.points.len() as u32).filter(|&p| own(p)).count() as u64;
+        s.nn_sum = nn.values().sum::<f64>() + (s.n_points - nn.len() as u64) as f64 * f64::INFINITY;
+        s
+    }
+
     /// Builds bonds and stencils from given particles and triangles
     /// (generated, or read from a mesh file).
     pub fn from_triangles(
@@ -415,15 +644,26 @@ impl Lattice {
         })
     }
 
-    /// A fingerprint of the lattice: the XOR over particles, triangles and
-    /// bonds (with their stencils) of a hash of each item's kind, index and
-    /// content (coordinates by their bits). It does not depend on the order
-    /// in which the items are hashed, but an item moved to another index
-    /// changes it. Equal lattices give equal fingerprints on any number of
-    /// ranks; summary.json records it. Word by word (FNV-1a's multiply on
-    /// 64-bit words, then a final mix): the loading stage, which times it,
-    /// took 0.044 s at 1e6 particles against 0.042 s without it.
+    /// A fingerprint of the lattice: the XOR over particles (with their
+    /// ids), triangles and bonds (with their stencils) of a hash of each
+    /// item's kind and content (coordinates by their bits). Triangles and
+    /// bonds are hashed by content alone: their canonical order follows
+    /// from it, and a rank that holds only its part of them can hash its
+    /// own and XOR the ranks' (see [`Lattice::fingerprint_owned`]). Equal
+    /// lattices give equal fingerprints on any number of ranks and in
+    /// either layout; summary.json records it. Word by word (FNV-1a's
+    /// multiply on 64-bit words, then a final mix): the loading stage,
+    /// which times it, took 0.044 s at 1e6 particles against 0.042 s
+    /// without it.
     pub fn fingerprint(&self) -> u64 {
+        self.fingerprint_owned(&|_| true)
+    }
+
+    /// The XOR of [`Lattice::fingerprint`]'s item hashes over the items a
+    /// rank owns: the particles `own` holds, the triangles whose smallest
+    /// id it holds, the bonds whose first end it holds. The ranks' values
+    /// XORed give the whole lattice's fingerprint.
+    pub fn fingerprint_owned(&self, own: &dyn Fn(u32) -> bool) -> u64 {
         fn fnv(words: &[u64]) -> u64 {
             let mut h = 0xcbf2_9ce4_8422_2325u64;
             for &w in words {
@@ -438,16 +678,17 @@ impl Lattice {
         }
         let mut x = 0u64;
         for (k, p) in self.points.iter().enumerate() {
-            x ^= fnv(&[1, k as u64, p[0].to_bits(), p[1].to_bits()]);
+            if own(k as u32) {
+                x ^= fnv(&[1, k as u64, p[0].to_bits(), p[1].to_bits()]);
+            }
         }
-        for (k, t) in self.triangles.iter().enumerate() {
-            x ^= fnv(&[2, k as u64, t[0].into(), t[1].into(), t[2].into()]);
+        for t in self.triangles.iter().filter(|t| own(t[0])) {
+            x ^= fnv(&[2, t[0].into(), t[1].into(), t[2].into()]);
         }
-        for (k, (b, s)) in self.bonds.iter().zip(&self.stencils).enumerate() {
+        for (b, s) in self.bonds.iter().zip(&self.stencils).filter(|(b, _)| own(b.i)) {
             let n = s.nodes.map(u64::from);
             x ^= fnv(&[
                 3,
-                k as u64,
                 b.i.into(),
                 b.j.into(),
                 b.opposite[0].into(),
@@ -543,14 +784,7 @@ impl Lattice {
         let mut worst = 180.0f64;
         let mut slivers = 0;
         for t in &self.triangles {
-            let p = t.map(|k| self.points[k as usize]);
-            let mut tmin = 180.0f64;
-            for i in 0..3 {
-                let (a, b, c) = (p[i], p[(i + 1) % 3], p[(i + 2) % 3]);
-                let (u, v) = ([b[0] - a[0], b[1] - a[1]], [c[0] - a[0], c[1] - a[1]]);
-                let cos = (u[0] * v[0] + u[1] * v[1]) / (u[0].hypot(u[1]) * v[0].hypot(v[1]));
-                tmin = tmin.min(cos.clamp(-1.0, 1.0).acos().to_degrees());
-            }
+            let tmin = min_angle_deg(t.map(|k| self.points[k as usize]));
             worst = worst.min(tmin);
             if tmin < SLIVER_ANGLE_DEG {
                 slivers += 1;
@@ -1020,14 +1254,18 @@ mod tests {
         assert_ne!(a.points, c.points);
         assert_eq!(a.fingerprint(), b.fingerprint());
         assert_ne!(a.fingerprint(), c.fingerprint());
-        // One particle moved by one unit in the last place, or two
-        // triangles swapped in the list, changes it.
+        // One particle moved by one unit in the last place, or one
+        // stencil's opposite vertices swapped, changes it.
         let mut d = a.clone();
         d.points[100][0] = f64::from_bits(d.points[100][0].to_bits() + 1);
         assert_ne!(a.fingerprint(), d.fingerprint());
         let mut e = a.clone();
-        e.triangles.swap(3, 4);
+        let b = (0..e.bonds.len()).find(|&b| e.stencils[b].kind == StencilKind::Mls).unwrap();
+        e.stencils[b].nodes.swap(2, 3);
         assert_ne!(a.fingerprint(), e.fingerprint());
+        // The owned parts of a split XOR to the whole.
+        let (lo, hi) = (a.fingerprint_owned(&|p| p % 3 == 0), a.fingerprint_owned(&|p| p % 3 != 0));
+        assert_eq!(lo ^ hi, a.fingerprint());
     }
 
     /// Generated triangles are canonical: smallest id first,

@@ -1,0 +1,428 @@
+//! A rank's own part of the lattice without the whole triangulation
+//! (docs/DISTRIBUTED_PLAN.md, stage 3): the triangles around the rank's
+//! particles, found by triangulating them with a band of their
+//! neighbours, and the bonds whose stencils reach its particles. The
+//! particles stay whole on every rank (stage 4 removes them); nothing
+//! else global is built.
+//!
+//! Which triangles. Let O be the rank's own particles, T1 the triangles
+//! with a vertex in O and V the vertices of T1 (O and its neighbours). The
+//! rank keeps T = every triangle with a vertex in V. Its bonds are the
+//! edges of T1: every bond whose stencil (its ends and the vertices
+//! opposite it) can hold an own particle. Both triangles of such a bond
+//! are in T, because each such bond has an end in V.
+//!
+//! Why they are the whole set's triangles. The local set L is every
+//! boundary particle plus every interior particle in the cells (of side
+//! `2 h`) within `reach` cells of a cell holding an own particle; those
+//! cells are complete: every particle of the whole set S in them is in L.
+//! A triangle of CDT(L, E) whose circumdisk lies in complete cells is a
+//! triangle of CDT(S, E), by the lemma of [`super::split`] (the disk holds
+//! the same particles of S as of L, and the constraints E are the same).
+//! Every in-plate triangle around each vertex of V is checked so; those
+//! triangles tile the plate around the vertex, so its local star is its
+//! star in the whole set, and T is exactly the whole set's triangles with
+//! a vertex in V. Exact cocircular ties are refused as in
+//! [`super::split`]: a tie or a failed check returns `None`, and the
+//! caller widens the band or falls back to the whole set.
+
+use super::{canonical, Bond, LatticeError, Stencil, NONE};
+use spade::{ConstrainedDelaunayTriangulation, Point2, Triangulation};
+
+/// The band around a rank's cells, in cells of `2 h`: T's circles lie
+/// within about three bonds (each at most 2.4 h) of an own particle.
+pub const LOCAL_REACH: usize = 5;
+
+/// Circumcentre and radius of triangle `a b c` (`None` if degenerate).
+fn circumcircle(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> Option<(f64, f64, f64)> {
+    let (bx, by, cx, cy) = (b[0] - a[0], b[1] - a[1], c[0] - a[0], c[1] - a[1]);
+    let d = 2.0 * (bx * cy - by * cx);
+    if d == 0.0 {
+        return None;
+    }
+    let (b2, c2) = (bx * bx + by * by, cx * cx + cy * cy);
+    let ux = (cy * b2 - by * c2) / d;
+    let uy = (bx * c2 - cx * b2) / d;
+    Some((a[0] + ux, a[1] + uy, ux.hypot(uy)))
+}
+
+/// Cells of side `side` over the points' bounding box, each marked
+/// complete or not.
+struct Cells {
+    x0: f64,
+    y0: f64,
+    side: f64,
+    nx: usize,
+    ny: usize,
+    complete: Vec<bool>,
+}
+
+impl Cells {
+    fn cell(&self, p: [f64; 2]) -> (usize, usize) {
+        let i = ((p[0] - self.x0) / self.side).floor().clamp(0.0, (self.nx - 1) as f64) as usize;
+        let j = ((p[1] - self.y0) / self.side).floor().clamp(0.0, (self.ny - 1) as f64) as usize;
+        (i, j)
+    }
+
+    /// Whether every cell meeting the box `[x0, x1] x [y0, y1]` is complete
+    /// (outside the grid there are no particles: complete).
+    fn box_complete(&self, x0: f64, y0: f64, x1: f64, y1: f64) -> bool {
+        let lo = |v: f64, o: f64| ((v - o) / self.side).floor();
+        let (i0, i1) = (lo(x0, self.x0).max(0.0), lo(x1, self.x0).min((self.nx - 1) as f64));
+        let (j0, j1) = (lo(y0, self.y0).max(0.0), lo(y1, self.y0).min((self.ny - 1) as f64));
+        if i0 > i1 || j0 > j1 {
+            return true;
+        }
+        for j in j0 as usize..=j1 as usize {
+            for i in i0 as usize..=i1 as usize {
+                if !self.complete[j * self.nx + i] {
+                    return false;
+                }
+            }
+        }
+        true
+    }
+}
+
+/// The cells within `reach` (Chebyshev, in cells) of a cell holding an own
+/// interior particle.
+fn complete_cells(points: &[[f64; 2]], own: &dyn Fn(u32) -> bool, side: f64, reach: usize) -> Cells {
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for p in points {
+        for c in 0..2 {
+            lo[c] = lo[c].min(p[c]);
+            hi[c] = hi[c].max(p[c]);
+        }
+    }
+    let nx = (((hi[0] - lo[0]) / side).floor() as usize + 1).max(1);
+    let ny = (((hi[1] - lo[1]) / side).floor() as usize + 1).max(1);
+    let mut cells = Cells {
+        x0: lo[0],
+        y0: lo[1],
+        side,
+        nx,
+        ny,
+        complete: vec![false; nx * ny],
+    };
+    let mut mark = vec![false; nx * ny];
+    for (k, p) in points.iter().enumerate() {
+        if own(k as u32) {
+            let (i, j) = cells.cell(*p);
+            mark[j * nx + i] = true;
+        }
+    }
+    // Dilation by `reach`, rows then columns: a cell is within reach along
+    // x of a marked cell if the nearest marked cell in its row is.
+    let dilate_line = |get: &dyn Fn(usize) -> bool, set: &mut dyn FnMut(usize), n: usize| {
+        let mut last: Option<usize> = None;
+        let mut near = vec![false; n];
+        for k in 0..n {
+            if get(k) {
+                last = Some(k);
+            }
+            if last.is_some_and(|l| k - l <= reach) {
+                near[k] = true;
+            }
+        }
+        let mut next: Option<usize> = None;
+        for k in (0..n).rev() {
+            if get(k) {
+                next = Some(k);
+            }
+            if near[k] || next.is_some_and(|l| l - k <= reach) {
+                set(k);
+            }
+        }
+    };
+    let mut rows = vec![false; nx * ny];
+    for j in 0..ny {
+        dilate_line(&|i| mark[j * nx + i], &mut |i| rows[j * nx + i] = true, nx);
+    }
+    for i in 0..nx {
+        let complete = &mut cells.complete;
+        dilate_line(&|j| rows[j * nx + i], &mut |j| complete[j * nx + i] = true, ny);
+    }
+    cells
+}
+
+/// The triangles T of the whole set's constrained Delaunay triangulation
+/// (of `points` with constraints `edges` between boundary particles, the
+/// first `nb`; in-plate by `inside` of the centroid) that have a vertex
+/// which is an own particle or a neighbour of one, as canonical triples in
+/// canonical order; `None` if a check failed (widen `reach` or use the
+/// whole set).
+pub fn local_triangles(
+    points: &[[f64; 2]],
+    nb: usize,
+    edges: &[[usize; 2]],
+    inside: &dyn Fn([f64; 2]) -> bool,
+    h: f64,
+    own: &dyn Fn(u32) -> bool,
+    reach: usize,
+) -> Option<Vec<[u32; 3]>> {
+    if edges.iter().any(|e| e[0] >= nb || e[1] >= nb) {
+        return None;
+    }
+    let cells = complete_cells(points, own, 2.0 * h, reach);
+    let gid: Vec<u32> = (0..nb as u32)
+        .chain((nb as u32..points.len() as u32).filter(|&k| {
+            let (i, j) = cells.cell(points[k as usize]);
+            cells.complete[j * cells.nx + i]
+        }))
+        .collect();
+    let verts: Vec<Point2<f64>> = gid
+        .iter()
+        .map(|&k| Point2::new(points[k as usize][0], points[k as usize][1]))
+        .collect();
+    let cdt = ConstrainedDelaunayTriangulation::<Point2<f64>>::bulk_load_cdt(verts, edges.to_vec()).ok()?;
+    if cdt.num_vertices() != gid.len() {
+        return None;
+    }
+    // V: own particles and the vertices of in-plate faces around them.
+    let in_plate = |v: [u32; 3]| {
+        let c = v.map(|k| points[k as usize]);
+        inside([(c[0][0] + c[1][0] + c[2][0]) / 3.0, (c[0][1] + c[1][1] + c[2][1]) / 3.0])
+    };
+    let mut in_v = vec![false; gid.len()];
+    for f in cdt.inner_faces() {
+        let u = f.vertices().map(|x| x.fix().index());
+        if u.iter().any(|&x| own(gid[x])) && in_plate(u.map(|x| gid[x])) {
+            for x in u {
+                in_v[x] = true;
+            }
+        }
+    }
+    let coord = |p: Point2<f64>| robust::Coord { x: p.x, y: p.y };
+    let mut kept = Vec::new();
+    for f in cdt.inner_faces() {
+        let u = f.vertices().map(|x| x.fix().index());
+        if !u.iter().any(|&x| in_v[x]) {
+            continue;
+        }
+        let v = u.map(|x| gid[x]);
+        if !in_plate(v) {
+            continue;
+        }
+        let c = v.map(|k| points[k as usize]);
+        let (cx, cy, r) = circumcircle(c[0], c[1], c[2])?;
+        let tol = 1e-9 * h + 1e-12 * (cx.abs() + cy.abs() + r);
+        if !cells.box_complete(cx - r - tol, cy - r - tol, cx + r + tol, cy + r + tol) {
+            return None;
+        }
+        let pos = f.positions();
+        for e in f.adjacent_edges() {
+            if e.is_constraint_edge() {
+                continue;
+            }
+            let q = e.rev().opposite_vertex()?;
+            if robust::incircle(coord(pos[0]), coord(pos[1]), coord(pos[2]), coord(q.position())) == 0.0 {
+                return None;
+            }
+        }
+        kept.push(canonical(v));
+    }
+    kept.sort_unstable();
+    Some(kept)
+}
+
+/// The bonds of the canonical, sorted triangles `tris` (T of
+/// [`local_triangles`]) whose ends or opposite vertices include an own
+/// particle, as [`super::Lattice::from_triangles`] numbers them (sorted by
+/// `(i, j)`, `opposite[0]` in the earlier triangle), their triangles
+/// indexing `tris`; with their stencils.
+pub fn row_bonds(
+    points: &[[f64; 2]],
+    tris: &[[u32; 3]],
+    own: &dyn Fn(u32) -> bool,
+) -> Result<(Vec<Bond>, Vec<Stencil>), LatticeError> {
+    let mut edges: Vec<(u32, u32, u32, u32)> = Vec::with_capacity(3 * tris.len());
+    for (t, tri) in tris.iter().enumerate() {
+        for k in 0..3 {
+            let (a, b, o) = (tri[k], tri[(k + 1) % 3], tri[(k + 2) % 3]);
+            edges.push((a.min(b), a.max(b), 2 * t as u32 + u32::from(a < b), o));
+        }
+    }
+    edges.sort_unstable();
+    let mut bonds = Vec::new();
+    let mut k = 0;
+    while k < edges.len() {
+        let (i, j, t0, o0) = edges[k];
+        let run = edges[k..].iter().take_while(|e| e.0 == i && e.1 == j).count();
+        if run > 2 {
+            let ts: Vec<u32> = edges[k..k + run].iter().map(|e| e.2 >> 1).collect();
+            return Err(LatticeError::NonManifold(i, j, run, ts));
+        }
+        let bond = if run == 2 {
+            let (_, _, t1, o1) = edges[k + 1];
+            Bond {
+                i,
+                j,
+                opposite: [o0, o1],
+                triangles: [t0 >> 1, t1 >> 1],
+            }
+        } else {
+            Bond {
+                i,
+                j,
+                opposite: [o0, NONE],
+                triangles: [t0 >> 1, NONE],
+            }
+        };
+        let touches = own(i) || own(j) || bond.opposite.iter().any(|&o| o != NONE && own(o));
+        if touches {
+            bonds.push(bond);
+        }
+        k += run;
+    }
+    let stencils = bonds.iter().map(|b| super::stencil_of(points, b)).collect();
+    Ok((bonds, stencils))
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::assembly::local_rows;
+    use crate::physics::Model;
+    use crate::lattice::generate::{self, Structure, PERTURBATION};
+    use crate::lattice::test_support::{notched, plate_with_hole, Threads};
+    use crate::lattice::{Lattice, NONE};
+    use crate::partition::{hilbert_parts, DofMap};
+    use crate::physics::Springs;
+
+    /// Springs that differ from bond to bond, by the bond's ends (the same
+    /// in any list that holds the bond).
+    fn springs_of(l: &Lattice) -> Vec<Springs> {
+        l.bonds
+            .iter()
+            .map(|b| Springs {
+                k_n: 1.0 + f64::from((7 * b.i + 3 * b.j) % 11),
+                k_s: 0.1 * f64::from((b.i + 5 * b.j) % 7),
+            })
+            .collect()
+    }
+
+    /// Each member of a team of 2-4, owning its Hilbert part, builds its
+    /// part of the lattice; against the whole lattice built alone:
+    /// - its triangles are exactly the whole set's triangles with a vertex
+    ///   that is its own or a neighbour of one, in canonical order, and the
+    ///   members' own triangles (smallest id own) together are the whole
+    ///   list;
+    /// - its bonds are exactly the whole set's bonds that touch an own
+    ///   particle (ends or opposite vertices), with the same ends, opposite
+    ///   vertices (so the same order), stencils and triangles;
+    /// - its rows of the stiffness matrix (springs varying per bond, a bulk
+    ///   term per triangle) equal, bit for bit, the rows computed from the
+    ///   whole lattice under the same dof map;
+    /// - the area and the fingerprint (its owned items' XORed over the
+    ///   members) equal the whole lattice's, and the work was split.
+    ///
+    /// For structures a-d on a beam, a plate with a hole and the notched
+    /// plate.
+    #[test]
+    fn local_parts_equal_the_whole_lattice() {
+        let cases = [
+            (crate::lattice::tests::beam(), 4.0),
+            (plate_with_hole(), 1.0),
+            (notched(), 0.02),
+        ];
+        for (d, h) in &cases {
+            for s in [Structure::A, Structure::B, Structure::C, Structure::D] {
+                let whole = Lattice::generate(d, *h, s, 3).unwrap();
+                let sp_whole = springs_of(&whole);
+                let bulk_whole = crate::calibrate::bulk_terms(&whole, 0.7, 1.0);
+                for size in [2, 3, 4] {
+                    let parts = hilbert_parts(&whole.points, size).unwrap();
+                    let map = DofMap::from_parts(&parts, size);
+                    let handles: Vec<_> = Threads::team(size)
+                        .into_iter()
+                        .map(|t| {
+                            let (d, h, map) = (d.clone(), *h, map.clone());
+                            std::thread::spawn(move || {
+                                use crate::lattice::generate::Team;
+                                let r = t.rank();
+                                let own = map.owned(r);
+                                let g = generate::generate_with(&d, h, s, 3, PERTURBATION);
+                                let mine = |p: u32| own.contains(&map.new_of_old[p as usize]);
+                                let (l, split) = Lattice::from_particles_local(&d, g, h, &mine, &t).unwrap();
+                                let fp = l.fingerprint_owned(&mine);
+                                (l, split, fp)
+                            })
+                        })
+                        .collect();
+                    let mut owned_tris = Vec::new();
+                    let mut fp = 0u64;
+                    for (r, hd) in handles.into_iter().enumerate() {
+                        let (l, split, f) = hd.join().unwrap();
+                        let at = format!("{s:?}, h {h}, member {r} of {size}");
+                        let own = map.owned(r);
+                        let mine = |p: u32| own.contains(&map.new_of_old[p as usize]);
+                        assert!(split, "{at}: not split");
+                        fp ^= f;
+                        // Triangles.
+                        let mut in_v = vec![false; whole.points.len()];
+                        for t in whole.triangles.iter().filter(|t| t.iter().any(|&p| mine(p))) {
+                            for &p in t {
+                                in_v[p as usize] = true;
+                            }
+                        }
+                        let expect: Vec<[u32; 3]> = whole
+                            .triangles
+                            .iter()
+                            .filter(|t| t.iter().any(|&p| in_v[p as usize]))
+                            .copied()
+                            .collect();
+                        assert_eq!(l.triangles, expect, "{at}");
+                        owned_tris.extend(l.triangles.iter().filter(|t| mine(t[0])).copied());
+                        // Bonds.
+                        let touches = |b: &crate::lattice::Bond| {
+                            mine(b.i) || mine(b.j) || b.opposite.iter().any(|&o| o != NONE && mine(o))
+                        };
+                        let keep: Vec<usize> = (0..whole.bonds.len()).filter(|&b| touches(&whole.bonds[b])).collect();
+                        assert_eq!(l.bonds.len(), keep.len(), "{at}");
+                        for (k, &b) in keep.iter().enumerate() {
+                            let (w, m) = (whole.bonds[b], l.bonds[k]);
+                            assert_eq!((w.i, w.j, w.opposite), (m.i, m.j, m.opposite), "{at}, bond {k}");
+                            assert_eq!(whole.stencils[b], l.stencils[k], "{at}, bond {k}");
+                            for side in 0..2 {
+                                let (tw, tm) = (w.triangles[side], m.triangles[side]);
+                                assert_eq!(tw == NONE, tm == NONE, "{at}, bond {k}");
+                                if tw != NONE {
+                                    assert_eq!(whole.triangles[tw as usize], l.triangles[tm as usize], "{at}, bond {k}");
+                                }
+                            }
+                        }
+                        // Rows of the matrix, bit for bit.
+                        let sp = springs_of(&l);
+                        let bulk = crate::calibrate::bulk_terms(&l, 0.7, 1.0);
+                        for model in [Model::Dlsm, Model::Clsm] {
+                            let a = local_rows(&whole, &map, r, model, &sp_whole[..], None, &bulk_whole);
+                            let b = local_rows(&l, &map, r, model, &sp[..], None, &bulk);
+                            assert_eq!(a, b, "{at}, {model:?}");
+                        }
+                        assert!((l.area - whole.area).abs() <= 1e-12 * whole.area, "{at}: area");
+                        assert_eq!(l.points, whole.points, "{at}");
+                    }
+                    assert_eq!(owned_tris.len(), whole.triangles.len(), "{s:?}, {size}");
+                    owned_tris.sort_unstable();
+                    assert_eq!(owned_tris, whole.triangles, "{s:?}, {size}");
+                    assert_eq!(fp, whole.fingerprint(), "{s:?}, {size}");
+                }
+            }
+        }
+    }
+
+    /// A band too narrow for the circles makes every member fall back to
+    /// the whole set, with the same part (fails without the circle check).
+    #[test]
+    fn narrow_band_falls_back_to_the_whole_set() {
+        let d = plate_with_hole();
+        let whole = Lattice::generate(&d, 1.0, Structure::C, 1).unwrap();
+        let parts = hilbert_parts(&whole.points, 2).unwrap();
+        let map = DofMap::from_parts(&parts, 2);
+        let g = generate::generate_with(&d, 1.0, Structure::C, 1, PERTURBATION);
+        let edges: Vec<[usize; 2]> = g.segments.iter().map(|&(a, b, _)| [a as usize, b as usize]).collect();
+        let own = map.owned(0);
+        let mine = |p: u32| own.contains(&map.new_of_old[p as usize]);
+        assert!(super::local_triangles(&g.points, g.n_boundary, &edges, &|c| d.contains(c), 1.0, &mine, 0).is_none());
+        assert!(super::local_triangles(&g.points, g.n_boundary, &edges, &|c| d.contains(c), 1.0, &mine, 5).is_some());
+    }
+}
