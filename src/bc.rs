@@ -129,7 +129,14 @@ fn part_list(lattice: &Lattice) -> String {
 
 /// Builds nodal forces and constraints. Two conditions prescribing
 /// different values on the same dof are an error naming the particle.
-pub fn loading(lattice: &Lattice, bcs: &[BoundaryCondition], h: f64) -> Result<Loading> {
+/// `pieces` gives each particle's piece (the smallest id in it) where the
+/// lattice holds only a rank's bonds; `None` finds them from the bonds.
+pub fn loading(
+    lattice: &Lattice,
+    bcs: &[BoundaryCondition],
+    h: f64,
+    pieces: Option<&[u32]>,
+) -> Result<Loading> {
     let n = lattice.points.len();
     let mut forces = vec![[0.0; 2]; n];
     let mut constraints: Vec<Constraint> = Vec::new();
@@ -187,7 +194,7 @@ pub fn loading(lattice: &Lattice, bcs: &[BoundaryCondition], h: f64) -> Result<L
             _ => unique.push(c),
         }
     }
-    check_rigid_modes(lattice, &unique)?;
+    check_rigid_modes(lattice, &unique, pieces)?;
     Ok(Loading {
         forces,
         constraints: unique,
@@ -211,9 +218,12 @@ pub fn segment_forces(a: [f64; 2], b: [f64; 2], t: &Profile) -> (f64, f64) {
 /// The constraints must remove every rigid-body mode (two translations and
 /// the rotation) of every connected piece of the lattice; otherwise the
 /// stiffness matrix is singular. Checked before any assembly.
-pub fn check_rigid_modes(lattice: &Lattice, cs: &[Constraint]) -> Result<()> {
+pub fn check_rigid_modes(lattice: &Lattice, cs: &[Constraint], pieces: Option<&[u32]>) -> Result<()> {
     let n = lattice.points.len();
-    let mut parent: Vec<u32> = (0..n as u32).collect();
+    let mut parent: Vec<u32> = match pieces {
+        Some(p) => p.to_vec(),
+        None => (0..n as u32).collect(),
+    };
     fn find(p: &mut [u32], mut x: u32) -> u32 {
         while p[x as usize] != x {
             p[x as usize] = p[p[x as usize] as usize];
@@ -221,10 +231,12 @@ pub fn check_rigid_modes(lattice: &Lattice, cs: &[Constraint]) -> Result<()> {
         }
         x
     }
-    for b in &lattice.bonds {
-        let (ri, rj) = (find(&mut parent, b.i), find(&mut parent, b.j));
-        if ri != rj {
-            parent[ri.max(rj) as usize] = ri.min(rj);
+    if pieces.is_none() {
+        for b in &lattice.bonds {
+            let (ri, rj) = (find(&mut parent, b.i), find(&mut parent, b.j));
+            if ri != rj {
+                parent[ri.max(rj) as usize] = ri.min(rj);
+            }
         }
     }
     // Per piece (by its root particle): its size and its constrained dofs.

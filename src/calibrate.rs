@@ -29,6 +29,7 @@ use crate::physics::{spring_constants, Springs};
 use crate::problem::{mean_diagonal, Setup};
 use crate::scene::{Geometry, Scene};
 use crate::solver::{self, Strategy};
+use mpi::traits::*;
 use serde::Serialize;
 
 pub use crate::physics::springs::SpringRule;
@@ -284,12 +285,18 @@ fn windows_in(o: Rect, h: f64, clear: &dyn Fn(&Rect) -> bool) -> Vec<Rect> {
 /// in `r` (so every interior bond keeps its stencil), renumbered; returns
 /// the sub-lattice and the original id of each of its particles.
 pub fn sub_lattice(lattice: &Lattice, r: &Rect) -> Result<(Lattice, Vec<u32>)> {
+    sub_lattice_of(&lattice.points, &lattice.triangles, r)
+}
+
+/// [`sub_lattice`] of the lattice with `points` and (canonical, in
+/// canonical order) `triangles`.
+pub fn sub_lattice_of(points: &[[f64; 2]], triangles: &[[u32; 3]], r: &Rect) -> Result<(Lattice, Vec<u32>)> {
     let inside = |p: [f64; 2]| p[0] >= r.x0 && p[0] <= r.x1 && p[1] >= r.y0 && p[1] <= r.y1;
-    let mut new_id = vec![u32::MAX; lattice.points.len()];
+    let mut new_id = vec![u32::MAX; points.len()];
     let mut old = Vec::new();
     let mut tris = Vec::new();
-    for t in &lattice.triangles {
-        if t.iter().all(|&k| inside(lattice.points[k as usize])) {
+    for t in triangles {
+        if t.iter().all(|&k| inside(points[k as usize])) {
             tris.push(t.map(|k| {
                 if new_id[k as usize] == u32::MAX {
                     new_id[k as usize] = old.len() as u32;
@@ -299,10 +306,57 @@ pub fn sub_lattice(lattice: &Lattice, r: &Rect) -> Result<(Lattice, Vec<u32>)> {
             }));
         }
     }
-    let points: Vec<[f64; 2]> = old.iter().map(|&k| lattice.points[k as usize]).collect();
+    let points: Vec<[f64; 2]> = old.iter().map(|&k| points[k as usize]).collect();
     let l = Lattice::from_triangles(points, tris, Default::default())
         .map_err(|e| Error::Numerical(format!("calibration window {r:?}: {e}")))?;
     Ok((l, old))
+}
+
+/// The triangles of a distributed lattice inside `r` (all three vertices),
+/// gathered from the ranks that own them (the owner of the smallest id)
+/// and put in canonical order: the whole lattice's triangles there, as
+/// [`sub_lattice`] takes them. Collective.
+fn window_triangles(
+    world: &mpi::topology::SimpleCommunicator,
+    lattice: &Lattice,
+    owns: &dyn Fn(u32) -> bool,
+    r: &Rect,
+) -> Vec<[u32; 3]> {
+    let inside = |p: [f64; 2]| p[0] >= r.x0 && p[0] <= r.x1 && p[1] >= r.y0 && p[1] <= r.y1;
+    let mine: Vec<u32> = lattice
+        .triangles
+        .iter()
+        .filter(|t| owns(t[0]) && t.iter().all(|&k| inside(lattice.points[k as usize])))
+        .flatten()
+        .copied()
+        .collect();
+    let mut all: Vec<[u32; 3]> = crate::comm::all_gather(world, &mine)
+        .chunks_exact(3)
+        .map(|t| [t[0], t[1], t[2]])
+        .collect();
+    all.sort_unstable();
+    all
+}
+
+/// Sum of l^2 over the whole lattice's bonds: over every rank's own bonds
+/// (first end its own) in the distributed layout (collective), the
+/// lattice's otherwise.
+fn sum_l2_over(world: &mpi::topology::SimpleCommunicator, lattice: &Lattice, owns: Option<&dyn Fn(u32) -> bool>) -> f64 {
+    let Some(owns) = owns else {
+        return lattice.sum_l2();
+    };
+    let mine: f64 = lattice
+        .bonds
+        .iter()
+        .filter(|b| owns(b.i))
+        .map(|b| {
+            let (p, q) = (lattice.points[b.i as usize], lattice.points[b.j as usize]);
+            (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)
+        })
+        .sum();
+    let mut all = 0.0;
+    world.all_reduce_into(&mine, &mut all, mpi::collective::SystemOperation::sum());
+    all
 }
 
 /// The measurements of one window for three strain states at given
@@ -336,12 +390,16 @@ impl Window {
         world: &mpi::topology::SimpleCommunicator,
         scene: &Scene,
         lattice: &Lattice,
+        owns: Option<&dyn Fn(u32) -> bool>,
         r: Rect,
         rank: usize,
         ranks: usize,
     ) -> Result<Window> {
         let h = scene.h;
-        let (sub, _) = sub_lattice(lattice, &r)?;
+        let (sub, _) = match owns {
+            Some(owns) => sub_lattice_of(&lattice.points, &window_triangles(world, lattice, owns, &r), &r)?,
+            None => sub_lattice(lattice, &r)?,
+        };
         let frame = FRAME * h;
         let near_edge = |p: [f64; 2]| {
             p[0] - r.x0 < frame || r.x1 - p[0] < frame || p[1] - r.y0 < frame || r.y1 - p[1] < frame
@@ -565,6 +623,7 @@ pub(crate) fn window_setup(
     let map = crate::problem::distribute(world, &sub, rank, ranks)?;
     let own = map.owned(rank);
     let owned_old: Vec<u32> = own.clone().map(|p| map.old_of_new[p as usize]).collect();
+    let stats = sub.stats();
     let mut win_scene = scene.clone();
     win_scene.lines.clear();
     win_scene.fracture = None;
@@ -592,6 +651,8 @@ pub(crate) fn window_setup(
         partition_info: serde_json::Value::Null,
         lattice_info: serde_json::Value::Null,
         mesh: None,
+        stats,
+        distributed: false,
     })
 }
 
@@ -759,13 +820,18 @@ pub fn choose(
     world: &mpi::topology::SimpleCommunicator,
     scene: &Scene,
     lattice: &Lattice,
+    owns: Option<&dyn Fn(u32) -> bool>,
     rank: usize,
     ranks: usize,
     times: &mut crate::stages::Stages,
 ) -> Result<Chosen> {
-    let alpha = crate::physics::springs::alpha(lattice.sum_l2(), lattice.area, scene.thickness);
+    let sum_l2 = sum_l2_over(world, lattice, owns);
+    let alpha = crate::physics::springs::alpha(sum_l2, lattice.area, scene.thickness);
     let mut sp = crate::physics::springs::spring_constants(scene.e, scene.nu, scene.plane, alpha);
-    let alphas = bond_alphas(lattice, scene.springs, scene.thickness);
+    let alphas = match scene.springs {
+        SpringRule::Paper => vec![alpha; lattice.bonds.len()],
+        SpringRule::Local => bond_alphas(lattice, scene.springs, scene.thickness),
+    };
     // A mesh lattice is calibrated on windows of itself; one with no room
     // for a window is an error if calibration was asked for, else it runs
     // with the uncalibrated springs and summary.json says why.
@@ -801,7 +867,7 @@ pub fn choose(
     };
     let (springs, mut info, kappa) = if scene.calibrate && skipped.is_none() {
         let t = crate::stages::Stage::start("calibration")?;
-        let c = calibrate(world, scene, lattice, rects, scene.springs, rank, ranks)?;
+        let c = calibrate(world, scene, lattice, owns, rects, scene.springs, rank, ranks)?;
         times.end(t);
         sp = Springs {
             k_n: c.kn / alpha,
@@ -821,9 +887,15 @@ pub fn choose(
     // The local condition (ARCHITECTURE.md, "Springs"): every bond's and
     // every triangle's form positive semi-definite, so K is, whatever the
     // lattice. O(N), recorded; without it the LDL^T inertia decides.
-    info["psd_by_construction"] = serde_json::json!(
-        springs.iter().all(|s| s.k_n >= 0.0 && s.k_s >= 0.0) && bulk.iter().all(|t| t.1 >= 0.0)
-    );
+    let psd = springs.iter().all(|s| s.k_n >= 0.0 && s.k_s >= 0.0) && bulk.iter().all(|t| t.1 >= 0.0);
+    let psd = if owns.is_some() {
+        let (mine, mut all) = (i32::from(psd), 0i32);
+        world.all_reduce_into(&mine, &mut all, mpi::collective::SystemOperation::min());
+        all == 1
+    } else {
+        psd
+    };
+    info["psd_by_construction"] = serde_json::json!(psd);
     Ok(Chosen {
         sp,
         alpha,
@@ -840,6 +912,7 @@ pub(crate) fn calibrate(
     world: &mpi::topology::SimpleCommunicator,
     scene: &Scene,
     lattice: &Lattice,
+    owns: Option<&dyn Fn(u32) -> bool>,
     mesh_rects: Option<Vec<Rect>>,
     rule: SpringRule,
     rank: usize,
@@ -888,7 +961,8 @@ pub(crate) fn calibrate(
     let mut wins = Vec::new();
     let mut kept = Vec::new();
     for r in &rects {
-        if let Ok(w) = Window::new(world, scene, source, *r, rank, ranks) {
+        let owns = if own_lattice { owns } else { None };
+        if let Ok(w) = Window::new(world, scene, source, owns, *r, rank, ranks) {
             wins.push(w);
             kept.push(*r);
         }
@@ -900,16 +974,14 @@ pub(crate) fn calibrate(
         )));
     }
     let rects = kept;
+    let source_sum_l2 = sum_l2_over(world, source, if own_lattice { owns } else { None });
     let alphas: Vec<Vec<f64>> = wins
         .iter()
         .map(|w| {
             // Paper springs keep the solved lattice's own alpha.
             match rule {
                 SpringRule::Paper => {
-                    vec![
-                        crate::physics::springs::alpha(source.sum_l2(), source.area, scene.thickness);
-                        w.setup.lattice.bonds.len()
-                    ]
+                    vec![crate::physics::springs::alpha(source_sum_l2, source.area, scene.thickness); w.setup.lattice.bonds.len()]
                 }
                 SpringRule::Local => bond_alphas(&w.setup.lattice, rule, scene.thickness),
             }

@@ -95,6 +95,7 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
     crate::io::vtk::Compression::choose(settings.vtk_compression);
     crate::io::Formats::choose(settings.formats);
     crate::partition::Partitioner::choose(settings.partitioner);
+    crate::partition::Layout::choose(settings.layout);
     crate::certificate::StabilityCheck::choose(settings.stability_check);
     if let Some((spec, out)) = &settings.plot_load {
         return if rank == 0 {
@@ -125,6 +126,21 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
         .clone()
         .or_else(|| settings.restart.clone())
         .unwrap_or_else(|| PathBuf::from("out").join(&scene.name));
+    if settings.layout == crate::partition::Layout::Distributed && scene.fem.is_none() {
+        if let Geometry::Mesh(m) = &scene.geometry {
+            return Err(Error::Input(format!(
+                "{}: -lattice_layout distributed builds generated lattices only, and {} is a mesh file: use -lattice_layout replicated",
+                scene.source.display(),
+                m.display()
+            )));
+        }
+        if scene.effects.contains(&Effect::Fracture) {
+            return Err(Error::Input(format!(
+                "{}: -lattice_layout distributed: fracture still needs the whole lattice on every rank (docs/DISTRIBUTED_PLAN.md, stage 7): use -lattice_layout replicated",
+                scene.source.display()
+            )));
+        }
+    }
     // Will it fit? Refused before anything is built or written.
     check_memory(world, &scene, ranks, settings.memory_check)?;
     // Check the output directory before any work is done.
@@ -166,14 +182,14 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
         reference,
         t_total,
     )?;
-    let (n1, n2) = setup.lattice.bond_type_counts();
+    let (n1, n2) = (setup.stats.n_type1, setup.stats.n_type2);
     setup.say(&format!(
         "dlsm-petsc: case {} ({}), model {}, {} particles, {} bonds ({} type-I, {} type-II), {} ranks",
         setup.scene.name,
         setup.scene.source.display(),
         setup.scene.model.name(),
         setup.lattice.points.len(),
-        setup.lattice.bonds.len(),
+        setup.stats.n_bonds,
         n1,
         n2,
         ranks

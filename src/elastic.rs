@@ -29,9 +29,10 @@ pub(crate) fn run(
     setup.constrain(&k, &b, 1.0, &[], diag)?;
     let a = k;
     // The strategy depends on every bond's springs: chosen while each rank
-    // still holds them all, so that every rank chooses the same.
-    let mut strategy = Strategy::for_springs(setup.weakest_springs());
-    let stats = setup.lattice.stats();
+    // still holds them all (or, distributed, over the ranks' parts), so
+    // that every rank chooses the same.
+    let mut strategy = Strategy::for_springs(setup.weakest_springs_over(world));
+    let stats = setup.stats;
     let bytes_setup = setup.heap_bytes();
     setup.keep_own_bonds();
     let bytes_kept = setup.heap_bytes();

@@ -121,6 +121,7 @@ pub const OPTIONS: &[OptionSpec] = &[
     spec("-supports", Text, "scene's", Run, "support variant of the scene, one of its support_variants (e.g. clamped | paper for beam_bending)"),
     spec("-out", Directory, "out/NAME", Run, "output directory (not ., .. or /), replaced whole by the run's result"),
     spec("-partitioner", Text, "metis", Run, "metis (k-way on rank 0, broadcast), ptscotch (PT-Scotch through PETSc's MatPartitioning, in parallel) or hilbert (equal counts along a Hilbert curve, on every rank: near-free, a larger edge cut)"),
+    spec("-lattice_layout", Text, "replicated", Run, "replicated (every rank builds the whole lattice) or distributed (each rank only the triangles, bonds, stencils and springs around its own particles; generated elastic lattices, Hilbert parts; the particles are still whole on every rank)"),
     spec("-hdf5", Flag, "false", Run, "elastic runs: also write result.h5 (parallel HDF5: coordinates, displacement, ids, bonds) and result.xmf for ParaView"),
     spec("-csv_max_particles", Integer, "10000000", Run, "elastic runs: particles.csv only up to N particles; above, result.h5 + result.xmf instead"),
     spec("-vtk_compression", Integer, "1", Run, "zlib level of the ParaView files, 1 (fastest) to 9 (smallest); 0: uncompressed"),
@@ -274,6 +275,8 @@ pub struct Settings {
     pub formats: crate::io::Formats,
     /// `-partitioner`.
     pub partitioner: crate::partition::Partitioner,
+    /// `-lattice_layout`.
+    pub layout: crate::partition::Layout,
     /// `-stability_check`.
     pub stability_check: crate::certificate::StabilityCheck,
     /// `-vtk_compression` (checked: 0 to 9).
@@ -295,7 +298,7 @@ impl Settings {
                 let used = option_spec(n).used;
                 // Options of every run that some runs still do not read.
                 let exception = match *n {
-                    "-reference_cache" | "-memory_check" if fem => Some("lattice runs"),
+                    "-reference_cache" | "-memory_check" | "-lattice_layout" if fem => Some("lattice runs"),
                     "-solver_fallback" if fracture => Some("elastic and FEM runs"),
                     "-hdf5" | "-csv_max_particles" | "-stability_check" if fracture || fem => {
                         Some("elastic runs")
@@ -557,6 +560,27 @@ pub fn read() -> Result<Settings> {
             )))
         }
     };
+    let layout = match g.text("-lattice_layout").as_deref().unwrap_or("replicated") {
+        "replicated" => crate::partition::Layout::Replicated,
+        "distributed" => crate::partition::Layout::Distributed,
+        other => {
+            return Err(Error::Input(format!(
+                "-lattice_layout {other}: must be replicated or distributed"
+            )))
+        }
+    };
+    if layout == crate::partition::Layout::Distributed
+        && g.text("-partitioner").is_some_and(|p| p != "hilbert")
+    {
+        return Err(Error::Input(
+            "-lattice_layout distributed partitions along the Hilbert curve (the parts must be known before the bonds are): leave -partitioner out or give hilbert".into(),
+        ));
+    }
+    let partitioner = if layout == crate::partition::Layout::Distributed {
+        crate::partition::Partitioner::Hilbert
+    } else {
+        partitioner
+    };
     let check = g.text("-stability_check");
     let stability_check = match check.as_deref() {
         None => crate::certificate::StabilityCheck::Auto,
@@ -579,6 +603,7 @@ pub fn read() -> Result<Settings> {
         vtk_compression,
         formats,
         partitioner,
+        layout,
         stability_check,
         given: g,
     })

@@ -41,6 +41,37 @@ impl Partitioner {
     }
 }
 
+/// How the lattice is held (`-lattice_layout`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Layout {
+    /// Every rank builds the whole lattice.
+    Replicated,
+    /// Each rank builds only its part: the triangles around its own
+    /// particles and their neighbours, the bonds whose stencils reach its
+    /// particles (`lattice::local`); the particles stay whole.
+    Distributed,
+}
+
+static LAYOUT: std::sync::OnceLock<Layout> = std::sync::OnceLock::new();
+
+impl Layout {
+    /// Sets the run's choice (the first call wins).
+    pub fn choose(l: Layout) {
+        let _ = LAYOUT.set(l);
+    }
+    /// The run's choice (replicated unless chosen).
+    pub fn get() -> Layout {
+        LAYOUT.get().copied().unwrap_or(Layout::Replicated)
+    }
+    /// The option's value.
+    pub fn name(self) -> &'static str {
+        match self {
+            Layout::Replicated => "replicated",
+            Layout::Distributed => "distributed",
+        }
+    }
+}
+
 /// The CSR adjacency (`xadj`, `adjncy`) of particles `rows` (all `n` of
 /// them joined by `bonds`), global ids.
 pub fn adjacency(n: usize, bonds: &[Bond], rows: std::ops::Range<usize>) -> (Vec<i32>, Vec<i32>) {

@@ -5,6 +5,7 @@
 
 use crate::bc;
 use crate::error::{Error, Result};
+use crate::lattice::OwnedStats;
 use crate::problem::{build_lattice, distribute, in_file, Setup};
 use crate::scene::Scene;
 use crate::stages::Stages;
@@ -26,16 +27,50 @@ pub(crate) fn setup(
     let rank = world.rank() as usize;
     let ranks = world.size() as usize;
 
-    // Lattice: every rank builds the same lattice (deterministic for a seed).
-    let (lattice, mesh, split) = build_lattice(world, &scene, &mut times)?;
+    // Lattice: every rank builds the same lattice (deterministic for a
+    // seed), or, in the distributed layout, its part of it.
+    let (lattice, mesh, split, local_map) = build_lattice(world, &scene, &mut times)?;
     scene.take_mesh_spacing(&lattice);
     let t = crate::stages::Stage::start("loading")?;
     // Timed with the loading (a few ms at 1e6 particles).
+    let distributed = local_map.as_ref().map(|m| m.owned(rank));
+    let owns = |p: u32| match (&distributed, &local_map) {
+        (Some(own), Some(m)) => own.contains(&m.new_of_old[p as usize]),
+        _ => true,
+    };
+    let fingerprint = {
+        let mine = lattice.fingerprint_owned(&owns);
+        let mut all = 0u64;
+        world.all_reduce_into(&mine, &mut all, mpi::collective::SystemOperation::bitwise_xor());
+        if distributed.is_some() {
+            all
+        } else {
+            mine
+        }
+    };
+    let stats = if distributed.is_some() {
+        reduce_stats(world, lattice.owned_stats(&owns)).finish()
+    } else {
+        lattice.stats()
+    };
     let lattice_info = serde_json::json!({
         "triangulation_split": split,
-        "lattice_fingerprint": format!("{:016x}", lattice.fingerprint()),
+        "lattice_fingerprint": format!("{fingerprint:016x}"),
+        "lattice_layout": crate::partition::Layout::get().name(),
     });
-    let loading = bc::loading(&lattice, &scene.bcs, scene.h).map_err(|e| in_file(&scene, e))?;
+    // The pieces of a distributed lattice (the whole lattice's are checked
+    // as it is built): one, and each held against rigid motion.
+    let pieces = distributed.as_ref().map(|_| crate::problem::piece_labels(world, &lattice));
+    if let Some(p) = &pieces {
+        if let Some(other) = p.iter().position(|&l| l != p[0]) {
+            return Err(Error::Input(format!(
+                "{}: lattice: the lattice falls into pieces that share no bond (particles 0 and {other} are in different pieces)",
+                scene.source.display()
+            )));
+        }
+    }
+    let loading = bc::loading(&lattice, &scene.bcs, scene.h, pieces.as_deref()).map_err(|e| in_file(&scene, e))?;
+    drop(pieces);
     for l in &scene.lines {
         if !lattice.parts.contains_key(&l.on) {
             return Err(Error::Input(format!(
@@ -48,24 +83,53 @@ pub(crate) fn setup(
     }
     times.end(t);
 
-    // Partition on rank 0, broadcast.
+    // Partition on rank 0, broadcast (the distributed layout's parts are
+    // the lattice's own).
     let t = crate::stages::Stage::start("partition")?;
-    let map = distribute(world, &lattice, rank, ranks)?;
+    let replicated_map = match local_map {
+        Some(_) => None,
+        None => Some(distribute(world, &lattice, rank, ranks)?),
+    };
+    let map = local_map.as_ref().or(replicated_map.as_ref()).expect("one of the two");
     times.end(t);
-    let parts: Vec<i32> = (0..lattice.points.len())
-        .map(|p| map.owner(map.new_of_old[p]) as i32)
-        .collect();
+    // The edge cut: in the distributed layout, each rank counts the bonds
+    // it owns (first end its own) whose other end is not.
+    let cut = if distributed.is_some() {
+        let own = map.owned(rank);
+        let mine = lattice
+            .bonds
+            .iter()
+            .filter(|b| own.contains(&map.new_of_old[b.i as usize]) && !own.contains(&map.new_of_old[b.j as usize]))
+            .count() as u64;
+        let mut all = 0u64;
+        world.all_reduce_into(&mine, &mut all, mpi::collective::SystemOperation::sum());
+        all as usize
+    } else {
+        let parts: Vec<i32> = (0..lattice.points.len())
+            .map(|p| map.owner(map.new_of_old[p]) as i32)
+            .collect();
+        crate::partition::edge_cut(&parts, &lattice.bonds)
+    };
     let partition_info = serde_json::json!({
         "partitioner": if ranks > 1 { crate::partition::Partitioner::get().name() } else { "none (1 rank)" },
-        "edge_cut": crate::partition::edge_cut(&parts, &lattice.bonds),
+        "edge_cut": cut,
         "largest_part": (0..ranks).map(|r| map.owned(r).len()).max(),
     });
 
     // Springs from the lattice (Eq. 29 alpha, Eq. 27/28), per bond under
     // the scene's rule, calibrated if asked.
-    let chosen = crate::calibrate::choose(world, &scene, &lattice, rank, ranks, &mut times)?;
+    let chosen = crate::calibrate::choose(
+        world,
+        &scene,
+        &lattice,
+        distributed.is_some().then_some(&owns as &dyn Fn(u32) -> bool),
+        rank,
+        ranks,
+        &mut times,
+    )?;
     let own = map.owned(rank);
     let owned_old: Vec<u32> = own.clone().map(|p| map.old_of_new[p as usize]).collect();
+    let map = local_map.or(replicated_map).expect("one of the two");
     let setup = Setup {
         scene,
         lattice,
@@ -89,8 +153,31 @@ pub(crate) fn setup(
         partition_info,
         lattice_info,
         mesh,
+        stats,
+        distributed: distributed.is_some(),
     };
     Ok(setup)
+}
+
+/// [`OwnedStats`] added over the ranks (every rank gets the sums).
+fn reduce_stats(world: &mpi::topology::SimpleCommunicator, s: OwnedStats) -> OwnedStats {
+    use mpi::collective::SystemOperation;
+    let counts = [s.n_bonds, s.n_type2, s.n_mls_fallback, s.n_triangles, s.n_sliver_triangles, s.n_points];
+    let mut c = [0u64; 6];
+    world.all_reduce_into(&counts[..], &mut c[..], SystemOperation::sum());
+    let (mut angle, mut nn) = (0.0f64, 0.0f64);
+    world.all_reduce_into(&s.min_angle_deg, &mut angle, SystemOperation::min());
+    world.all_reduce_into(&s.nn_sum, &mut nn, SystemOperation::sum());
+    OwnedStats {
+        n_bonds: c[0],
+        n_type2: c[1],
+        n_mls_fallback: c[2],
+        n_triangles: c[3],
+        n_sliver_triangles: c[4],
+        min_angle_deg: angle,
+        nn_sum: nn,
+        n_points: c[5],
+    }
 }
 
 /// The memory a generated lattice's run needs on this rank (estimated from

@@ -66,6 +66,13 @@ pub(crate) struct Setup {
     pub lattice_info: serde_json::Value,
     /// What the mesh file was, for a lattice read from one.
     pub mesh: Option<crate::lattice::gmsh::MeshInfo>,
+    /// The whole lattice's counts and quality figures (summed over the
+    /// ranks in the distributed layout).
+    pub stats: crate::lattice::LatticeStats,
+    /// Whether the lattice is this rank's part only (`-lattice_layout
+    /// distributed`): its triangles, bonds, stencils and springs are those
+    /// around its own particles.
+    pub distributed: bool,
 }
 
 impl Setup {
@@ -160,6 +167,21 @@ impl Setup {
             .iter()
             .copied()
             .fold(self.sp, |m, s| if s.k_s < m.k_s { s } else { m })
+    }
+
+    /// [`Setup::weakest_springs`] over every rank's bonds in the
+    /// distributed layout (collective there), this rank's otherwise.
+    pub(crate) fn weakest_springs_over(&self, world: &mpi::topology::SimpleCommunicator) -> Springs {
+        let mine = self.weakest_springs();
+        if !self.distributed {
+            return mine;
+        }
+        // The pair with the smallest k_s over the ranks (ties: the smaller k_n).
+        let all = crate::comm::all_gather(world, &[mine.k_s, mine.k_n]);
+        all.chunks_exact(2)
+            .map(|c| Springs { k_n: c[1], k_s: c[0] })
+            .reduce(|m, s| if (s.k_s, s.k_n) < (m.k_s, m.k_n) { s } else { m })
+            .unwrap_or(mine)
     }
 
     /// A distributed vector with 2 entries per owned particle.
@@ -368,16 +390,18 @@ impl generate::Team for MpiTeam<'_> {
     }
 }
 
-/// The scene's lattice (with what its mesh file was, if read from one, and
-/// whether the ranks shared its triangulation, split by slabs);
-/// the particle placement and the triangulation (with bonds and stencils)
-/// are timed as the stages `lattice` and `triangulation` (a mesh file is
-/// read in `lattice`).
+/// The scene's lattice (with what its mesh file was, if read from one,
+/// whether the ranks shared its triangulation, and, in the distributed
+/// layout, the dof map of its Hilbert parts, which the distributed
+/// lattice is built from); the particle placement and the triangulation
+/// (with bonds and stencils) are timed as the stages `lattice` and
+/// `triangulation` (a mesh file is read in `lattice`), the distributed
+/// layout's parts as `partition`.
 pub(crate) fn build_lattice(
     world: &mpi::topology::SimpleCommunicator,
     scene: &Scene,
     times: &mut Stages,
-) -> Result<(Lattice, Option<gmsh::MeshInfo>, bool)> {
+) -> Result<(Lattice, Option<gmsh::MeshInfo>, bool, Option<DofMap>)> {
     let t = crate::stages::Stage::start("lattice")?;
     let lattice = match &scene.geometry {
         Geometry::Generated(d) => {
@@ -391,20 +415,77 @@ pub(crate) fn build_lattice(
                 &team,
             );
             times.end(t);
+            let lattice_error = |e| Error::Input(format!("{}: lattice: {e}", scene.source.display()));
+            if partition::Layout::get() == partition::Layout::Distributed {
+                // The parts first (from the particles alone, the same on
+                // every rank), then each rank's part of the lattice.
+                let t = crate::stages::Stage::start("partition")?;
+                let ranks = world.size() as usize;
+                let map = DofMap::from_parts(&partition::hilbert_parts(&g.points, ranks)?, ranks);
+                times.end(t);
+                let t = crate::stages::Stage::start("triangulation")?;
+                let own = map.owned(world.rank() as usize);
+                let mine = |p: u32| own.contains(&map.new_of_old[p as usize]);
+                let (l, split) = Lattice::from_particles_local(d, g, scene.h, &mine, &team).map_err(lattice_error)?;
+                times.end(t);
+                return Ok((l, None, split, Some(map)));
+            }
             let t = crate::stages::Stage::start("triangulation")?;
-            let (l, split) = Lattice::from_particles_in_team(d, g, scene.h, &team)
-                .map_err(|e| Error::Input(format!("{}: lattice: {e}", scene.source.display())))?;
+            let (l, split) = Lattice::from_particles_in_team(d, g, scene.h, &team).map_err(lattice_error)?;
             times.end(t);
-            (l, None, split)
+            (l, None, split, None)
         }
         Geometry::Mesh(p) => {
             let (l, info) = gmsh::read_mesh(p)?;
             times.end(t);
             times.push(("triangulation", 0.0));
-            (l, Some(info), false)
+            (l, Some(info), false, None)
         }
     };
     Ok(lattice)
+}
+
+/// Each particle's piece of a distributed lattice: the smallest particle
+/// id joined to it by bonds, over all ranks' bonds. Labels are passed
+/// between the ranks (a minimum over them) until no label changes: a
+/// round carries a piece's label across at least one rank's part, so
+/// there are at most about as many rounds as ranks. Collective.
+pub(crate) fn piece_labels(world: &mpi::topology::SimpleCommunicator, lattice: &Lattice) -> Vec<u32> {
+    fn find(p: &mut [u32], mut x: u32) -> u32 {
+        while p[x as usize] != x {
+            p[x as usize] = p[p[x as usize] as usize];
+            x = p[x as usize];
+        }
+        x
+    }
+    let n = lattice.points.len();
+    let mut label: Vec<u32> = (0..n as u32).collect();
+    loop {
+        let mut parent: Vec<u32> = (0..n as u32).collect();
+        let union = |a: u32, b: u32, parent: &mut Vec<u32>| {
+            let (ra, rb) = (find(parent, a), find(parent, b));
+            if ra != rb {
+                parent[ra.max(rb) as usize] = ra.min(rb);
+            }
+        };
+        for b in &lattice.bonds {
+            union(b.i, b.j, &mut parent);
+        }
+        for p in 0..n as u32 {
+            union(p, label[p as usize], &mut parent);
+        }
+        let mine: Vec<u32> = (0..n as u32).map(|p| find(&mut parent, p)).collect();
+        drop(parent);
+        let mut next = vec![0u32; n];
+        world.all_reduce_into(&mine[..], &mut next[..], mpi::collective::SystemOperation::min());
+        let same = next == label;
+        let (flag, mut all) = (i32::from(same), 0i32);
+        world.all_reduce_into(&flag, &mut all, mpi::collective::SystemOperation::min());
+        label = next;
+        if all == 1 {
+            return label;
+        }
+    }
 }
 
 /// The mean of the diagonal, used on eliminated rows so that they do not
