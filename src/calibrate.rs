@@ -341,7 +341,11 @@ fn window_triangles(
 /// Sum of l^2 over the whole lattice's bonds: over every rank's own bonds
 /// (first end its own) in the distributed layout (collective), the
 /// lattice's otherwise.
-fn sum_l2_over(world: &mpi::topology::SimpleCommunicator, lattice: &Lattice, owns: Option<&dyn Fn(u32) -> bool>) -> f64 {
+fn sum_l2_over(
+    world: &mpi::topology::SimpleCommunicator,
+    lattice: &Lattice,
+    owns: Option<&dyn Fn(u32) -> bool>,
+) -> f64 {
     let Some(owns) = owns else {
         return lattice.sum_l2();
     };
@@ -908,6 +912,7 @@ pub fn choose(
 /// Calibrates (K_n, K_s) for `scene` on its own lattice with bond rule
 /// `rule` (every rank takes part; the result is the same on all). A mesh
 /// lattice's windows (`mesh_rects`, not empty) are chosen by the caller.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn calibrate(
     world: &mpi::topology::SimpleCommunicator,
     scene: &Scene,
@@ -981,7 +986,10 @@ pub(crate) fn calibrate(
             // Paper springs keep the solved lattice's own alpha.
             match rule {
                 SpringRule::Paper => {
-                    vec![crate::physics::springs::alpha(source_sum_l2, source.area, scene.thickness); w.setup.lattice.bonds.len()]
+                    vec![
+                        crate::physics::springs::alpha(source_sum_l2, source.area, scene.thickness);
+                        w.setup.lattice.bonds.len()
+                    ]
                 }
                 SpringRule::Local => bond_alphas(&w.setup.lattice, rule, scene.thickness),
             }

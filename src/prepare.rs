@@ -60,7 +60,9 @@ pub(crate) fn setup(
     });
     // The pieces of a distributed lattice (the whole lattice's are checked
     // as it is built): one, and each held against rigid motion.
-    let pieces = distributed.as_ref().map(|_| crate::problem::piece_labels(world, &lattice));
+    let pieces = distributed
+        .as_ref()
+        .map(|_| crate::problem::piece_labels(world, &lattice));
     if let Some(p) = &pieces {
         if let Some(other) = p.iter().position(|&l| l != p[0]) {
             return Err(Error::Input(format!(
@@ -69,7 +71,8 @@ pub(crate) fn setup(
             )));
         }
     }
-    let loading = bc::loading(&lattice, &scene.bcs, scene.h, pieces.as_deref()).map_err(|e| in_file(&scene, e))?;
+    let loading =
+        bc::loading(&lattice, &scene.bcs, scene.h, pieces.as_deref()).map_err(|e| in_file(&scene, e))?;
     drop(pieces);
     for l in &scene.lines {
         if !lattice.parts.contains_key(&l.on) {
@@ -90,7 +93,10 @@ pub(crate) fn setup(
         Some(_) => None,
         None => Some(distribute(world, &lattice, rank, ranks)?),
     };
-    let map = local_map.as_ref().or(replicated_map.as_ref()).expect("one of the two");
+    let map = local_map
+        .as_ref()
+        .or(replicated_map.as_ref())
+        .expect("one of the two");
     times.end(t);
     // The edge cut: in the distributed layout, each rank counts the bonds
     // it owns (first end its own) whose other end is not.
@@ -99,7 +105,9 @@ pub(crate) fn setup(
         let mine = lattice
             .bonds
             .iter()
-            .filter(|b| own.contains(&map.new_of_old[b.i as usize]) && !own.contains(&map.new_of_old[b.j as usize]))
+            .filter(|b| {
+                own.contains(&map.new_of_old[b.i as usize]) && !own.contains(&map.new_of_old[b.j as usize])
+            })
             .count() as u64;
         let mut all = 0u64;
         world.all_reduce_into(&mine, &mut all, mpi::collective::SystemOperation::sum());
@@ -162,7 +170,14 @@ pub(crate) fn setup(
 /// [`OwnedStats`] added over the ranks (every rank gets the sums).
 fn reduce_stats(world: &mpi::topology::SimpleCommunicator, s: OwnedStats) -> OwnedStats {
     use mpi::collective::SystemOperation;
-    let counts = [s.n_bonds, s.n_type2, s.n_mls_fallback, s.n_triangles, s.n_sliver_triangles, s.n_points];
+    let counts = [
+        s.n_bonds,
+        s.n_type2,
+        s.n_mls_fallback,
+        s.n_triangles,
+        s.n_sliver_triangles,
+        s.n_points,
+    ];
     let mut c = [0u64; 6];
     world.all_reduce_into(&counts[..], &mut c[..], SystemOperation::sum());
     let (mut angle, mut nn) = (0.0f64, 0.0f64);

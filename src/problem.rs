@@ -426,7 +426,8 @@ pub(crate) fn build_lattice(
                 let t = crate::stages::Stage::start("triangulation")?;
                 let own = map.owned(world.rank() as usize);
                 let mine = |p: u32| own.contains(&map.new_of_old[p as usize]);
-                let (l, split) = Lattice::from_particles_local(d, g, scene.h, &mine, &team).map_err(lattice_error)?;
+                let (l, split) =
+                    Lattice::from_particles_local(d, g, scene.h, &mine, &team).map_err(lattice_error)?;
                 times.end(t);
                 return Ok((l, None, split, Some(map)));
             }

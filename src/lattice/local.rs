@@ -59,8 +59,12 @@ struct Cells {
 
 impl Cells {
     fn cell(&self, p: [f64; 2]) -> (usize, usize) {
-        let i = ((p[0] - self.x0) / self.side).floor().clamp(0.0, (self.nx - 1) as f64) as usize;
-        let j = ((p[1] - self.y0) / self.side).floor().clamp(0.0, (self.ny - 1) as f64) as usize;
+        let i = ((p[0] - self.x0) / self.side)
+            .floor()
+            .clamp(0.0, (self.nx - 1) as f64) as usize;
+        let j = ((p[1] - self.y0) / self.side)
+            .floor()
+            .clamp(0.0, (self.ny - 1) as f64) as usize;
         (i, j)
     }
 
@@ -68,8 +72,14 @@ impl Cells {
     /// (outside the grid there are no particles: complete).
     fn box_complete(&self, x0: f64, y0: f64, x1: f64, y1: f64) -> bool {
         let lo = |v: f64, o: f64| ((v - o) / self.side).floor();
-        let (i0, i1) = (lo(x0, self.x0).max(0.0), lo(x1, self.x0).min((self.nx - 1) as f64));
-        let (j0, j1) = (lo(y0, self.y0).max(0.0), lo(y1, self.y0).min((self.ny - 1) as f64));
+        let (i0, i1) = (
+            lo(x0, self.x0).max(0.0),
+            lo(x1, self.x0).min((self.nx - 1) as f64),
+        );
+        let (j0, j1) = (
+            lo(y0, self.y0).max(0.0),
+            lo(y1, self.y0).min((self.ny - 1) as f64),
+        );
         if i0 > i1 || j0 > j1 {
             return true;
         }
@@ -181,7 +191,10 @@ pub fn local_triangles(
     // V: own particles and the vertices of in-plate faces around them.
     let in_plate = |v: [u32; 3]| {
         let c = v.map(|k| points[k as usize]);
-        inside([(c[0][0] + c[1][0] + c[2][0]) / 3.0, (c[0][1] + c[1][1] + c[2][1]) / 3.0])
+        inside([
+            (c[0][0] + c[1][0] + c[2][0]) / 3.0,
+            (c[0][1] + c[1][1] + c[2][1]) / 3.0,
+        ])
     };
     let mut in_v = vec![false; gid.len()];
     for f in cdt.inner_faces() {
@@ -281,11 +294,11 @@ pub fn row_bonds(
 #[cfg(test)]
 mod tests {
     use crate::assembly::local_rows;
-    use crate::physics::Model;
     use crate::lattice::generate::{self, Structure, PERTURBATION};
     use crate::lattice::test_support::{notched, plate_with_hole, Threads};
     use crate::lattice::{Lattice, NONE};
     use crate::partition::{hilbert_parts, DofMap};
+    use crate::physics::Model;
     use crate::physics::Springs;
 
     /// Springs that differ from bond to bond, by the bond's ends (the same
@@ -376,7 +389,9 @@ mod tests {
                         let touches = |b: &crate::lattice::Bond| {
                             mine(b.i) || mine(b.j) || b.opposite.iter().any(|&o| o != NONE && mine(o))
                         };
-                        let keep: Vec<usize> = (0..whole.bonds.len()).filter(|&b| touches(&whole.bonds[b])).collect();
+                        let keep: Vec<usize> = (0..whole.bonds.len())
+                            .filter(|&b| touches(&whole.bonds[b]))
+                            .collect();
                         assert_eq!(l.bonds.len(), keep.len(), "{at}");
                         for (k, &b) in keep.iter().enumerate() {
                             let (w, m) = (whole.bonds[b], l.bonds[k]);
@@ -386,7 +401,10 @@ mod tests {
                                 let (tw, tm) = (w.triangles[side], m.triangles[side]);
                                 assert_eq!(tw == NONE, tm == NONE, "{at}, bond {k}");
                                 if tw != NONE {
-                                    assert_eq!(whole.triangles[tw as usize], l.triangles[tm as usize], "{at}, bond {k}");
+                                    assert_eq!(
+                                        whole.triangles[tw as usize], l.triangles[tm as usize],
+                                        "{at}, bond {k}"
+                                    );
                                 }
                             }
                         }
@@ -419,10 +437,20 @@ mod tests {
         let parts = hilbert_parts(&whole.points, 2).unwrap();
         let map = DofMap::from_parts(&parts, 2);
         let g = generate::generate_with(&d, 1.0, Structure::C, 1, PERTURBATION);
-        let edges: Vec<[usize; 2]> = g.segments.iter().map(|&(a, b, _)| [a as usize, b as usize]).collect();
+        let edges: Vec<[usize; 2]> = g
+            .segments
+            .iter()
+            .map(|&(a, b, _)| [a as usize, b as usize])
+            .collect();
         let own = map.owned(0);
         let mine = |p: u32| own.contains(&map.new_of_old[p as usize]);
-        assert!(super::local_triangles(&g.points, g.n_boundary, &edges, &|c| d.contains(c), 1.0, &mine, 0).is_none());
-        assert!(super::local_triangles(&g.points, g.n_boundary, &edges, &|c| d.contains(c), 1.0, &mine, 5).is_some());
+        assert!(
+            super::local_triangles(&g.points, g.n_boundary, &edges, &|c| d.contains(c), 1.0, &mine, 0)
+                .is_none()
+        );
+        assert!(
+            super::local_triangles(&g.points, g.n_boundary, &edges, &|c| d.contains(c), 1.0, &mine, 5)
+                .is_some()
+        );
     }
 }

@@ -82,7 +82,7 @@ pub struct LatticeStats {
 }
 
 /// [`LatticeStats`]' counts and sums over one rank's items, to be added
-/// over the ranks ([`Lattice::owned_stats`]).
+/// over the ranks ([`Lattice::owned_stats`], `prepare::reduce_stats`).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct OwnedStats {
     /// Bonds.
@@ -104,20 +104,6 @@ pub struct OwnedStats {
 }
 
 impl OwnedStats {
-    /// The figures of two sets of items together.
-    pub fn add(self, o: OwnedStats) -> OwnedStats {
-        OwnedStats {
-            n_bonds: self.n_bonds + o.n_bonds,
-            n_type2: self.n_type2 + o.n_type2,
-            n_mls_fallback: self.n_mls_fallback + o.n_mls_fallback,
-            n_triangles: self.n_triangles + o.n_triangles,
-            n_sliver_triangles: self.n_sliver_triangles + o.n_sliver_triangles,
-            min_angle_deg: self.min_angle_deg.min(o.min_angle_deg),
-            nn_sum: self.nn_sum + o.nn_sum,
-            n_points: self.n_points + o.n_points,
-        }
-    }
-
     /// As [`LatticeStats`].
     pub fn finish(self) -> LatticeStats {
         LatticeStats {
@@ -444,8 +430,8 @@ impl Lattice {
 
     /// The counts and quality figures over the items `own` holds (the
     /// particles it holds, the triangles whose smallest id it holds, the
-    /// bonds whose first end it holds); [`OwnedStats::add`] over ranks and
-    /// [`OwnedStats::finish`] give [`Lattice::stats`].
+    /// bonds whose first end it holds); summed over the ranks (the smallest
+    /// angle: its minimum), [`OwnedStats::finish`] gives [`Lattice::stats`].
     pub fn owned_stats(&self, own: &dyn Fn(u32) -> bool) -> OwnedStats {
         let mut s = OwnedStats {
             min_angle_deg: 180.0,
@@ -480,7 +466,8 @@ impl Lattice {
             }
         }
         s.n_points = (0..self.points.len() as u32).filter(|&p| own(p)).count() as u64;
-        s.nn_sum = nn.values().sum::<f64>() + (s.n_points - nn.len() as u64) as f64 * f64::INFINITY;
+        // (An own particle without a bond is refused as isolated.)
+        s.nn_sum = nn.values().sum::<f64>();
         s
     }
 
@@ -1260,11 +1247,16 @@ mod tests {
         d.points[100][0] = f64::from_bits(d.points[100][0].to_bits() + 1);
         assert_ne!(a.fingerprint(), d.fingerprint());
         let mut e = a.clone();
-        let b = (0..e.bonds.len()).find(|&b| e.stencils[b].kind == StencilKind::Mls).unwrap();
+        let b = (0..e.bonds.len())
+            .find(|&b| e.stencils[b].kind == StencilKind::Mls)
+            .unwrap();
         e.stencils[b].nodes.swap(2, 3);
         assert_ne!(a.fingerprint(), e.fingerprint());
         // The owned parts of a split XOR to the whole.
-        let (lo, hi) = (a.fingerprint_owned(&|p| p % 3 == 0), a.fingerprint_owned(&|p| p % 3 != 0));
+        let (lo, hi) = (
+            a.fingerprint_owned(&|p| p % 3 == 0),
+            a.fingerprint_owned(&|p| p % 3 != 0),
+        );
         assert_eq!(lo ^ hi, a.fingerprint());
     }
 

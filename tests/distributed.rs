@@ -1,0 +1,165 @@
+//! The distributed layout (`-lattice_layout distributed`, stage 3 of
+//! docs/DISTRIBUTED_PLAN.md: each rank builds only the triangles, bonds,
+//! stencils and springs around its own particles) against the replicated
+//! layout, on 1, 2 and 3 ranks, with the same (Hilbert) partition.
+//!
+//! Tolerances: the lattice is the same bit for bit (fingerprint, counts,
+//! particles.csv's coordinates); the matrix rows are the same bit for bit
+//! (the unit test in lattice/local.rs), but the whole-lattice sums that
+//! set the springs (sum of l^2, the area) are added in another order over
+//! the ranks, so springs agree to 1e-12 and displacements to 1e-6 of
+//! max |u| at -ksp_rtol 1e-10 (the solver tolerance of tests/solver_runs.rs).
+mod common;
+use common::*;
+
+fn run_layout(case: &str, np: usize, layout: &str, extra: &[&str]) -> std::path::PathBuf {
+    let dir = out_dir(&format!("layout_{case}_{layout}_np{np}{}", extra.join("")));
+    let mut args = vec![
+        "-case",
+        case,
+        "-out",
+        dir.to_str().unwrap(),
+        "-ksp_rtol",
+        "1e-10",
+        "-partitioner",
+        "hilbert",
+        "-lattice_layout",
+        layout,
+    ];
+    args.extend_from_slice(extra);
+    run_ok(np, &args);
+    dir
+}
+
+fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / a.abs().max(b.abs()).max(f64::MIN_POSITIVE)
+}
+
+#[test]
+fn distributed_layout_gives_the_replicated_result() {
+    let cases: [(&str, &[&str]); 3] = [
+        ("square_hole", &[]),
+        ("beam_bending", &[]),
+        (
+            "square_hole",
+            &["-springs", "paper", "-calibrate", "false", "-nu", "0.25"],
+        ),
+    ];
+    for (case, extra) in cases {
+        let mut first: Option<std::path::PathBuf> = None;
+        for np in [1, 2, 3] {
+            let r = run_layout(case, np, "replicated", extra);
+            let d = run_layout(case, np, "distributed", extra);
+            let at = format!("{case} {extra:?} np {np}");
+            let (sr, sd) = (summary(&r), summary(&d));
+            assert_eq!(sd["lattice_layout"], "distributed", "{at}");
+            assert_eq!(sr["lattice_layout"], "replicated", "{at}");
+            for key in [
+                "lattice_fingerprint",
+                "n_particles",
+                "n_bonds",
+                "n_type1",
+                "n_type2",
+                "n_mls_fallback",
+                "n_triangles",
+                "n_sliver_triangles",
+                "min_angle_deg",
+            ] {
+                assert_eq!(sd[key], sr[key], "{at}: {key}");
+            }
+            assert_eq!(sd["partition"]["edge_cut"], sr["partition"]["edge_cut"], "{at}");
+            if np > 1 {
+                assert_eq!(
+                    sd["triangulation_split"], true,
+                    "{at}: the triangulation was not split"
+                );
+            }
+            assert!(coordinates(&r) == coordinates(&d), "{at}: particles differ");
+            let diff = max_rel_diff(&displacements(&d), &displacements(&r));
+            assert!(diff < 1e-6, "{at}: displacements differ by {diff:e}");
+            for key in ["k_n", "k_s", "area", "alpha", "h_mean_nn"] {
+                let (a, b) = (sd[key].as_f64().unwrap(), sr[key].as_f64().unwrap());
+                assert!(rel(a, b) < 1e-12, "{at}: {key} {a} vs {b}");
+            }
+            let (ed, er) = (
+                sd["strain_energy"].as_f64().unwrap(),
+                sr["strain_energy"].as_f64().unwrap(),
+            );
+            assert!(rel(ed, er) < 1e-6, "{at}: strain energy {ed} vs {er}");
+            assert_eq!(sd["assembly_mallocs"], 0.0, "{at}");
+            // The same lattice on any rank count.
+            match &first {
+                None => first = Some(d),
+                Some(f) => {
+                    assert_eq!(
+                        summary(f)["lattice_fingerprint"],
+                        sd["lattice_fingerprint"],
+                        "{at}"
+                    );
+                    let diff = max_rel_diff(&displacements(&d), &displacements(f));
+                    assert!(diff < 1e-6, "{at}: against 1 rank {diff:e}");
+                }
+            }
+        }
+    }
+}
+
+/// Each rank holds its part of the lattice: the counted bytes of the
+/// largest rank at the end of the set-up fall with the ranks, where in the
+/// replicated layout they stay (the bounds leave room for the particles
+/// and the dof map, which stay whole on every rank: 24 bytes per particle
+/// of about 300).
+#[test]
+fn distributed_layout_holds_a_part_on_each_rank() {
+    let bytes = |d: &std::path::Path| {
+        summary(d)["project_bytes"]["set_up"]["max_rank"]
+            .as_f64()
+            .unwrap()
+    };
+    let extra: &[&str] = &["-h", "0.5"];
+    let r1 = bytes(&run_layout("square_hole", 1, "replicated", extra));
+    let r3 = bytes(&run_layout("square_hole", 3, "replicated", extra));
+    let d3 = bytes(&run_layout("square_hole", 3, "distributed", extra));
+    assert!(r3 > 0.95 * r1, "replicated: 3 ranks {r3} against 1 rank {r1}");
+    assert!(
+        d3 < 0.5 * r1,
+        "distributed: 3 ranks' largest {d3} against 1 rank {r1}"
+    );
+}
+
+/// What the distributed layout cannot do yet is refused before anything is
+/// built or written, naming the option, on 2 and 3 ranks alike.
+#[test]
+fn distributed_layout_refusals_are_clear() {
+    for np in [2, 3] {
+        let cases: [(&[&str], &str); 4] = [
+            (
+                &["-case", "notched_tension"],
+                "fracture still needs the whole lattice",
+            ),
+            (&["-case", "plate_tension"], "generated lattices only"),
+            (
+                &["-case", "square_hole", "-partitioner", "metis"],
+                "leave -partitioner out or give hilbert",
+            ),
+            (
+                &["-case", "square_hole", "-lattice_layout", "sideways"],
+                "must be replicated or distributed",
+            ),
+        ];
+        for (args, message) in cases {
+            let dir = out_dir(&format!("layout_refused_{np}_{}", args[1]));
+            let _ = std::fs::remove_dir_all(&dir);
+            let mut a: Vec<&str> = args.to_vec();
+            if !a.contains(&"-lattice_layout") {
+                a.extend_from_slice(&["-lattice_layout", "distributed"]);
+            }
+            a.extend_from_slice(&["-out", dir.to_str().unwrap()]);
+            let o = run(np, &a);
+            let err = stderr(&o);
+            assert_eq!(o.status.code(), Some(2), "{args:?} np {np}: {err}");
+            assert!(err.contains(message), "{args:?} np {np}: {err}");
+            assert!(!dir.exists(), "{args:?} np {np}: output written");
+        }
+    }
+}
