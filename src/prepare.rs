@@ -88,16 +88,19 @@ pub(crate) fn setup(
 
     // Partition on rank 0, broadcast (the distributed layout's parts are
     // the lattice's own).
-    let t = crate::stages::Stage::start("partition")?;
     let replicated_map = match local_map {
         Some(_) => None,
-        None => Some(distribute(world, &lattice, rank, ranks)?),
+        None => {
+            let t = crate::stages::Stage::start("partition")?;
+            let m = distribute(world, &lattice, rank, ranks)?;
+            times.end(t);
+            Some(m)
+        }
     };
     let map = local_map
         .as_ref()
         .or(replicated_map.as_ref())
         .expect("one of the two");
-    times.end(t);
     // The edge cut: in the distributed layout, each rank counts the bonds
     // it owns (first end its own) whose other end is not.
     let cut = if distributed.is_some() {

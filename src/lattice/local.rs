@@ -453,4 +453,75 @@ mod tests {
                 .is_some()
         );
     }
+
+    /// Exactly cocircular particles (a square grid) are a tie a part need
+    /// not break as the whole set does: every member sees it, builds its
+    /// part from the whole set's triangulation instead (the flag is false),
+    /// and the part still equals the whole lattice's (fails without the
+    /// incircle test or without the fallback).
+    #[test]
+    fn cocircular_ties_fall_back_to_the_whole_set() {
+        use crate::lattice::geometry::{Domain, Rect};
+        let n = 12u32;
+        let mut points = Vec::new();
+        for k in 0..n {
+            points.push([k as f64, 0.0]);
+        }
+        for k in 0..n {
+            points.push([n as f64, k as f64]);
+        }
+        for k in 0..n {
+            points.push([(n - k) as f64, n as f64]);
+        }
+        for k in 0..n {
+            points.push([0.0, (n - k) as f64]);
+        }
+        let nb = points.len() as u32;
+        let segments: Vec<(u32, u32, usize)> = (0..nb).map(|k| (k, (k + 1) % nb, 0)).collect();
+        for i in 1..n {
+            for j in 1..n {
+                points.push([i as f64, j as f64]);
+            }
+        }
+        let d = Domain {
+            outer: Rect::from_array([0.0, 0.0, n as f64, n as f64]),
+            holes: vec![],
+            notches: vec![],
+        };
+        let g = generate::Particles {
+            points: points.clone(),
+            n_boundary: nb as usize,
+            segments: segments.clone(),
+            part_names: vec!["edge".into()],
+        };
+        let whole = Lattice::from_particles(&d, g.clone()).unwrap();
+        let parts = hilbert_parts(&whole.points, 2).unwrap();
+        let map = DofMap::from_parts(&parts, 2);
+        let handles: Vec<_> = Threads::team(2)
+            .into_iter()
+            .map(|t| {
+                let (d, g, map) = (d.clone(), g.clone(), map.clone());
+                std::thread::spawn(move || {
+                    use crate::lattice::generate::Team;
+                    let own = map.owned(t.rank());
+                    let mine = |p: u32| own.contains(&map.new_of_old[p as usize]);
+                    Lattice::from_particles_local(&d, g, 1.0, &mine, &t).unwrap()
+                })
+            })
+            .collect();
+        for (r, hd) in handles.into_iter().enumerate() {
+            let (l, split) = hd.join().unwrap();
+            assert!(!split, "member {r}: a tie was not seen");
+            let own = map.owned(r);
+            let mine = |p: u32| own.contains(&map.new_of_old[p as usize]);
+            let keep: Vec<_> = whole
+                .bonds
+                .iter()
+                .filter(|b| mine(b.i) || mine(b.j) || b.opposite.iter().any(|&o| o != NONE && mine(o)))
+                .map(|b| (b.i, b.j, b.opposite))
+                .collect();
+            let got: Vec<_> = l.bonds.iter().map(|b| (b.i, b.j, b.opposite)).collect();
+            assert_eq!(got, keep, "member {r}");
+        }
+    }
 }
