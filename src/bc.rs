@@ -114,8 +114,20 @@ pub fn select(lattice: &Lattice, on: &Selector, h: f64) -> Result<Vec<u32>> {
                 .ok_or_else(|| Error::Input("empty lattice".into()))?;
             if d > 1e-6 * h {
                 return Err(Error::Input(format!(
-                    "no particle at ({}, {}): the nearest is particle {best} at distance {d:.3e}",
-                    x[0], x[1]
+                    "no particle at ({}, {}): the nearest is particle {} at distance {d:.3e}",
+                    x[0],
+                    x[1],
+                    lattice.global_id(best as u32)
+                )));
+            }
+            // A rank's part holds every boundary particle but not every
+            // interior one: a point must be on the boundary there.
+            if !lattice.gid.is_empty() && !lattice.parts.values().any(|p| p.nodes.binary_search(&(best as u32)).is_ok()) {
+                return Err(Error::Input(format!(
+                    "the point ({}, {}) selects particle {}, which is not on the boundary: -lattice_layout distributed selects boundary particles only (use -lattice_layout replicated)",
+                    x[0],
+                    x[1],
+                    lattice.global_id(best as u32)
                 )));
             }
             Ok(vec![best as u32])
@@ -129,14 +141,10 @@ fn part_list(lattice: &Lattice) -> String {
 
 /// Builds nodal forces and constraints. Two conditions prescribing
 /// different values on the same dof are an error naming the particle.
-/// `pieces` gives each particle's piece (the smallest id in it) where the
-/// lattice holds only a rank's bonds; `None` finds them from the bonds.
-pub fn loading(
-    lattice: &Lattice,
-    bcs: &[BoundaryCondition],
-    h: f64,
-    pieces: Option<&[u32]>,
-) -> Result<Loading> {
+/// `pieces` gives, where the lattice is a rank's part of the whole, each
+/// of its particles' piece (the smallest lattice id in it) and every
+/// piece's size; `None` finds them from the bonds.
+pub fn loading(lattice: &Lattice, bcs: &[BoundaryCondition], h: f64, pieces: Option<&Pieces>) -> Result<Loading> {
     let n = lattice.points.len();
     let mut forces = vec![[0.0; 2]; n];
     let mut constraints: Vec<Constraint> = Vec::new();
@@ -182,7 +190,7 @@ pub fn loading(
                 if (l.value - c.value).abs() > 1e-12 * scale {
                     return Err(Error::Input(format!(
                         "particle {} at ({}, {}): u_{} prescribed twice with different values ({} and {})",
-                        c.particle,
+                        lattice.global_id(c.particle),
                         lattice.points[c.particle as usize][0],
                         lattice.points[c.particle as usize][1],
                         ["x", "y"][c.component],
@@ -215,40 +223,57 @@ pub fn segment_forces(a: [f64; 2], b: [f64; 2], t: &Profile) -> (f64, f64) {
     (fa, fb)
 }
 
+/// The pieces of a lattice that a rank holds only a part of: the piece
+/// (its smallest lattice id) of each of the part's particles, and every
+/// piece's size.
+#[derive(Debug, Clone, Default)]
+pub struct Pieces {
+    /// The piece of each particle of the part.
+    pub label: Vec<u32>,
+    /// Particles in each piece, by piece.
+    pub sizes: std::collections::BTreeMap<u32, usize>,
+}
+
 /// The constraints must remove every rigid-body mode (two translations and
 /// the rotation) of every connected piece of the lattice; otherwise the
 /// stiffness matrix is singular. Checked before any assembly.
-pub fn check_rigid_modes(lattice: &Lattice, cs: &[Constraint], pieces: Option<&[u32]>) -> Result<()> {
-    let n = lattice.points.len();
-    let mut parent: Vec<u32> = match pieces {
-        Some(p) => p.to_vec(),
-        None => (0..n as u32).collect(),
-    };
-    fn find(p: &mut [u32], mut x: u32) -> u32 {
-        while p[x as usize] != x {
-            p[x as usize] = p[p[x as usize] as usize];
-            x = p[x as usize];
+pub fn check_rigid_modes(lattice: &Lattice, cs: &[Constraint], given: Option<&Pieces>) -> Result<()> {
+    // Per piece (by its smallest particle id): its size and its constrained dofs.
+    type Piece = (usize, Vec<([f64; 2], usize)>);
+    let mut pieces: std::collections::BTreeMap<u32, Piece> = Default::default();
+    if let Some(g) = given {
+        for (&root, &size) in &g.sizes {
+            pieces.insert(root, (size, Vec::new()));
         }
-        x
-    }
-    if pieces.is_none() {
+        for c in cs {
+            if let Some(piece) = pieces.get_mut(&g.label[c.particle as usize]) {
+                piece.1.push((lattice.points[c.particle as usize], c.component));
+            }
+        }
+    } else {
+        let n = lattice.points.len();
+        let mut parent: Vec<u32> = (0..n as u32).collect();
+        fn find(p: &mut [u32], mut x: u32) -> u32 {
+            while p[x as usize] != x {
+                p[x as usize] = p[p[x as usize] as usize];
+                x = p[x as usize];
+            }
+            x
+        }
         for b in &lattice.bonds {
             let (ri, rj) = (find(&mut parent, b.i), find(&mut parent, b.j));
             if ri != rj {
                 parent[ri.max(rj) as usize] = ri.min(rj);
             }
         }
-    }
-    // Per piece (by its root particle): its size and its constrained dofs.
-    type Piece = (usize, Vec<([f64; 2], usize)>);
-    let mut pieces: std::collections::BTreeMap<u32, Piece> = Default::default();
-    for p in 0..n as u32 {
-        pieces.entry(find(&mut parent, p)).or_default().0 += 1;
-    }
-    for c in cs {
-        let r = find(&mut parent, c.particle);
-        if let Some(piece) = pieces.get_mut(&r) {
-            piece.1.push((lattice.points[c.particle as usize], c.component));
+        for p in 0..n as u32 {
+            pieces.entry(find(&mut parent, p)).or_default().0 += 1;
+        }
+        for c in cs {
+            let r = find(&mut parent, c.particle);
+            if let Some(piece) = pieces.get_mut(&r) {
+                piece.1.push((lattice.points[c.particle as usize], c.component));
+            }
         }
     }
     let count = pieces.len();

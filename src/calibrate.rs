@@ -312,30 +312,53 @@ pub fn sub_lattice_of(points: &[[f64; 2]], triangles: &[[u32; 3]], r: &Rect) -> 
     Ok((l, old))
 }
 
-/// The triangles of a distributed lattice inside `r` (all three vertices),
-/// gathered from the ranks that own them (the owner of the smallest id)
-/// and put in canonical order: the whole lattice's triangles there, as
-/// [`sub_lattice`] takes them. Collective.
-fn window_triangles(
+/// The part of a distributed lattice inside `r`, as [`sub_lattice`] cuts
+/// it from the whole lattice: the triangles with all three vertices in
+/// `r` are gathered, with their vertices' ids and coordinates, from the
+/// ranks that own them (the owner of the smallest id), put in canonical
+/// order and renumbered by first appearance. Collective.
+fn window_lattice(
     world: &mpi::topology::SimpleCommunicator,
     lattice: &Lattice,
     owns: &dyn Fn(u32) -> bool,
     r: &Rect,
-) -> Vec<[u32; 3]> {
+) -> Result<Lattice> {
     let inside = |p: [f64; 2]| p[0] >= r.x0 && p[0] <= r.x1 && p[1] >= r.y0 && p[1] <= r.y1;
-    let mine: Vec<u32> = lattice
-        .triangles
+    // Per triangle: three ids (exact in f64), then their coordinates.
+    let mut mine = Vec::new();
+    for t in lattice.triangles.iter().filter(|t| owns(t[0])) {
+        let p = t.map(|k| lattice.points[k as usize]);
+        if p.iter().all(|&q| inside(q)) {
+            mine.extend(t.map(|k| f64::from(lattice.global_id(k))));
+            mine.extend(p.iter().flatten());
+        }
+    }
+    let all = crate::comm::all_gather(world, &mine);
+    let mut coords = std::collections::HashMap::new();
+    let mut tris: Vec<[u32; 3]> = Vec::with_capacity(all.len() / 9);
+    for w in all.chunks_exact(9) {
+        let t = [w[0] as u32, w[1] as u32, w[2] as u32];
+        for k in 0..3 {
+            coords.insert(t[k], [w[3 + 2 * k], w[4 + 2 * k]]);
+        }
+        tris.push(t);
+    }
+    tris.sort_unstable();
+    let mut new_id = std::collections::HashMap::new();
+    let mut points = Vec::new();
+    let tris: Vec<[u32; 3]> = tris
         .iter()
-        .filter(|t| owns(t[0]) && t.iter().all(|&k| inside(lattice.points[k as usize])))
-        .flatten()
-        .copied()
+        .map(|t| {
+            t.map(|g| {
+                *new_id.entry(g).or_insert_with(|| {
+                    points.push(coords[&g]);
+                    points.len() as u32 - 1
+                })
+            })
+        })
         .collect();
-    let mut all: Vec<[u32; 3]> = crate::comm::all_gather(world, &mine)
-        .chunks_exact(3)
-        .map(|t| [t[0], t[1], t[2]])
-        .collect();
-    all.sort_unstable();
-    all
+    Lattice::from_triangles(points, tris, Default::default())
+        .map_err(|e| Error::Numerical(format!("calibration window {r:?}: {e}")))
 }
 
 /// Sum of l^2 over the whole lattice's bonds: over every rank's own bonds
@@ -400,9 +423,9 @@ impl Window {
         ranks: usize,
     ) -> Result<Window> {
         let h = scene.h;
-        let (sub, _) = match owns {
-            Some(owns) => sub_lattice_of(&lattice.points, &window_triangles(world, lattice, owns, &r), &r)?,
-            None => sub_lattice(lattice, &r)?,
+        let sub = match owns {
+            Some(owns) => window_lattice(world, lattice, owns, &r)?,
+            None => sub_lattice(lattice, &r)?.0,
         };
         let frame = FRAME * h;
         let near_edge = |p: [f64; 2]| {
@@ -628,6 +651,7 @@ pub(crate) fn window_setup(
     let own = map.owned(rank);
     let owned_old: Vec<u32> = own.clone().map(|p| map.old_of_new[p as usize]).collect();
     let stats = sub.stats();
+    let n_particles = sub.points.len();
     let mut win_scene = scene.clone();
     win_scene.lines.clear();
     win_scene.fracture = None;
@@ -655,6 +679,7 @@ pub(crate) fn window_setup(
         partition_info: serde_json::Value::Null,
         lattice_info: serde_json::Value::Null,
         mesh: None,
+        n_particles,
         stats,
         distributed: false,
     })

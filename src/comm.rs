@@ -159,3 +159,22 @@ pub fn offsets(counts: &[i32]) -> Vec<i32> {
         })
         .collect()
 }
+
+/// Every rank's `mine`, concatenated in rank order, on rank 0 (`None` on
+/// the others). Collective.
+pub fn gather_to_zero<T: Equivalence + Copy + Default>(world: &SimpleCommunicator, mine: &[T]) -> Option<Vec<T>> {
+    let root = world.process_at_rank(0);
+    let len = mine.len() as i32;
+    if world.rank() != 0 {
+        root.gather_into(&len);
+        root.gather_varcount_into(mine);
+        return None;
+    }
+    let mut counts = vec![0i32; world.size() as usize];
+    root.gather_into_root(&len, &mut counts[..]);
+    let displs = offsets(&counts);
+    let mut all = vec![T::default(); counts.iter().map(|&c| c as usize).sum()];
+    let mut part = mpi::datatype::PartitionMut::new(&mut all[..], counts, displs);
+    root.gather_varcount_into_root(mine, &mut part);
+    Some(all)
+}

@@ -188,7 +188,7 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
         setup.scene.name,
         setup.scene.source.display(),
         setup.scene.model.name(),
-        setup.lattice.points.len(),
+        setup.n_particles,
         setup.stats.n_bonds,
         n1,
         n2,

@@ -48,7 +48,7 @@ pub(crate) fn run(
     let log = crate::petsc::LogStage::push("solve")?;
     crate::stages::note(&format!(
         "solving {} unknowns ({})",
-        2 * setup.lattice.points.len(),
+        2 * setup.n_particles,
         match strategy {
             Strategy::CgGamg => "CG + GAMG",
             Strategy::MumpsCholesky => "MUMPS LDL^T",
@@ -94,7 +94,7 @@ pub(crate) fn run(
     world.all_reduce_into(&piece, &mut energy, mpi::collective::SystemOperation::sum());
     // particles.csv up to -csv_max_particles; result.h5 + result.xmf
     // above, or with -hdf5 (the same choice on every rank: n is global).
-    let n = setup.lattice.points.len();
+    let n = setup.n_particles;
     let (csv, hdf5) = crate::io::Formats::get().for_particles(n);
     if hdf5 {
         crate::report::write_hdf5(world, &mut staged, &setup, &x, &coords)?;
@@ -105,29 +105,64 @@ pub(crate) fn run(
             crate::io::Formats::get().csv_max_particles
         ));
     }
-    let rows = if csv {
+    // The external work f . u over the own particles, summed.
+    let mine: f64 = setup
+        .owned_old
+        .iter()
+        .map(|&p| {
+            let (f, v) = (setup.loading.forces[p as usize], u[p as usize]);
+            f[0] * v[0] + f[1] * v[1]
+        })
+        .sum();
+    let mut work = 0.0;
+    world.all_reduce_into(&mine, &mut work, mpi::collective::SystemOperation::sum());
+    // A rank's part of the lattice (distributed layout): rank 0 gathers
+    // the whole lattice's particles and displacements, in id order, for
+    // the files of the whole lattice (particles.csv, the lines) and the
+    // summary; its transient bytes are counted in project_bytes' output.
+    let whole = if setup.distributed && setup.ranks > 1 {
+        Some(gather_whole(world, &setup, &u))
+    } else {
+        None
+    };
+    let (view, u_all) = match &whole {
+        Some(Some((l, v))) => (Some(l), &v[..]),
+        _ => (None, &u[..]),
+    };
+    let rows = if csv && whole.is_none() {
         gather_particle_rows(world, &setup.lattice, &u)
     } else {
         None
     };
+    let rows_bytes = rows.as_ref().map_or(0, |r| r.capacity()) as u64;
     let written = if setup.rank == 0 {
-        write_outputs(&mut staged, &setup.scene, &setup.lattice, &u, rows, csv)
+        write_outputs(&mut staged, &setup.scene, view.unwrap_or(&setup.lattice), u_all, rows, csv)
     } else {
         Ok(())
     };
     agree(world, written)?;
+    let bytes_output = setup.heap_bytes()
+        + rows_bytes
+        + whole
+            .as_ref()
+            .and_then(|w| w.as_ref())
+            .map_or(0, |(l, v)| l.heap_bytes() + (v.capacity() * 16) as u64);
     setup.times.end(t);
     setup.times.push(("total", setup.t_total.elapsed().as_secs_f64()));
     let (rss_total, rss_max) = peak_rss(world);
     let rss_stages = setup.times.peak_rss_json(world);
-    let project = project_bytes(world, &[("set_up", bytes_setup), ("after_assembly", bytes_kept)]);
+    let project = project_bytes(
+        world,
+        &[("set_up", bytes_setup), ("after_assembly", bytes_kept), ("output", bytes_output)],
+    );
     let committed = if setup.rank == 0 {
         finish_elastic(
             staged,
             &mut setup,
+            view,
             &info,
-            energy,
-            &u,
+            [energy, work],
+            u_all,
             [mallocs, nonzeros, spmv_seconds],
             &stats,
             [rss_total, rss_max],
@@ -158,7 +193,7 @@ fn stability_check(
     strategy: &mut Strategy,
 ) -> Result<serde_json::Value> {
     use crate::certificate::{certify, StabilityCheck, Verdict};
-    let n = setup.lattice.points.len();
+    let n = setup.n_particles;
     let choice = StabilityCheck::get();
     if *strategy != Strategy::MumpsCholesky {
         return Ok(serde_json::json!({
@@ -191,7 +226,8 @@ fn stability_check(
     let keys: Vec<u64> = (start..end)
         .map(|row| {
             let row = row as usize;
-            2 * setup.map.old_of_new[row / 2] as u64 + (row % 2) as u64
+            let own = setup.owned_old[row / 2 - setup.own.start as usize];
+            2 * u64::from(setup.lattice.global_id(own)) + (row % 2) as u64
         })
         .collect();
     let out = certify(a, coords, diag, &keys)?;
@@ -233,19 +269,31 @@ fn stability_check(
         Verdict::Indefinite => {
             let mode = out.mode.as_ref().expect("an indefinite outcome has its mode");
             let u = setup.to_particles(&mode.gather_to_all()?);
-            let mut at: Vec<(f64, usize)> = u
+            // The five own particles where the mode is largest on each
+            // rank, gathered: the same five on every rank, by lattice id.
+            let mut at: Vec<(f64, u32)> = setup
+                .owned_old
                 .iter()
-                .enumerate()
-                .map(|(p, v)| (v[0] * v[0] + v[1] * v[1], p))
+                .map(|&p| (u[p as usize][0].powi(2) + u[p as usize][1].powi(2), p))
                 .collect();
             at.sort_by(|x, y| y.0.total_cmp(&x.0).then(x.1.cmp(&y.1)));
-            let places: Vec<String> = at
+            let mine: Vec<f64> = at
                 .iter()
                 .take(5)
-                .map(|&(_, p)| {
-                    let x = setup.lattice.points[p];
-                    format!("particle {p} ({:.4}, {:.4})", x[0], x[1])
+                .flat_map(|&(v, p)| {
+                    let x = setup.lattice.points[p as usize];
+                    [v, f64::from(setup.lattice.global_id(p)), x[0], x[1]]
                 })
+                .collect();
+            let mut all: Vec<[f64; 4]> = crate::comm::all_gather(world, &mine)
+                .chunks_exact(4)
+                .map(|c| [c[0], c[1], c[2], c[3]])
+                .collect();
+            all.sort_by(|x, y| y[0].total_cmp(&x[0]).then(x[1].total_cmp(&y[1])));
+            let places: Vec<String> = all
+                .iter()
+                .take(5)
+                .map(|c| format!("particle {} ({:.4}, {:.4})", c[1] as u32, c[2], c[3]))
                 .collect();
             return Err(crate::error::Error::Numerical(format!(
                 "the stiffness matrix is not positive definite: LOBPCG + GAMG found {} negative Ritz value(s), the smallest {:.4e} (mean diagonal {:.4e}), which proves at least {} negative eigenvalue(s); the mode is largest at {}: this lattice cannot represent {} stably with k_s < 0; use the default springs (-springs local with -bulk, positive semi-definite by construction), a smaller nu, or a regular lattice (structure b); no result was written",
@@ -262,27 +310,60 @@ fn stability_check(
     Ok(record)
 }
 
+/// Rank 0's view of the whole lattice from the ranks' parts: the
+/// particles (with the boundary parts) and their displacements, in the
+/// lattice's id order, gathered from each particle's owner; `None` on the
+/// other ranks. Collective.
+fn gather_whole(
+    world: &mpi::topology::SimpleCommunicator,
+    setup: &Setup,
+    u: &[[f64; 2]],
+) -> Option<(crate::lattice::Lattice, Vec<[f64; 2]>)> {
+    let l = &setup.lattice;
+    let mine: Vec<f64> = setup
+        .owned_old
+        .iter()
+        .flat_map(|&p| {
+            let (x, v) = (l.points[p as usize], u[p as usize]);
+            [f64::from(l.global_id(p)), x[0], x[1], v[0], v[1]]
+        })
+        .collect();
+    let all = crate::comm::gather_to_zero(world, &mine)?;
+    let n = setup.n_particles;
+    let (mut points, mut disp) = (vec![[f64::NAN; 2]; n], vec![[f64::NAN; 2]; n]);
+    for c in all.chunks_exact(5) {
+        let g = c[0] as usize;
+        points[g] = [c[1], c[2]];
+        disp[g] = [c[3], c[4]];
+    }
+    let view = crate::lattice::Lattice {
+        points,
+        triangles: Vec::new(),
+        bonds: Vec::new(),
+        stencils: Vec::new(),
+        parts: l.parts.clone(),
+        area: l.area,
+        gid: Vec::new(),
+    };
+    Some((view, disp))
+}
+
 /// Rank 0's end of an elastic run: summary.json (with the errors against
 /// the reference) and the commit of the result directory.
 #[allow(clippy::too_many_arguments)]
 fn finish_elastic(
     mut staged: Staged,
     setup: &mut Setup,
+    whole: Option<&crate::lattice::Lattice>,
     info: &SolveInfo,
-    energy: f64,
+    [energy, work]: [f64; 2],
     u: &[[f64; 2]],
     [mallocs, nonzeros, spmv_seconds]: [f64; 3],
     stats: &LatticeStats,
     [rss_total, rss_max]: [u64; 2],
     [rss_stages, project, stability]: [serde_json::Value; 3],
 ) -> Result<()> {
-    let work: f64 = setup
-        .loading
-        .forces
-        .iter()
-        .zip(u)
-        .map(|(f, u)| f[0] * u[0] + f[1] * u[1])
-        .sum();
+    let whole = whole.unwrap_or(&setup.lattice);
     let mut summary = summary_json(setup, info, energy, u, mallocs, nonzeros, stats);
     summary["external_work"] = serde_json::json!(work);
     summary["peak_rss_bytes_total"] = serde_json::json!(rss_total);
@@ -293,7 +374,7 @@ fn finish_elastic(
     summary["spmv_seconds"] = serde_json::json!(spmv_seconds);
     // Bytes one AIJ SpMV must move at least: values and column indices,
     // row pointers, x read once, y written once.
-    let n = 2.0 * setup.lattice.points.len() as f64;
+    let n = 2.0 * setup.n_particles as f64;
     let bytes = nonzeros * (8.0 + 4.0) + n * (4.0 + 8.0 + 8.0);
     summary["spmv_gbytes_per_second"] = serde_json::json!(bytes / spmv_seconds / 1e9);
     // Errors against the reference (a FEM field, else the exact solution).
@@ -309,14 +390,14 @@ fn finish_elastic(
                 v
             };
             Some((
-                reference_errors(&setup.lattice, &setup.scene, u, eval, &mut summary),
+                reference_errors(whole, &setup.scene, u, eval, &mut summary),
                 about,
             ))
         }
         None => exact.map(|x| {
             (
                 reference_errors(
-                    &setup.lattice,
+                    whole,
                     &setup.scene,
                     u,
                     |p| x.eval(p, e, nu),

@@ -48,10 +48,11 @@ pub(crate) fn setup(
             mine
         }
     };
-    let stats = if distributed.is_some() {
-        reduce_stats(world, lattice.owned_stats(&owns)).finish()
+    let (stats, stats_n_points) = if distributed.is_some() {
+        let s = reduce_stats(world, lattice.owned_stats(&owns));
+        (s.finish(), s.n_points as usize)
     } else {
-        lattice.stats()
+        (lattice.stats(), lattice.points.len())
     };
     let lattice_info = serde_json::json!({
         "triangulation_split": split,
@@ -60,19 +61,26 @@ pub(crate) fn setup(
     });
     // The pieces of a distributed lattice (the whole lattice's are checked
     // as it is built): one, and each held against rigid motion.
+    let n_particles = if distributed.is_some() {
+        stats_n_points
+    } else {
+        lattice.points.len()
+    };
     let pieces = distributed
         .as_ref()
-        .map(|_| crate::problem::piece_labels(world, &lattice));
+        .map(|_| crate::problem::piece_labels(world, &lattice, n_particles));
     if let Some(p) = &pieces {
-        if let Some(other) = p.iter().position(|&l| l != p[0]) {
+        let mut roots = p.sizes.keys();
+        if let (Some(a), Some(b)) = (roots.next(), roots.next()) {
             return Err(Error::Input(format!(
-                "{}: lattice: the lattice falls into pieces that share no bond (particles 0 and {other} are in different pieces)",
-                scene.source.display()
+                "{}: lattice: the lattice falls into {} pieces that share no bond (particles {a} and {b} are in different pieces)",
+                scene.source.display(),
+                p.sizes.len()
             )));
         }
     }
     let loading =
-        bc::loading(&lattice, &scene.bcs, scene.h, pieces.as_deref()).map_err(|e| in_file(&scene, e))?;
+        bc::loading(&lattice, &scene.bcs, scene.h, pieces.as_ref()).map_err(|e| in_file(&scene, e))?;
     drop(pieces);
     for l in &scene.lines {
         if !lattice.parts.contains_key(&l.on) {
@@ -139,7 +147,17 @@ pub(crate) fn setup(
         &mut times,
     )?;
     let own = map.owned(rank);
-    let owned_old: Vec<u32> = own.clone().map(|p| map.old_of_new[p as usize]).collect();
+    // Own particles in the order of their new ids (a rank's part keeps no
+    // map from new ids back: its own are found from its particles').
+    let owned_old: Vec<u32> = if map.old_of_new.is_empty() {
+        let mut o: Vec<u32> = (0..lattice.points.len() as u32)
+            .filter(|&p| own.contains(&map.new_of_old[p as usize]))
+            .collect();
+        o.sort_unstable_by_key(|&p| map.new_of_old[p as usize]);
+        o
+    } else {
+        own.clone().map(|p| map.old_of_new[p as usize]).collect()
+    };
     let map = local_map.or(replicated_map).expect("one of the two");
     let setup = Setup {
         scene,
@@ -166,6 +184,7 @@ pub(crate) fn setup(
         mesh,
         stats,
         distributed: distributed.is_some(),
+        n_particles,
     };
     Ok(setup)
 }

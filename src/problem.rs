@@ -73,6 +73,9 @@ pub(crate) struct Setup {
     /// distributed`): its triangles, bonds, stencils and springs are those
     /// around its own particles.
     pub distributed: bool,
+    /// Particles in the whole lattice (`lattice.points` holds only this
+    /// rank's part of them in the distributed layout).
+    pub n_particles: usize,
 }
 
 impl Setup {
@@ -426,10 +429,20 @@ pub(crate) fn build_lattice(
                 let t = crate::stages::Stage::start("triangulation")?;
                 let own = map.owned(world.rank() as usize);
                 let mine = |p: u32| own.contains(&map.new_of_old[p as usize]);
+                let nb = g.n_boundary;
                 let (l, split) =
                     Lattice::from_particles_local(d, g, scene.h, &mine, &team).map_err(lattice_error)?;
+                // This rank's particles only, numbered in the order of
+                // their ids, and the dof map of those.
+                let l = l.localize(nb);
+                let local = DofMap {
+                    new_of_old: l.gid.iter().map(|&g| map.new_of_old[g as usize]).collect(),
+                    old_of_new: Vec::new(),
+                    starts: map.starts.clone(),
+                };
+                drop(map);
                 times.end(t);
-                return Ok((l, None, split, Some(map)));
+                return Ok((l, None, split, Some(local)));
             }
             let t = crate::stages::Stage::start("triangulation")?;
             let (l, split) = Lattice::from_particles_in_team(d, g, scene.h, &team).map_err(lattice_error)?;
@@ -446,12 +459,15 @@ pub(crate) fn build_lattice(
     Ok(lattice)
 }
 
-/// Each particle's piece of a distributed lattice: the smallest particle
-/// id joined to it by bonds, over all ranks' bonds. Labels are passed
-/// between the ranks (a minimum over them) until no label changes: a
-/// round carries a piece's label across at least one rank's part, so
-/// there are at most about as many rounds as ranks. Collective.
-pub(crate) fn piece_labels(world: &mpi::topology::SimpleCommunicator, lattice: &Lattice) -> Vec<u32> {
+/// The pieces of a distributed lattice (`n` particles in all): each of
+/// this rank's particles' piece, the smallest particle id joined to it by
+/// bonds over all ranks' bonds, and every piece's size. Labels by particle
+/// id are passed between the ranks (a minimum over them) until no label
+/// changes: a round carries a piece's label across at least one rank's
+/// part, so there are at most about as many rounds as ranks. Collective;
+/// it holds three arrays of `n` ids while it runs (12 bytes per particle,
+/// freed before the next stage).
+pub(crate) fn piece_labels(world: &mpi::topology::SimpleCommunicator, lattice: &Lattice, n: usize) -> bc::Pieces {
     fn find(p: &mut [u32], mut x: u32) -> u32 {
         while p[x as usize] != x {
             p[x as usize] = p[p[x as usize] as usize];
@@ -459,33 +475,39 @@ pub(crate) fn piece_labels(world: &mpi::topology::SimpleCommunicator, lattice: &
         }
         x
     }
-    let n = lattice.points.len();
+    let g = |k: u32| lattice.global_id(k);
     let mut label: Vec<u32> = (0..n as u32).collect();
     loop {
-        let mut parent: Vec<u32> = (0..n as u32).collect();
-        let union = |a: u32, b: u32, parent: &mut Vec<u32>| {
-            let (ra, rb) = (find(parent, a), find(parent, b));
+        // This rank's bonds joined, and each particle to its last label.
+        let mut parent = label.clone();
+        for b in &lattice.bonds {
+            let (ra, rb) = (find(&mut parent, g(b.i)), find(&mut parent, g(b.j)));
             if ra != rb {
                 parent[ra.max(rb) as usize] = ra.min(rb);
             }
-        };
-        for b in &lattice.bonds {
-            union(b.i, b.j, &mut parent);
         }
         for p in 0..n as u32 {
-            union(p, label[p as usize], &mut parent);
+            let r = find(&mut parent, p);
+            parent[p as usize] = r;
         }
-        let mine: Vec<u32> = (0..n as u32).map(|p| find(&mut parent, p)).collect();
-        drop(parent);
         let mut next = vec![0u32; n];
-        world.all_reduce_into(&mine[..], &mut next[..], mpi::collective::SystemOperation::min());
+        world.all_reduce_into(&parent[..], &mut next[..], mpi::collective::SystemOperation::min());
+        drop(parent);
         let same = next == label;
         let (flag, mut all) = (i32::from(same), 0i32);
         world.all_reduce_into(&flag, &mut all, mpi::collective::SystemOperation::min());
         label = next;
         if all == 1 {
-            return label;
+            break;
         }
+    }
+    let mut sizes = std::collections::BTreeMap::new();
+    for &l in &label {
+        *sizes.entry(l).or_insert(0usize) += 1;
+    }
+    bc::Pieces {
+        label: (0..lattice.points.len() as u32).map(|k| label[g(k) as usize]).collect(),
+        sizes,
     }
 }
 

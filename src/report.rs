@@ -236,7 +236,7 @@ pub(crate) fn material_text(setup: &Setup) -> String {
         setup.sp.k_s,
         s.lattice_name(),
         s.h,
-        setup.lattice.points.len()
+        setup.n_particles
     )
 }
 
@@ -331,7 +331,11 @@ pub(crate) fn write_hdf5(
     coords: &crate::petsc::PVec,
 ) -> Result<()> {
     let l = &setup.lattice;
-    let ids: Vec<i32> = setup.owned_old.iter().map(|&p| p as i32).collect();
+    let ids: Vec<i32> = setup
+        .owned_old
+        .iter()
+        .map(|&p| setup.lattice.global_id(p) as i32)
+        .collect();
     let bonds: Vec<i32> = (0..l.bonds.len())
         .filter(|&b| assembly::is_owned(l, &setup.map, setup.rank, b))
         .map(|b| &l.bonds[b])
@@ -493,7 +497,8 @@ impl LatticeArrays {
                 .flat_map(|&p| [u[p as usize][0], u[p as usize][1], 0.0])
                 .collect(),
             ghost: (0..ids.len()).map(|k| u8::from(k >= n_owned)).collect(),
-            ids,
+            // The lattice's own ids (a rank's part numbers its particles).
+            ids: ids.iter().map(|&p| l.global_id(p)).collect(),
             fields,
             particle_damage,
             connectivity: cells.pairs.iter().flatten().copied().collect(),
@@ -699,7 +704,7 @@ pub(crate) fn summary_json(
     let lattice_part = serde_json::json!({
         "h": scene.h,
         "h_mean_nn": stats.h_mean_nn,
-        "n_particles": lattice.points.len(),
+        "n_particles": setup.n_particles,
         "n_bonds": stats.n_bonds,
         "n_type1": stats.n_type1,
         "n_type2": stats.n_type2,

@@ -231,6 +231,10 @@ pub struct Lattice {
     pub parts: BTreeMap<String, BoundaryPart>,
     /// Material area (sum of triangle areas).
     pub area: f64,
+    /// The lattice's own id of each particle where this is a rank's part
+    /// of it with its own numbering ([`Lattice::localize`]); empty where the
+    /// particles are the whole lattice's (the id is the index).
+    pub gid: Vec<u32>,
 }
 
 impl Lattice {
@@ -423,9 +427,77 @@ impl Lattice {
                 stencils,
                 parts,
                 area: area[0],
+                gid: Vec::new(),
             },
             split,
         ))
+    }
+
+    /// The lattice's own id of particle `k` of this lattice.
+    pub fn global_id(&self, k: u32) -> u32 {
+        if self.gid.is_empty() {
+            k
+        } else {
+            self.gid[k as usize]
+        }
+    }
+
+    /// This rank's part ([`Lattice::from_particles_local`]) with its own
+    /// numbering: only the particles its triangles use and every boundary
+    /// particle (the boundary particles are the lattice's first ids, so
+    /// they keep their ids and the boundary parts need no renumbering), in
+    /// the order of their ids, which keeps the order of the triangles and
+    /// bonds and so every sum over them; `gid` maps back. `n_boundary` is
+    /// the number of boundary particles.
+    pub fn localize(self, n_boundary: usize) -> Lattice {
+        let n = self.points.len();
+        let mut local = vec![NONE; n];
+        for k in 0..n_boundary {
+            local[k] = 0;
+        }
+        for t in &self.triangles {
+            for &p in t {
+                local[p as usize] = 0;
+            }
+        }
+        let mut gid = Vec::new();
+        for (k, l) in local.iter_mut().enumerate() {
+            if *l != NONE {
+                *l = gid.len() as u32;
+                gid.push(k as u32);
+            }
+        }
+        let m = |p: u32| if p == NONE { NONE } else { local[p as usize] };
+        let points = gid.iter().map(|&g| self.points[g as usize]).collect();
+        drop(self.points);
+        let triangles = self.triangles.iter().map(|t| t.map(m)).collect();
+        let bonds = self
+            .bonds
+            .iter()
+            .map(|b| Bond {
+                i: m(b.i),
+                j: m(b.j),
+                opposite: b.opposite.map(m),
+                triangles: b.triangles,
+            })
+            .collect();
+        let stencils = self
+            .stencils
+            .iter()
+            .map(|s| Stencil {
+                nodes: s.nodes.map(m),
+                kind: s.kind,
+            })
+            .collect();
+        Lattice {
+            points,
+            triangles,
+            bonds,
+            stencils,
+            parts: self.parts,
+            area: self.area,
+            gid,
+        }
     }
 
     /// The counts and quality figures over the items `own` holds (the
@@ -628,6 +700,7 @@ impl Lattice {
             stencils,
             parts,
             area,
+            gid: Vec::new(),
         })
     }
 
@@ -664,27 +737,18 @@ impl Lattice {
             h ^ (h >> 31)
         }
         let mut x = 0u64;
+        let g = |k: u32| u64::from(if k == NONE { NONE } else { self.global_id(k) });
         for (k, p) in self.points.iter().enumerate() {
             if own(k as u32) {
-                x ^= fnv(&[1, k as u64, p[0].to_bits(), p[1].to_bits()]);
+                x ^= fnv(&[1, g(k as u32), p[0].to_bits(), p[1].to_bits()]);
             }
         }
         for t in self.triangles.iter().filter(|t| own(t[0])) {
-            x ^= fnv(&[2, t[0].into(), t[1].into(), t[2].into()]);
+            x ^= fnv(&[2, g(t[0]), g(t[1]), g(t[2])]);
         }
         for (b, s) in self.bonds.iter().zip(&self.stencils).filter(|(b, _)| own(b.i)) {
-            let n = s.nodes.map(u64::from);
-            x ^= fnv(&[
-                3,
-                b.i.into(),
-                b.j.into(),
-                b.opposite[0].into(),
-                b.opposite[1].into(),
-                n[0],
-                n[1],
-                n[2],
-                n[3],
-            ]);
+            let n = s.nodes.map(g);
+            x ^= fnv(&[3, g(b.i), g(b.j), g(b.opposite[0]), g(b.opposite[1]), n[0], n[1], n[2], n[3]]);
         }
         x
     }
@@ -703,6 +767,7 @@ impl Lattice {
             + self.triangles.capacity() * size_of::<[u32; 3]>()
             + self.bonds.capacity() * size_of::<Bond>()
             + self.stencils.capacity() * size_of::<Stencil>()
+            + self.gid.capacity() * size_of::<u32>()
             + parts) as u64
     }
 
