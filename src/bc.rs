@@ -122,7 +122,12 @@ pub fn select(lattice: &Lattice, on: &Selector, h: f64) -> Result<Vec<u32>> {
             }
             // A rank's part holds every boundary particle but not every
             // interior one: a point must be on the boundary there.
-            if !lattice.gid.is_empty() && !lattice.parts.values().any(|p| p.nodes.binary_search(&(best as u32)).is_ok()) {
+            if !lattice.gid.is_empty()
+                && !lattice
+                    .parts
+                    .values()
+                    .any(|p| p.nodes.binary_search(&(best as u32)).is_ok())
+            {
                 return Err(Error::Input(format!(
                     "the point ({}, {}) selects particle {}, which is not on the boundary: -lattice_layout distributed selects boundary particles only (use -lattice_layout replicated)",
                     x[0],
@@ -144,7 +149,12 @@ fn part_list(lattice: &Lattice) -> String {
 /// `pieces` gives, where the lattice is a rank's part of the whole, each
 /// of its particles' piece (the smallest lattice id in it) and every
 /// piece's size; `None` finds them from the bonds.
-pub fn loading(lattice: &Lattice, bcs: &[BoundaryCondition], h: f64, pieces: Option<&Pieces>) -> Result<Loading> {
+pub fn loading(
+    lattice: &Lattice,
+    bcs: &[BoundaryCondition],
+    h: f64,
+    pieces: Option<&Pieces>,
+) -> Result<Loading> {
     let n = lattice.points.len();
     let mut forces = vec![[0.0; 2]; n];
     let mut constraints: Vec<Constraint> = Vec::new();

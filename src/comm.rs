@@ -162,7 +162,10 @@ pub fn offsets(counts: &[i32]) -> Vec<i32> {
 
 /// Every rank's `mine`, concatenated in rank order, on rank 0 (`None` on
 /// the others). Collective.
-pub fn gather_to_zero<T: Equivalence + Copy + Default>(world: &SimpleCommunicator, mine: &[T]) -> Option<Vec<T>> {
+pub fn gather_to_zero<T: Equivalence + Copy + Default>(
+    world: &SimpleCommunicator,
+    mine: &[T],
+) -> Option<Vec<T>> {
     let root = world.process_at_rank(0);
     let len = mine.len() as i32;
     if world.rank() != 0 {

@@ -136,7 +136,14 @@ pub(crate) fn run(
     };
     let rows_bytes = rows.as_ref().map_or(0, |r| r.capacity()) as u64;
     let written = if setup.rank == 0 {
-        write_outputs(&mut staged, &setup.scene, view.unwrap_or(&setup.lattice), u_all, rows, csv)
+        write_outputs(
+            &mut staged,
+            &setup.scene,
+            view.unwrap_or(&setup.lattice),
+            u_all,
+            rows,
+            csv,
+        )
     } else {
         Ok(())
     };
@@ -153,7 +160,11 @@ pub(crate) fn run(
     let rss_stages = setup.times.peak_rss_json(world);
     let project = project_bytes(
         world,
-        &[("set_up", bytes_setup), ("after_assembly", bytes_kept), ("output", bytes_output)],
+        &[
+            ("set_up", bytes_setup),
+            ("after_assembly", bytes_kept),
+            ("output", bytes_output),
+        ],
     );
     let committed = if setup.rank == 0 {
         finish_elastic(
@@ -396,13 +407,7 @@ fn finish_elastic(
         }
         None => exact.map(|x| {
             (
-                reference_errors(
-                    whole,
-                    &setup.scene,
-                    u,
-                    |p| x.eval(p, e, nu),
-                    &mut summary,
-                ),
+                reference_errors(whole, &setup.scene, u, |p| x.eval(p, e, nu), &mut summary),
                 x.name(),
             )
         }),

@@ -467,7 +467,11 @@ pub(crate) fn build_lattice(
 /// part, so there are at most about as many rounds as ranks. Collective;
 /// it holds three arrays of `n` ids while it runs (12 bytes per particle,
 /// freed before the next stage).
-pub(crate) fn piece_labels(world: &mpi::topology::SimpleCommunicator, lattice: &Lattice, n: usize) -> bc::Pieces {
+pub(crate) fn piece_labels(
+    world: &mpi::topology::SimpleCommunicator,
+    lattice: &Lattice,
+    n: usize,
+) -> bc::Pieces {
     fn find(p: &mut [u32], mut x: u32) -> u32 {
         while p[x as usize] != x {
             p[x as usize] = p[p[x as usize] as usize];
@@ -491,7 +495,11 @@ pub(crate) fn piece_labels(world: &mpi::topology::SimpleCommunicator, lattice: &
             parent[p as usize] = r;
         }
         let mut next = vec![0u32; n];
-        world.all_reduce_into(&parent[..], &mut next[..], mpi::collective::SystemOperation::min());
+        world.all_reduce_into(
+            &parent[..],
+            &mut next[..],
+            mpi::collective::SystemOperation::min(),
+        );
         drop(parent);
         let same = next == label;
         let (flag, mut all) = (i32::from(same), 0i32);
@@ -506,7 +514,9 @@ pub(crate) fn piece_labels(world: &mpi::topology::SimpleCommunicator, lattice: &
         *sizes.entry(l).or_insert(0usize) += 1;
     }
     bc::Pieces {
-        label: (0..lattice.points.len() as u32).map(|k| label[g(k) as usize]).collect(),
+        label: (0..lattice.points.len() as u32)
+            .map(|k| label[g(k) as usize])
+            .collect(),
         sizes,
     }
 }

@@ -37,13 +37,14 @@ fn rel(a: f64, b: f64) -> f64 {
 
 #[test]
 fn distributed_layout_gives_the_replicated_result() {
-    let cases: [(&str, &[&str]); 3] = [
+    let cases: [(&str, &[&str]); 4] = [
         ("square_hole", &[]),
         ("beam_bending", &[]),
         (
             "square_hole",
             &["-springs", "paper", "-calibrate", "false", "-nu", "0.25"],
         ),
+        ("cantilever_exact", &[]),
     ];
     for (case, extra) in cases {
         let mut first: Option<std::path::PathBuf> = None;
@@ -75,6 +76,60 @@ fn distributed_layout_gives_the_replicated_result() {
                 );
             }
             assert!(coordinates(&r) == coordinates(&d), "{at}: particles differ");
+            // The files of the whole lattice: the same rows and columns,
+            // values to 1e-6 of each column's largest (the window solves of
+            // the calibration go through MUMPS, whose parallel scheduling
+            // can change the last bits from run to run on a loaded machine).
+            for f in std::fs::read_dir(&r).unwrap() {
+                let name = f.unwrap().file_name().into_string().unwrap();
+                if name.ends_with(".csv") {
+                    let ((ha, a), (hb, b)) = (read_csv(&r.join(&name)), read_csv(&d.join(&name)));
+                    assert_eq!(ha, hb, "{at}: {name}");
+                    assert_eq!(a.len(), b.len(), "{at}: {name}");
+                    for c in 0..ha.len() {
+                        let top = a.iter().map(|row| row[c].abs()).fold(0.0, f64::max);
+                        for (x, y) in a.iter().zip(&b) {
+                            assert!(
+                                (x[c] - y[c]).abs() <= 1e-6 * top,
+                                "{at}: {name}, {}: {} vs {}",
+                                ha[c],
+                                x[c],
+                                y[c]
+                            );
+                        }
+                    }
+                }
+            }
+            // The .vtu pieces hold every particle once as an own point, by
+            // its lattice id, with the replicated layout's displacement.
+            let n = sd["n_particles"].as_u64().unwrap() as usize;
+            let u = displacements(&r);
+            let umax = u.iter().map(|v| v[0].hypot(v[1])).fold(0.0, f64::max);
+            let mut seen = vec![false; n];
+            for k in 0..np {
+                let piece = read_binary_vtu(&d.join(format!("result_{k}.vtu")));
+                let (ids, ghost, disp) = (
+                    &piece.arrays["particle_id"],
+                    &piece.arrays["vtkGhostType"],
+                    &piece.arrays["displacement"],
+                );
+                for (j, (&id, &g)) in ids.iter().zip(ghost).enumerate() {
+                    let id = id as usize;
+                    if g == 0.0 {
+                        assert!(!seen[id], "{at}: particle {id} owned twice");
+                        seen[id] = true;
+                    }
+                    assert!(
+                        (disp[3 * j] - u[id][0]).abs() <= 1e-6 * umax,
+                        "{at}: piece {k}, particle {id}"
+                    );
+                }
+            }
+            assert!(seen.iter().all(|&s| s), "{at}: a particle is in no piece");
+            for key in ["external_work", "max_displacement"] {
+                let (a, b) = (sd[key].as_f64().unwrap(), sr[key].as_f64().unwrap());
+                assert!(rel(a, b) < 1e-9, "{at}: {key} {a} vs {b}");
+            }
             let diff = max_rel_diff(&displacements(&d), &displacements(&r));
             assert!(diff < 1e-6, "{at}: displacements differ by {diff:e}");
             for key in ["k_n", "k_s", "area", "alpha", "h_mean_nn"] {
@@ -87,6 +142,10 @@ fn distributed_layout_gives_the_replicated_result() {
             );
             assert!(rel(ed, er) < 1e-6, "{at}: strain energy {ed} vs {er}");
             assert_eq!(sd["assembly_mallocs"], 0.0, "{at}");
+            if let Some(e) = sr["err_vs_reference"].as_f64() {
+                let f = sd["err_vs_reference"].as_f64().unwrap();
+                assert!(rel(e, f) < 1e-6, "{at}: Err {f} vs {e}");
+            }
             // The same lattice on any rank count.
             match &first {
                 None => first = Some(d),
@@ -106,9 +165,9 @@ fn distributed_layout_gives_the_replicated_result() {
 
 /// Each rank holds its part of the lattice: the counted bytes of the
 /// largest rank at the end of the set-up fall with the ranks, where in the
-/// replicated layout they stay (the bounds leave room for the particles
-/// and the dof map, which stay whole on every rank: 24 bytes per particle
-/// of about 300).
+/// replicated layout they stay (the bound leaves room for the band of
+/// neighbours' particles each part holds and the boundary particles every
+/// part holds).
 #[test]
 fn distributed_layout_holds_a_part_on_each_rank() {
     let bytes = |d: &std::path::Path| {

@@ -748,7 +748,17 @@ impl Lattice {
         }
         for (b, s) in self.bonds.iter().zip(&self.stencils).filter(|(b, _)| own(b.i)) {
             let n = s.nodes.map(g);
-            x ^= fnv(&[3, g(b.i), g(b.j), g(b.opposite[0]), g(b.opposite[1]), n[0], n[1], n[2], n[3]]);
+            x ^= fnv(&[
+                3,
+                g(b.i),
+                g(b.j),
+                g(b.opposite[0]),
+                g(b.opposite[1]),
+                n[0],
+                n[1],
+                n[2],
+                n[3],
+            ]);
         }
         x
     }
