@@ -116,34 +116,51 @@ pub(crate) fn run(
         .sum();
     let mut work = 0.0;
     world.all_reduce_into(&mine, &mut work, mpi::collective::SystemOperation::sum());
-    // A rank's part of the lattice (distributed layout): rank 0 gathers
-    // the whole lattice's particles and displacements, in id order, for
-    // the files of the whole lattice (particles.csv, the lines) and the
-    // summary; its transient bytes are counted in project_bytes' output.
-    let whole = if setup.distributed && setup.ranks > 1 {
-        Some(gather_whole(world, &setup, &u))
+    // A rank's part of the lattice (distributed layout, more than one
+    // rank): particles.csv's rows are formatted by their owners and
+    // written by rank 0 in id order; the lines need only the boundary
+    // particles, which every part holds; the largest displacement is
+    // reduced. Rank 0 gathers the whole lattice's particles and
+    // displacements only to measure them against a reference. What rank 0
+    // gathers is counted in project_bytes' output entry.
+    let part = setup.distributed && setup.ranks > 1;
+    let umax = {
+        let mine = setup
+            .owned_old
+            .iter()
+            .map(|&p| u[p as usize][0].hypot(u[p as usize][1]))
+            .fold(0.0, f64::max);
+        let mut all = 0.0;
+        world.all_reduce_into(&mine, &mut all, mpi::collective::SystemOperation::max());
+        all
+    };
+    let has_reference = {
+        let (mine, mut any) = (
+            i32::from(setup.reference.is_some() || setup.scene.exact.is_some()),
+            0i32,
+        );
+        world.all_reduce_into(&mine, &mut any, mpi::collective::SystemOperation::max());
+        any == 1
+    };
+    let whole = if part && has_reference {
+        gather_whole(world, &setup, &u)
     } else {
         None
     };
-    let (view, u_all) = match &whole {
-        Some(Some((l, v))) => (Some(l), &v[..]),
-        _ => (None, &u[..]),
+    let (rows, by_id) = match (csv, part) {
+        (true, false) => (gather_particle_rows(world, &setup.lattice, &u), None),
+        (true, true) => (None, crate::report::gather_rows_by_id(world, &setup, &u)),
+        _ => (None, None),
     };
-    let rows = if csv && whole.is_none() {
-        gather_particle_rows(world, &setup.lattice, &u)
-    } else {
-        None
-    };
-    let rows_bytes = rows.as_ref().map_or(0, |r| r.capacity()) as u64;
+    let rows_bytes =
+        rows.as_ref().map_or(0, |r| r.capacity()) as u64 + by_id.as_ref().map_or(0, |r| r.heap_bytes());
     let written = if setup.rank == 0 {
-        write_outputs(
-            &mut staged,
-            &setup.scene,
-            view.unwrap_or(&setup.lattice),
-            u_all,
-            rows,
-            csv,
-        )
+        match &by_id {
+            Some(r) => r
+                .write(&mut staged, "particles.csv")
+                .and_then(|()| write_outputs(&mut staged, &setup.scene, &setup.lattice, &u, None, false)),
+            None => write_outputs(&mut staged, &setup.scene, &setup.lattice, &u, rows, csv),
+        }
     } else {
         Ok(())
     };
@@ -152,8 +169,11 @@ pub(crate) fn run(
         + rows_bytes
         + whole
             .as_ref()
-            .and_then(|w| w.as_ref())
             .map_or(0, |(l, v)| l.heap_bytes() + (v.capacity() * 16) as u64);
+    let (view, u_all) = match &whole {
+        Some((l, v)) => (Some(l), &v[..]),
+        None => (None, &u[..]),
+    };
     setup.times.end(t);
     setup.times.push(("total", setup.t_total.elapsed().as_secs_f64()));
     let (rss_total, rss_max) = peak_rss(world);
@@ -172,7 +192,7 @@ pub(crate) fn run(
             &mut setup,
             view,
             &info,
-            [energy, work],
+            [energy, work, umax],
             u_all,
             [mallocs, nonzeros, spmv_seconds],
             &stats,
@@ -367,7 +387,7 @@ fn finish_elastic(
     setup: &mut Setup,
     whole: Option<&crate::lattice::Lattice>,
     info: &SolveInfo,
-    [energy, work]: [f64; 2],
+    [energy, work, umax]: [f64; 3],
     u: &[[f64; 2]],
     [mallocs, nonzeros, spmv_seconds]: [f64; 3],
     stats: &LatticeStats,
@@ -376,6 +396,8 @@ fn finish_elastic(
 ) -> Result<()> {
     let whole = whole.unwrap_or(&setup.lattice);
     let mut summary = summary_json(setup, info, energy, u, mallocs, nonzeros, stats);
+    // Over every rank's own particles (rank 0 may hold only its part).
+    summary["max_displacement"] = serde_json::json!(umax);
     summary["external_work"] = serde_json::json!(work);
     summary["peak_rss_bytes_total"] = serde_json::json!(rss_total);
     summary["peak_rss_bytes_max_rank"] = serde_json::json!(rss_max);

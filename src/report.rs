@@ -291,6 +291,79 @@ pub(crate) fn gather_particle_rows(
     Some(all)
 }
 
+/// particles.csv's rows of a distributed lattice on rank 0: every rank's
+/// own rows (formatted by it, with the lattice's ids), and where each id's
+/// row is.
+pub(crate) struct RowsById {
+    bytes: Vec<u8>,
+    /// Start of each id's row in `bytes`, plus the end.
+    start: Vec<u64>,
+    /// Row of each id, as the index of its row in the gathered order.
+    order: Vec<u32>,
+}
+
+impl RowsById {
+    /// Heap bytes held.
+    pub(crate) fn heap_bytes(&self) -> u64 {
+        (self.bytes.capacity() + 8 * self.start.capacity() + 4 * self.order.capacity()) as u64
+    }
+
+    /// Stages particles.csv (as [`crate::io::write_points_csv`]): the rows
+    /// in the order of the lattice's ids.
+    pub(crate) fn write(&self, staged: &mut Staged, name: &str) -> Result<()> {
+        if let Some(id) = self.order.iter().position(|&k| k == u32::MAX) {
+            return Err(Error::Internal(format!(
+                "{name}: no rank sent the row of particle {id}"
+            )));
+        }
+        staged.write(name, |w| {
+            writeln!(w, "id,x,y,ux,uy")?;
+            for &k in &self.order {
+                let k = k as usize;
+                w.write_all(&self.bytes[self.start[k] as usize..self.start[k + 1] as usize])?;
+            }
+            Ok(())
+        })
+    }
+}
+
+/// Formats this rank's own particles' rows of particles.csv (the
+/// lattice's ids) and gathers them on rank 0 (`None` elsewhere), for a
+/// rank's part of the lattice. Collective.
+pub(crate) fn gather_rows_by_id(
+    world: &mpi::topology::SimpleCommunicator,
+    setup: &Setup,
+    u: &[[f64; 2]],
+) -> Option<RowsById> {
+    use std::fmt::Write as _;
+    let l = &setup.lattice;
+    let mut text = String::with_capacity(90 * setup.owned_old.len());
+    let mut meta: Vec<u32> = Vec::with_capacity(2 * setup.owned_old.len());
+    for &p in &setup.owned_old {
+        let (x, d, g) = (l.points[p as usize], u[p as usize], l.global_id(p));
+        let before = text.len();
+        writeln!(text, "{g},{},{},{},{}", x[0], x[1], d[0], d[1]).expect("formatting into a String");
+        meta.push(g);
+        meta.push((text.len() - before) as u32);
+    }
+    let bytes = crate::comm::gather_to_zero(world, text.as_bytes());
+    let meta = crate::comm::gather_to_zero(world, &meta);
+    let (bytes, meta) = (bytes?, meta?);
+    let rows = meta.len() / 2;
+    let mut start = Vec::with_capacity(rows + 1);
+    start.push(0u64);
+    let mut order = vec![u32::MAX; rows];
+    for (k, m) in meta.chunks_exact(2).enumerate() {
+        start.push(start[k] + u64::from(m[1]));
+        if let Some(slot) = order.get_mut(m[0] as usize) {
+            *slot = k as u32;
+        }
+    }
+    // Every id 0..rows once (each particle has one owner); a missing one
+    // is refused by `write`.
+    Some(RowsById { bytes, start, order })
+}
+
 /// Rank 0's files of the whole lattice; `rows` are particles.csv's rows if
 /// the ranks formatted them.
 pub(crate) fn write_outputs(
@@ -375,7 +448,7 @@ pub(crate) fn write_hdf5(
         &mut nb,
         mpi::collective::SystemOperation::sum(),
     );
-    let n = l.points.len();
+    let n = setup.n_particles;
     let written = if setup.rank == 0 {
         staged.write("result.xmf", |w| write_xdmf(w, n, nb as usize))
     } else {

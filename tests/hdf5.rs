@@ -35,16 +35,21 @@ fn dataset(file: &Path, name: &str) -> Vec<f64> {
 /// last bit); the bonds, as pairs of lattice ids, the same set on every
 /// rank count and as many as summary.json's n_bonds; displacements equal
 /// across rank counts to solver tolerance (rtol 1e-10).
+/// The same in the distributed layout (each rank's part numbers its own
+/// particles; the ids written are the lattice's).
 #[test]
 fn hdf5_result_matches_particles_csv_on_1_2_3_ranks() {
     let mut bond_sets = Vec::new();
     let mut disp = Vec::new();
-    for ranks in [1, 2, 3] {
+    let layouts: [&[&str]; 2] = [&[], &["-lattice_layout", "distributed"]];
+    for (ranks, layout) in [1, 2, 3].into_iter().flat_map(|r| layouts.map(|l| (r, l))) {
+        let mut args = vec!["-hdf5", "-ksp_rtol", "1e-10"];
+        args.extend_from_slice(layout);
         let d = run_case(
             ranks,
-            &format!("hdf5_np{ranks}"),
+            &format!("hdf5_np{ranks}{}", layout.len()),
             "square_hole",
-            &["-hdf5", "-ksp_rtol", "1e-10"],
+            &args,
         );
         let h5 = d.join("result.h5");
         let xmf = std::fs::read_to_string(d.join("result.xmf")).unwrap();
