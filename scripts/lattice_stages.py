@@ -2,10 +2,11 @@
 """Times the lattice stages (lattice, triangulation, partition) on 1 and 2 ranks (issue 16).
 
     scripts/lattice_stages.py [--case square_hole] [--h 0.04535] [--rounds 3]
-                              [--bin target/release/dlsm-petsc]
+                              [--bin target/release/dlsm-petsc] [--distributed]
 
-Runs 1 rank, 2 ranks with METIS and 2 ranks with the Hilbert parts, alternated (the order
-reversed every other round), and stops each run once its partition stage has ended: the stage
+Runs 1 rank, 2 ranks with METIS and 2 ranks with the Hilbert parts (with --distributed also
+2 ranks in the distributed layout, -lattice_layout distributed), alternated (the order
+reversed every other round), and stops each run once its three lattice stages have ended: the stage
 times come from the progress lines on stderr, so the solve is never paid for. Before the next
 run starts it waits until the last one's processes have exited (a 4e6-particle run frees about
 10 GB, and a run that overlaps that is slowed). Prints each run and the medians, and the
@@ -26,6 +27,7 @@ ap.add_argument("--case", default="square_hole")
 ap.add_argument("--h", default="0.04535")
 ap.add_argument("--rounds", type=int, default=3)
 ap.add_argument("--bin", default=os.path.join(ROOT, "target/release/dlsm-petsc"))
+ap.add_argument("--distributed", action="store_true")
 a = ap.parse_args()
 env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
 STAGES = ("lattice", "triangulation", "partition")
@@ -33,8 +35,9 @@ work = tempfile.mkdtemp(prefix="lattice_stages_")
 
 
 def run(ranks, partitioner, k):
+    layout = ["-lattice_layout", "distributed"] if partitioner == "distributed" else []
     cmd = [os.path.join(ROOT, "scripts/launch"), str(ranks), a.bin, "-case", a.case, "-h", a.h,
-           "-partitioner", partitioner, "-out", os.path.join(work, f"run{k}")]
+           "-partitioner", "hilbert" if layout else partitioner, "-out", os.path.join(work, f"run{k}")] + layout
     p = subprocess.Popen(cmd, env=env, stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True,
                          start_new_session=True)
     t = {}
@@ -42,7 +45,7 @@ def run(ranks, partitioner, k):
         m = re.search(r"\] (\w+) done in ([0-9.]+) s", line)
         if m:
             t[m.group(1)] = float(m.group(2))
-        if "partition" in t:
+        if all(s in t for s in STAGES):
             break
     os.killpg(p.pid, signal.SIGKILL)
     p.wait()
@@ -50,11 +53,11 @@ def run(ranks, partitioner, k):
         time.sleep(1)
     time.sleep(5)
     if not all(s in t for s in STAGES):
-        raise SystemExit(f"lattice_stages.py: {' '.join(cmd)} ended before its partition stage")
+        raise SystemExit(f"lattice_stages.py: {' '.join(cmd)} ended before its lattice stages")
     return t
 
 
-configs = [(1, "metis"), (2, "metis"), (2, "hilbert")]
+configs = [(1, "metis"), (2, "metis"), (2, "hilbert")] + ([(2, "distributed")] if a.distributed else [])
 res = {c: [] for c in configs}
 k = 0
 for r in range(a.rounds):

@@ -4,6 +4,7 @@
 //! `calibrate` (which it calls) and below the runners.
 
 use crate::bc;
+use crate::comm::agree;
 use crate::error::{Error, Result};
 use crate::lattice::OwnedStats;
 use crate::problem::{build_lattice, distribute, in_file, Setup};
@@ -79,8 +80,10 @@ pub(crate) fn setup(
             )));
         }
     }
-    let loading =
-        bc::loading(&lattice, &scene.bcs, scene.h, pieces.as_ref()).map_err(|e| in_file(&scene, e))?;
+    let loading = agree(
+        world,
+        bc::loading(&lattice, &scene.bcs, scene.h, pieces.as_ref()).map_err(|e| in_file(&scene, e)),
+    )?;
     drop(pieces);
     for l in &scene.lines {
         if !lattice.parts.contains_key(&l.on) {

@@ -361,11 +361,14 @@ impl Lattice {
         let points = g.points;
         let mut area = [0.0];
         let mut used = std::collections::HashSet::new();
+        // A rank's own error is agreed before the team's next step: no
+        // member may wait alone in a collective the others left.
+        let mut bad = None;
         for (t, tri) in triangles.iter().enumerate() {
             let [a, b, c] = tri.map(|k| points[k as usize]);
             let twice = (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]);
             if twice <= 0.0 || cst_gradients(&[a, b, c]).is_none() {
-                return Err(LatticeError::Degenerate(t as u32, tri[0], tri[1], tri[2]));
+                bad.get_or_insert(LatticeError::Degenerate(t as u32, tri[0], tri[1], tri[2]));
             }
             if own(tri[0]) {
                 area[0] += 0.5 * twice;
@@ -380,15 +383,23 @@ impl Lattice {
             .filter(|&p| own(p) && !used.contains(&p))
             .collect();
         drop(used);
-        team.sum(&mut area);
-        if !team.all(isolated.is_empty()) {
-            return Err(if isolated.is_empty() {
-                LatticeError::Empty("a particle of another rank is in no triangle".into())
-            } else {
-                LatticeError::Isolated(isolated)
-            });
+        if !isolated.is_empty() {
+            bad.get_or_insert(LatticeError::Isolated(isolated));
         }
-        let (bonds, stencils) = local::row_bonds(&points, &triangles, own)?;
+        let rows = if bad.is_none() {
+            local::row_bonds(&points, &triangles, own)
+                .map_err(|e| bad = Some(e))
+                .ok()
+        } else {
+            None
+        };
+        if !team.all(bad.is_none()) {
+            return Err(
+                bad.unwrap_or_else(|| LatticeError::Empty("the lattice is not sound on another rank".into()))
+            );
+        }
+        team.sum(&mut area);
+        let (bonds, stencils) = rows.expect("no error on any member");
         let len = |b: &Bond| {
             let (p, q) = (points[b.i as usize], points[b.j as usize]);
             let (dx, dy) = (p[0] - q[0], p[1] - q[1]);
