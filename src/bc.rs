@@ -105,35 +105,41 @@ pub fn select(lattice: &Lattice, on: &Selector, h: f64) -> Result<Vec<u32>> {
             ))
         }),
         Selector::Point(x) => {
+            // A rank's part of the lattice (distributed layout) holds every
+            // boundary particle but not every interior one: only boundary
+            // particles are searched there, the same on every rank.
+            let part = !lattice.gid.is_empty();
+            let boundary: std::collections::BTreeSet<u32> = if part {
+                lattice
+                    .parts
+                    .values()
+                    .flat_map(|p| p.nodes.iter().copied())
+                    .collect()
+            } else {
+                Default::default()
+            };
             let (best, d) = lattice
                 .points
                 .iter()
                 .enumerate()
+                .filter(|(k, _)| !part || boundary.contains(&(*k as u32)))
                 .map(|(k, p)| (k, (p[0] - x[0]).hypot(p[1] - x[1])))
                 .min_by(|a, b| a.1.total_cmp(&b.1))
                 .ok_or_else(|| Error::Input("empty lattice".into()))?;
             if d > 1e-6 * h {
-                return Err(Error::Input(format!(
-                    "no particle at ({}, {}): the nearest is particle {} at distance {d:.3e}",
-                    x[0],
-                    x[1],
-                    lattice.global_id(best as u32)
-                )));
-            }
-            // A rank's part holds every boundary particle but not every
-            // interior one: a point must be on the boundary there.
-            if !lattice.gid.is_empty()
-                && !lattice
-                    .parts
-                    .values()
-                    .any(|p| p.nodes.binary_search(&(best as u32)).is_ok())
-            {
-                return Err(Error::Input(format!(
-                    "the point ({}, {}) selects particle {}, which is not on the boundary: -lattice_layout distributed selects boundary particles only (use -lattice_layout replicated)",
-                    x[0],
-                    x[1],
-                    lattice.global_id(best as u32)
-                )));
+                return Err(Error::Input(if part {
+                    format!(
+                        "no boundary particle at ({}, {}): the nearest is particle {} at distance {d:.3e}; -lattice_layout distributed selects boundary particles only (use -lattice_layout replicated for an interior one)",
+                        x[0],
+                        x[1],
+                        lattice.global_id(best as u32)
+                    )
+                } else {
+                    format!(
+                        "no particle at ({}, {}): the nearest is particle {best} at distance {d:.3e}",
+                        x[0], x[1]
+                    )
+                }));
             }
             Ok(vec![best as u32])
         }

@@ -105,17 +105,20 @@ pub(crate) fn run(
             crate::io::Formats::get().csv_max_particles
         ));
     }
-    // The external work f . u over the own particles, summed.
-    let mine: f64 = setup
-        .owned_old
-        .iter()
-        .map(|&p| {
-            let (f, v) = (setup.loading.forces[p as usize], u[p as usize]);
-            f[0] * v[0] + f[1] * v[1]
-        })
-        .sum();
-    let mut work = 0.0;
-    world.all_reduce_into(&mine, &mut work, mpi::collective::SystemOperation::sum());
+    // The external work f . u: over every particle in id order where each
+    // rank holds them all, over the own particles and summed otherwise.
+    let fu = |p: usize| {
+        let (f, v) = (setup.loading.forces[p], u[p]);
+        f[0] * v[0] + f[1] * v[1]
+    };
+    let work = if setup.distributed {
+        let mine: f64 = setup.owned_old.iter().map(|&p| fu(p as usize)).sum();
+        let mut all = 0.0;
+        world.all_reduce_into(&mine, &mut all, mpi::collective::SystemOperation::sum());
+        all
+    } else {
+        (0..u.len()).map(fu).sum()
+    };
     // A rank's part of the lattice (distributed layout, more than one
     // rank): particles.csv's rows are formatted by their owners and
     // written by rank 0 in id order; the lines need only the boundary

@@ -67,6 +67,20 @@ pub(crate) fn setup(
     } else {
         lattice.points.len()
     };
+    // The distributed layout's particles.csv is gathered on rank 0 as
+    // formatted rows, with 32-bit counts: refused where it would not fit
+    // them, before anything is solved (the same answer on every rank).
+    if distributed.is_some()
+        && ranks > 1
+        && crate::io::Formats::get().for_particles(n_particles).0
+        && n_particles > crate::report::PARALLEL_CSV_MAX
+    {
+        return Err(Error::Input(format!(
+            "{}: -lattice_layout distributed writes particles.csv for at most {} particles, and this lattice has {n_particles}: lower -csv_max_particles (result.h5 and result.xmf are written instead)",
+            scene.source.display(),
+            crate::report::PARALLEL_CSV_MAX
+        )));
+    }
     let pieces = distributed
         .as_ref()
         .map(|_| crate::problem::piece_labels(world, &lattice, n_particles));

@@ -430,8 +430,15 @@ pub(crate) fn build_lattice(
                 let own = map.owned(world.rank() as usize);
                 let mine = |p: u32| own.contains(&map.new_of_old[p as usize]);
                 let nb = g.n_boundary;
+                // A member that saw no fault of its own (Elsewhere) lets
+                // the agreement carry the failing rank's own error.
+                let built = match Lattice::from_particles_local(d, g, scene.h, &mine, &team) {
+                    Ok(b) => Ok(Some(b)),
+                    Err(crate::lattice::LatticeError::Elsewhere) => Ok(None),
+                    Err(e) => Err(lattice_error(e)),
+                };
                 let (l, split) =
-                    Lattice::from_particles_local(d, g, scene.h, &mine, &team).map_err(lattice_error)?;
+                    crate::comm::agree(world, built)?.expect("agreed: every rank built its part");
                 // This rank's particles only, numbered in the order of
                 // their ids, and the dof map of those.
                 let l = l.localize(nb);
@@ -463,8 +470,9 @@ pub(crate) fn build_lattice(
 /// this rank's particles' piece, the smallest particle id joined to it by
 /// bonds over all ranks' bonds, and every piece's size. Labels by particle
 /// id are passed between the ranks (a minimum over them) until no label
-/// changes: a round carries a piece's label across at least one rank's
-/// part, so there are at most about as many rounds as ranks. Collective;
+/// changes: each round carries a piece's smallest label across at least
+/// one boundary between parts, so the rounds grow with how often a piece
+/// passes from part to part, not with N. Collective;
 /// it holds three arrays of `n` ids while it runs (12 bytes per particle,
 /// freed before the next stage).
 pub(crate) fn piece_labels(

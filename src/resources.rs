@@ -18,6 +18,11 @@ use crate::lattice::Structure;
 
 /// Bytes per particle that every rank holds (the replicated lattice).
 const PER_RANK_BYTES: f64 = 600.0;
+/// The distributed layout (`-lattice_layout distributed`): bytes per
+/// particle every rank still holds for a moment (the generation of every
+/// particle, the whole dof map, the piece labels), and the lattice's bytes
+/// the ranks share.
+const DISTRIBUTED_BYTES: (f64, f64) = (150.0, 450.0);
 /// Bytes per particle that the ranks share: CG + GAMG.
 const SHARED_GAMG_BYTES: f64 = 1700.0;
 /// Bytes per particle that the ranks share: MUMPS LDL^T.
@@ -51,14 +56,40 @@ fn area_per_particle(structure: Structure) -> f64 {
 /// The need of a generated lattice of material area `area` at spacing `h`
 /// on `ranks` ranks.
 pub fn need(area: f64, h: f64, structure: Structure, ranks: usize, direct: bool, fracture: bool) -> Need {
+    need_in(
+        area,
+        h,
+        structure,
+        ranks,
+        direct,
+        fracture,
+        crate::partition::Layout::get(),
+    )
+}
+
+/// [`need`] in lattice layout `layout`.
+pub fn need_in(
+    area: f64,
+    h: f64,
+    structure: Structure,
+    ranks: usize,
+    direct: bool,
+    fracture: bool,
+    layout: crate::partition::Layout,
+) -> Need {
     let particles = area / (area_per_particle(structure) * h * h);
+    let lattice = match layout {
+        crate::partition::Layout::Replicated => (PER_RANK_BYTES, 0.0),
+        crate::partition::Layout::Distributed => DISTRIBUTED_BYTES,
+    };
     let (mut own, mut shared) = (
-        PER_RANK_BYTES,
-        if direct {
-            SHARED_MUMPS_BYTES
-        } else {
-            SHARED_GAMG_BYTES
-        },
+        lattice.0,
+        lattice.1
+            + if direct {
+                SHARED_MUMPS_BYTES
+            } else {
+                SHARED_GAMG_BYTES
+            },
     );
     if fracture {
         own += FRACTURE_BYTES.0;

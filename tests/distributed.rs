@@ -222,3 +222,77 @@ fn distributed_layout_refusals_are_clear() {
         }
     }
 }
+
+/// Failure paths in the distributed layout, on 2 and 3 ranks under a
+/// timeout (a hang fails): supports that leave a rigid mode free are
+/// refused with the replicated layout's message (the pieces found over the
+/// ranks), and a point selector on an interior particle is refused (every
+/// part holds every boundary particle, not every interior one); nothing is
+/// written.
+#[test]
+fn distributed_layout_failures_stop_every_rank() {
+    let dir = out_dir("layout_failures");
+    std::fs::create_dir_all(&dir).unwrap();
+    let text =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/meshes/square_hole.toml")).unwrap();
+    let free = dir.join("free.toml");
+    std::fs::write(&free, text.replace("[[bc]]\nat = [0.0, 0.0]\nux = 0.0\n", "")).unwrap();
+    // square_hole at h = 1 (a 100 x 100 plate with the hole [30, 70]^2):
+    // the particle nearest (20, 20) is far from the boundary.
+    let interior = dir.join("interior.toml");
+    let first = run_layout("square_hole", 1, "replicated", &["-h", "1"]);
+    let (_, rows) = read_csv(&first.join("particles.csv"));
+    let p = rows
+        .iter()
+        .min_by(|a, b| ((a[1] - 20.0).hypot(a[2] - 20.0)).total_cmp(&(b[1] - 20.0).hypot(b[2] - 20.0)))
+        .unwrap();
+    std::fs::write(
+        &interior,
+        text.replace(
+            "[[bc]]\nat = [0.0, 0.0]\nux = 0.0\n",
+            &format!("[[bc]]\nat = [{:?}, {:?}]\nux = 0.0\n", p[1], p[2]),
+        ),
+    )
+    .unwrap();
+    for np in [2, 3] {
+        for (scene, words) in [
+            (&free, vec!["insufficient supports", "translation in x"]),
+            (
+                &interior,
+                vec!["no boundary particle at", "boundary particles only"],
+            ),
+        ] {
+            let out = dir.join(format!("o{np}"));
+            let o = run_within(
+                60,
+                np,
+                &[
+                    "-case",
+                    scene.to_str().unwrap(),
+                    "-h",
+                    "1",
+                    "-lattice_layout",
+                    "distributed",
+                    "-out",
+                    out.to_str().unwrap(),
+                ],
+            );
+            let e = stderr(&o);
+            assert_ne!(
+                o.status.code(),
+                Some(124),
+                "{} on {np} ranks hung: {e}",
+                scene.display()
+            );
+            assert_eq!(o.status.code(), Some(2), "{} on {np} ranks: {e}", scene.display());
+            for w in &words {
+                assert!(
+                    e.contains(w),
+                    "{} on {np} ranks lacks '{w}': {e}",
+                    scene.display()
+                );
+            }
+            assert!(!out.exists(), "{}: output written", scene.display());
+        }
+    }
+}

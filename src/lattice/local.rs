@@ -313,6 +313,20 @@ mod tests {
             .collect()
     }
 
+    /// [`springs_of`] by the lattice's ids (for a part in its own numbering).
+    fn springs_of_ids(l: &Lattice) -> Vec<Springs> {
+        l.bonds
+            .iter()
+            .map(|b| {
+                let (i, j) = (l.global_id(b.i), l.global_id(b.j));
+                Springs {
+                    k_n: 1.0 + f64::from((7 * i + 3 * j) % 11),
+                    k_s: 0.1 * f64::from((i + 5 * j) % 7),
+                }
+            })
+            .collect()
+    }
+
     /// Each member of a team of 2-4, owning its Hilbert part, builds its
     /// part of the lattice; against the whole lattice built alone:
     /// - its triangles are exactly the whole set's triangles with a vertex
@@ -355,16 +369,17 @@ mod tests {
                                 let own = map.owned(r);
                                 let g = generate::generate_with(&d, h, s, 3, PERTURBATION);
                                 let mine = |p: u32| own.contains(&map.new_of_old[p as usize]);
+                                let nb = g.n_boundary;
                                 let (l, split) = Lattice::from_particles_local(&d, g, h, &mine, &t).unwrap();
                                 let fp = l.fingerprint_owned(&mine);
-                                (l, split, fp)
+                                (l, split, fp, nb)
                             })
                         })
                         .collect();
                     let mut owned_tris = Vec::new();
                     let mut fp = 0u64;
                     for (r, hd) in handles.into_iter().enumerate() {
-                        let (l, split, f) = hd.join().unwrap();
+                        let (l, split, f, nb) = hd.join().unwrap();
                         let at = format!("{s:?}, h {h}, member {r} of {size}");
                         let own = map.owned(r);
                         let mine = |p: u32| own.contains(&map.new_of_old[p as usize]);
@@ -418,6 +433,40 @@ mod tests {
                         }
                         assert!((l.area - whole.area).abs() <= 1e-12 * whole.area, "{at}: area");
                         assert_eq!(l.points, whole.points, "{at}");
+                        // Its own numbering: every boundary particle with its
+                        // id, the rest in id order; the same items by id, the
+                        // same fingerprint and the same rows under the part's
+                        // dof map, bit for bit.
+                        let (tris, nbonds) = (l.triangles.clone(), l.bonds.clone());
+                        let loc = l.localize(nb);
+                        assert!(loc.gid.windows(2).all(|w| w[0] < w[1]), "{at}");
+                        assert!((0..nb).all(|k| loc.gid[k] == k as u32), "{at}");
+                        for (k, &g) in loc.gid.iter().enumerate() {
+                            assert_eq!(loc.points[k], whole.points[g as usize], "{at}");
+                        }
+                        let back = |k: u32| if k == NONE { NONE } else { loc.gid[k as usize] };
+                        let tback: Vec<[u32; 3]> = loc.triangles.iter().map(|t| t.map(back)).collect();
+                        assert_eq!(tback, tris, "{at}");
+                        for (b, m) in loc.bonds.iter().zip(&nbonds) {
+                            assert_eq!(
+                                (back(b.i), back(b.j), b.opposite.map(back)),
+                                (m.i, m.j, m.opposite),
+                                "{at}"
+                            );
+                        }
+                        let lmap = DofMap {
+                            new_of_old: loc.gid.iter().map(|&g| map.new_of_old[g as usize]).collect(),
+                            old_of_new: Vec::new(),
+                            starts: map.starts.clone(),
+                        };
+                        let lown = lmap.owned(r);
+                        let lmine = |p: u32| lown.contains(&lmap.new_of_old[p as usize]);
+                        assert_eq!(loc.fingerprint_owned(&lmine), f, "{at}: fingerprint");
+                        let sp = springs_of_ids(&loc);
+                        let bulk = crate::calibrate::bulk_terms(&loc, 0.7, 1.0);
+                        let a = local_rows(&whole, &map, r, Model::Dlsm, &sp_whole[..], None, &bulk_whole);
+                        let b = local_rows(&loc, &lmap, r, Model::Dlsm, &sp[..], None, &bulk);
+                        assert_eq!(a, b, "{at}: rows of the part in its own numbering");
                     }
                     assert_eq!(owned_tris.len(), whole.triangles.len(), "{s:?}, {size}");
                     owned_tris.sort_unstable();

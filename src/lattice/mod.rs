@@ -209,6 +209,10 @@ pub enum LatticeError {
     /// triangles overlap.
     #[error("the triangles around particle {0} overlap: they wind around it more than once, or several fans of them meet only there (the mesh is folded or pinched at that particle; {1} turns counted)")]
     FoldedNode(u32, usize),
+    /// The lattice is not sound on another member of the team (that
+    /// member reports why).
+    #[error("the lattice is not sound on another rank")]
+    Elsewhere,
     /// Pieces that share no edge.
     #[error(
         "the mesh falls into {0} pieces that share no edge (triangles {1} and {2} are in different pieces)"
@@ -394,9 +398,7 @@ impl Lattice {
             None
         };
         if !team.all(bad.is_none()) {
-            return Err(
-                bad.unwrap_or_else(|| LatticeError::Empty("the lattice is not sound on another rank".into()))
-            );
+            return Err(bad.unwrap_or(LatticeError::Elsewhere));
         }
         team.sum(&mut area);
         let (bonds, stencils) = rows.expect("no error on any member");
@@ -405,7 +407,15 @@ impl Lattice {
             let (dx, dy) = (p[0] - q[0], p[1] - q[1]);
             (dx * dx + dy * dy).sqrt()
         };
-        let mean = bonds.iter().map(len).sum::<f64>() / bonds.len().max(1) as f64;
+        // The whole lattice's mean bond length (each bond counted by the
+        // owner of its first end), as the replicated layout measures it.
+        let mut sums = [0.0, 0.0];
+        for b in bonds.iter().filter(|b| own(b.i)) {
+            sums[0] += len(b);
+            sums[1] += 1.0;
+        }
+        team.sum(&mut sums);
+        let mean = sums[0] / sums[1].max(1.0);
         let near = bonds.iter().find(|b| len(b) < 1e-6 * mean);
         if !team.all(near.is_none()) {
             return Err(match near {
@@ -413,7 +423,7 @@ impl Lattice {
                     let p = points[b.i as usize];
                     LatticeError::NearCoincident(b.i, b.j, len(b), p[0], p[1])
                 }
-                None => LatticeError::Empty("near-coincident particles on another rank".into()),
+                None => LatticeError::Elsewhere,
             });
         }
         let mut parts: BTreeMap<String, BoundaryPart> = BTreeMap::new();
