@@ -3,6 +3,7 @@
 
     scripts/layout_scaling.py [--case square_hole] [--h 0.1434] [--ranks 1,2,4,8]
                               [--layouts replicated,distributed] [--bin target/release/dlsm-petsc]
+                              [--extra "-csv_max_particles 0 -hdf5"]
 
 Runs the case once per (ranks, layout), one run at a time (ranks above 2 oversubscribed on this
 2-core machine), every run with -partitioner hilbert so that both layouts solve the same
@@ -17,6 +18,7 @@ particles on square_hole, 0.04535 about 4e6.
 import argparse
 import json
 import os
+import shutil
 import subprocess
 import tempfile
 
@@ -27,6 +29,7 @@ ap.add_argument("--h", default="0.1434")
 ap.add_argument("--ranks", default="1,2,4,8")
 ap.add_argument("--layouts", default="replicated,distributed")
 ap.add_argument("--bin", default=os.path.join(ROOT, "target/release/dlsm-petsc"))
+ap.add_argument("--extra", default="", help="more options for every run, e.g. '-csv_max_particles 0 -hdf5'")
 a = ap.parse_args()
 env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
 work = tempfile.mkdtemp(prefix="layout_scaling_")
@@ -38,11 +41,13 @@ for layout in a.layouts.split(","):
     for ranks in [int(r) for r in a.ranks.split(",")]:
         out = os.path.join(work, f"{layout}_{ranks}")
         cmd = [os.path.join(ROOT, "scripts/launch"), str(ranks), a.bin, "-case", a.case, "-h", a.h,
-               "-partitioner", "hilbert", "-lattice_layout", layout, "-out", out]
+               "-partitioner", "hilbert", "-lattice_layout", layout, "-out", out] + a.extra.split()
         r = subprocess.run(cmd, env=env, capture_output=True, text=True)
+        if r.returncode == 0:
+            s = json.load(open(os.path.join(out, "summary.json")))
+            shutil.rmtree(out)  # a 4e6-particle result is about 1 GB
         if r.returncode != 0:
             raise SystemExit(f"layout_scaling.py: {' '.join(cmd)} failed ({r.returncode}):\n{r.stderr[-2000:]}")
-        s = json.load(open(os.path.join(out, "summary.json")))
         n = s["n_particles"]
         pb = s["project_bytes"]
         w = s["wall_seconds"]

@@ -34,7 +34,7 @@ use spade::{ConstrainedDelaunayTriangulation, Point2, Triangulation};
 pub const LOCAL_REACH: usize = 5;
 
 /// Circumcentre and radius of triangle `a b c` (`None` if degenerate).
-fn circumcircle(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> Option<(f64, f64, f64)> {
+pub(crate) fn circumcircle(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> Option<(f64, f64, f64)> {
     let (bx, by, cx, cy) = (b[0] - a[0], b[1] - a[1], c[0] - a[0], c[1] - a[1]);
     let d = 2.0 * (bx * cy - by * cx);
     if d == 0.0 {
@@ -510,33 +510,9 @@ mod tests {
     /// incircle test or without the fallback).
     #[test]
     fn cocircular_ties_fall_back_to_the_whole_set() {
-        use crate::lattice::geometry::{Domain, Rect};
-        let n = 12u32;
-        let mut points = Vec::new();
-        for k in 0..n {
-            points.push([k as f64, 0.0]);
-        }
-        for k in 0..n {
-            points.push([n as f64, k as f64]);
-        }
-        for k in 0..n {
-            points.push([(n - k) as f64, n as f64]);
-        }
-        for k in 0..n {
-            points.push([0.0, (n - k) as f64]);
-        }
-        let nb = points.len() as u32;
+        let (points, nb, d) = crate::lattice::test_support::square_grid(12);
+        let nb = nb as u32;
         let segments: Vec<(u32, u32, usize)> = (0..nb).map(|k| (k, (k + 1) % nb, 0)).collect();
-        for i in 1..n {
-            for j in 1..n {
-                points.push([i as f64, j as f64]);
-            }
-        }
-        let d = Domain {
-            outer: Rect::from_array([0.0, 0.0, n as f64, n as f64]),
-            holes: vec![],
-            notches: vec![],
-        };
         let g = generate::Particles {
             points: points.clone(),
             n_boundary: nb as usize,

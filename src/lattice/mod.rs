@@ -284,11 +284,7 @@ impl Lattice {
         h: f64,
         team: &dyn generate::Team,
     ) -> Result<(Lattice, bool), LatticeError> {
-        let edges: Vec<[usize; 2]> = g
-            .segments
-            .iter()
-            .map(|&(a, b, _)| [a as usize, b as usize])
-            .collect();
+        let edges = constraint_edges(&g);
         let (triangles, split) = split::triangulate_in_team(
             &g.points,
             g.n_boundary,
@@ -298,16 +294,7 @@ impl Lattice {
             team,
             split::TRIANGULATION_HALO,
         )?;
-        let mut parts: BTreeMap<String, BoundaryPart> = BTreeMap::new();
-        for name in &g.part_names {
-            parts.insert(name.clone(), BoundaryPart::default());
-        }
-        for &(a, b, k) in &g.segments {
-            let p = parts.get_mut(&g.part_names[k]).expect("part registered");
-            p.segments.push([a, b]);
-            p.nodes.push(a);
-            p.nodes.push(b);
-        }
+        let parts = boundary_parts(&g);
         Ok((
             Lattice::from_triangles_in_team(g.points, triangles, parts, team)?,
             split,
@@ -331,11 +318,7 @@ impl Lattice {
         own: &dyn Fn(u32) -> bool,
         team: &dyn generate::Team,
     ) -> Result<(Lattice, bool), LatticeError> {
-        let edges: Vec<[usize; 2]> = g
-            .segments
-            .iter()
-            .map(|&(a, b, _)| [a as usize, b as usize])
-            .collect();
+        let edges = constraint_edges(&g);
         let inside = |c: [f64; 2]| domain.contains(c);
         let mut found = None;
         for reach in [local::LOCAL_REACH, 2 * local::LOCAL_REACH] {
@@ -362,6 +345,7 @@ impl Lattice {
                     .collect()
             }
         };
+        let mut parts = boundary_parts(&g);
         let points = g.points;
         let mut area = [0.0];
         let mut used = std::collections::HashSet::new();
@@ -425,16 +409,6 @@ impl Lattice {
                 }
                 None => LatticeError::Elsewhere,
             });
-        }
-        let mut parts: BTreeMap<String, BoundaryPart> = BTreeMap::new();
-        for name in &g.part_names {
-            parts.insert(name.clone(), BoundaryPart::default());
-        }
-        for &(a, b, k) in &g.segments {
-            let p = parts.get_mut(&g.part_names[k]).expect("part registered");
-            p.segments.push([a, b]);
-            p.nodes.push(a);
-            p.nodes.push(b);
         }
         for p in parts.values_mut() {
             p.nodes.sort_unstable();
@@ -923,6 +897,31 @@ impl Lattice {
         }
         nn.iter().sum::<f64>() / nn.len() as f64
     }
+}
+
+/// The boundary segments of generated particles, as the triangulation's
+/// constraint edges.
+fn constraint_edges(g: &generate::Particles) -> Vec<[usize; 2]> {
+    g.segments
+        .iter()
+        .map(|&(a, b, _)| [a as usize, b as usize])
+        .collect()
+}
+
+/// The named boundary parts of generated particles: each part's segments
+/// and their ends (not yet sorted).
+fn boundary_parts(g: &generate::Particles) -> BTreeMap<String, BoundaryPart> {
+    let mut parts: BTreeMap<String, BoundaryPart> = BTreeMap::new();
+    for name in &g.part_names {
+        parts.insert(name.clone(), BoundaryPart::default());
+    }
+    for &(a, b, k) in &g.segments {
+        let p = parts.get_mut(&g.part_names[k]).expect("part registered");
+        p.segments.push([a, b]);
+        p.nodes.push(a);
+        p.nodes.push(b);
+    }
+    parts
 }
 
 /// Keeps the items of `v` marked in `keep` (one flag per item), in order,

@@ -179,7 +179,7 @@ fn local_triangles(
 mod tests {
     use super::*;
     use crate::lattice::generate::{self, Structure, PERTURBATION};
-    use crate::lattice::geometry::{Domain, Rect};
+    use crate::lattice::geometry::Domain;
     use crate::lattice::test_support::{notched, plate_with_hole, Threads};
 
     /// Each member's triangles and split flag for a team of `size`.
@@ -297,33 +297,8 @@ mod tests {
     /// triangulated (fails without the incircle test).
     #[test]
     fn cocircular_ties_are_detected() {
-        let n = 12;
-        let mut points = Vec::new();
-        // Boundary first (counter-clockwise around the square), then the interior.
-        for k in 0..n {
-            points.push([k as f64, 0.0]);
-        }
-        for k in 0..n {
-            points.push([n as f64, k as f64]);
-        }
-        for k in 0..n {
-            points.push([(n - k) as f64, n as f64]);
-        }
-        for k in 0..n {
-            points.push([0.0, (n - k) as f64]);
-        }
-        let nb = points.len();
+        let (points, nb, d) = crate::lattice::test_support::square_grid(12);
         let edges: Vec<[usize; 2]> = (0..nb).map(|k| [k, (k + 1) % nb]).collect();
-        for i in 1..n {
-            for j in 1..n {
-                points.push([i as f64, j as f64]);
-            }
-        }
-        let d = Domain {
-            outer: Rect::from_array([0.0, 0.0, n as f64, n as f64]),
-            holes: vec![],
-            notches: vec![],
-        };
         let serial = triangulate(&points, edges.clone(), |c| d.contains(c)).unwrap();
         for (tris, split) in shared(&points, nb, &edges, &d, 1.0, 2, TRIANGULATION_HALO) {
             assert!(!split, "a tie was not seen");

@@ -105,3 +105,35 @@ pub(crate) fn notched() -> Domain {
         }],
     }
 }
+
+/// An n x n square of unit spacing: the boundary particles first
+/// (counter-clockwise from the origin), then the interior ones; every
+/// square of four is an exactly cocircular tie. Returns the particles, how
+/// many are on the boundary, and the square.
+pub(crate) fn square_grid(n: u32) -> (Vec<[f64; 2]>, usize, Domain) {
+    let mut points = Vec::new();
+    for k in 0..n {
+        points.push([k as f64, 0.0]);
+    }
+    for k in 0..n {
+        points.push([n as f64, k as f64]);
+    }
+    for k in 0..n {
+        points.push([(n - k) as f64, n as f64]);
+    }
+    for k in 0..n {
+        points.push([0.0, (n - k) as f64]);
+    }
+    let nb = points.len();
+    for i in 1..n {
+        for j in 1..n {
+            points.push([i as f64, j as f64]);
+        }
+    }
+    let d = Domain {
+        outer: Rect::from_array([0.0, 0.0, n as f64, n as f64]),
+        holes: vec![],
+        notches: vec![],
+    };
+    (points, nb, d)
+}

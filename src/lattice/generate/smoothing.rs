@@ -152,13 +152,5 @@ pub(super) fn smooth(
 /// The x coordinate of the circumcentre of triangle `a b c` and the
 /// circumradius; `None` for a degenerate triangle.
 pub(crate) fn circumcircle_x(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> Option<(f64, f64)> {
-    let (bx, by, cx, cy) = (b[0] - a[0], b[1] - a[1], c[0] - a[0], c[1] - a[1]);
-    let d = 2.0 * (bx * cy - by * cx);
-    if d == 0.0 {
-        return None;
-    }
-    let (b2, c2) = (bx * bx + by * by, cx * cx + cy * cy);
-    let ux = (cy * b2 - by * c2) / d;
-    let uy = (bx * c2 - cx * b2) / d;
-    Some((a[0] + ux, ux.hypot(uy)))
+    crate::lattice::local::circumcircle(a, b, c).map(|(x, _, r)| (x, r))
 }
