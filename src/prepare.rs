@@ -73,12 +73,12 @@ pub(crate) fn setup(
     if distributed.is_some()
         && ranks > 1
         && crate::io::Formats::get().for_particles(n_particles).0
-        && n_particles > crate::report::PARALLEL_CSV_MAX
+        && n_particles > crate::io::PARALLEL_CSV_MAX
     {
         return Err(Error::Input(format!(
             "{}: -lattice_layout distributed writes particles.csv for at most {} particles, and this lattice has {n_particles}: lower -csv_max_particles (result.h5 and result.xmf are written instead)",
             scene.source.display(),
-            crate::report::PARALLEL_CSV_MAX
+            crate::io::PARALLEL_CSV_MAX
         )));
     }
     let pieces = distributed
@@ -250,7 +250,15 @@ pub fn check_memory(
     let fits = match &scene.geometry {
         crate::scene::Geometry::Generated(d) => {
             let fracture = scene.effects.contains(&crate::scene::Effect::Fracture);
-            let need = crate::resources::need(d.area(), scene.h, scene.structure, ranks, direct, fracture);
+            let need = crate::resources::need_in(
+                d.area(),
+                scene.h,
+                scene.structure,
+                ranks,
+                direct,
+                fracture,
+                crate::partition::Layout::get() == crate::partition::Layout::Distributed,
+            );
             match crate::resources::available(on_node) {
                 Some(avail) => crate::resources::check(&need, &avail, scene.h, ranks)
                     .map_err(|m| Error::Input(format!("{}: {m}", scene.source.display()))),

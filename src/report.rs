@@ -256,10 +256,7 @@ pub(crate) fn solve_line(info: &SolveInfo) -> String {
     )
 }
 
-/// Most particles for which the ranks format particles.csv's rows in
-/// parallel (each a contiguous share of the ids, gathered on rank 0 with
-/// 32-bit MPI counts); above it rank 0 formats them all.
-pub(crate) const PARALLEL_CSV_MAX: usize = 10_000_000;
+pub(crate) use crate::io::PARALLEL_CSV_MAX;
 
 /// Every rank formats its share of particles.csv's rows and rank 0
 /// receives them all, in id order (`None` elsewhere, and on rank 0 when it

@@ -56,18 +56,10 @@ fn area_per_particle(structure: Structure) -> f64 {
 /// The need of a generated lattice of material area `area` at spacing `h`
 /// on `ranks` ranks.
 pub fn need(area: f64, h: f64, structure: Structure, ranks: usize, direct: bool, fracture: bool) -> Need {
-    need_in(
-        area,
-        h,
-        structure,
-        ranks,
-        direct,
-        fracture,
-        crate::partition::Layout::get(),
-    )
+    need_in(area, h, structure, ranks, direct, fracture, false)
 }
 
-/// [`need`] in lattice layout `layout`.
+/// [`need`], in the distributed lattice layout if `distributed`.
 pub fn need_in(
     area: f64,
     h: f64,
@@ -75,12 +67,13 @@ pub fn need_in(
     ranks: usize,
     direct: bool,
     fracture: bool,
-    layout: crate::partition::Layout,
+    distributed: bool,
 ) -> Need {
     let particles = area / (area_per_particle(structure) * h * h);
-    let lattice = match layout {
-        crate::partition::Layout::Replicated => (PER_RANK_BYTES, 0.0),
-        crate::partition::Layout::Distributed => DISTRIBUTED_BYTES,
+    let lattice = if distributed {
+        DISTRIBUTED_BYTES
+    } else {
+        (PER_RANK_BYTES, 0.0)
     };
     let (mut own, mut shared) = (
         lattice.0,

@@ -612,6 +612,11 @@ impl Drop for Staged {
     }
 }
 
+/// Most particles for which the ranks format particles.csv's rows in
+/// parallel (each a contiguous share of the ids, gathered on rank 0 with
+/// 32-bit MPI counts); above it rank 0 formats them all.
+pub const PARALLEL_CSV_MAX: usize = 10_000_000;
+
 /// Rows `id,x,y,ux,uy` of the points `range`, formatted (the ranks format
 /// their shares of a large file in parallel).
 pub fn point_rows(points: &[[f64; 2]], u: &[[f64; 2]], range: std::ops::Range<usize>) -> Vec<u8> {
