@@ -296,3 +296,63 @@ fn distributed_layout_failures_stop_every_rank() {
         }
     }
 }
+
+/// The largest rank's counted bytes (project_bytes: the lattice, dof
+/// map, loading, springs and bulk terms; PETSc's matrix and preconditioner
+/// apart) in the distributed layout at the end of the set-up and after
+/// assembly, for square_hole at spacing `h` on `np` ranks, and the
+/// particle count.
+fn part_bytes(np: usize, h: f64) -> (f64, f64, f64) {
+    let d = run_layout("square_hole", np, "distributed", &["-h", &h.to_string()]);
+    let s = summary(&d);
+    let pb = &s["project_bytes"];
+    (
+        pb["set_up"]["max_rank"].as_f64().unwrap(),
+        pb["after_assembly"]["max_rank"].as_f64().unwrap(),
+        s["n_particles"].as_f64().unwrap(),
+    )
+}
+
+/// Memory scaling at fixed N (about 8e4 particles) on 1, 2, 4 and 8 ranks
+/// (oversubscribed): the largest rank's bytes fall like N / p, within the
+/// halo each part holds (its two rings of neighbours and every boundary
+/// particle): p times the largest rank's bytes stays within 1.2x of one
+/// rank's (measured when written: 1.01, 1.03, 1.08 at 2, 4, 8 ranks). The
+/// replicated layout's set-up bytes would give p x (8 at 8 ranks).
+#[test]
+fn memory_falls_like_n_over_p_at_fixed_n() {
+    let h = 0.324;
+    let (one, one_kept, _) = part_bytes(1, h);
+    for np in [2, 4, 8] {
+        let (b, kept, _) = part_bytes(np, h);
+        let (r, rk) = (np as f64 * b / one, np as f64 * kept / one_kept);
+        assert!(
+            r < 1.2,
+            "set-up on {np} ranks: {b} bytes, {r:.2} x one rank's / {np}"
+        );
+        assert!(
+            rk < 1.2,
+            "after assembly on {np} ranks: {kept} bytes, {rk:.2} x one rank's / {np}"
+        );
+    }
+}
+
+/// Weak scaling of the memory: about 1e4 particles per rank on 1, 2, 4 and
+/// 8 ranks (oversubscribed): the largest rank's bytes per own particle
+/// stay within 1.2x of one rank's (the halo and the boundary particles
+/// grow slowly with N; measured when written: 250, 256, 261, 271 bytes per
+/// own particle on 1, 2, 4, 8 ranks).
+#[test]
+fn memory_per_rank_stays_flat_at_fixed_particles_per_rank() {
+    let per_rank = 1e4;
+    let h_of = |np: usize| (8400.0 / (np as f64 * per_rank)).sqrt();
+    let (one, _, n1) = part_bytes(1, h_of(1));
+    for np in [2, 4, 8] {
+        let (b, _, n) = part_bytes(np, h_of(np));
+        let r = (b / (n / np as f64)) / (one / n1);
+        assert!(
+            r < 1.2,
+            "{np} ranks ({n} particles): {b} bytes on the largest, {r:.2} x one rank's per own particle"
+        );
+    }
+}
