@@ -55,6 +55,7 @@ const FUNCTIONS: &[&str] = &[
     "VecAYPX",
     "VecScatterCreateToZero",
     "VecScatterCreateToAll",
+    "VecScatterCreate",
     "VecScatterBegin",
     "VecScatterEnd",
     "VecScatterDestroy",

@@ -88,7 +88,21 @@ pub(crate) fn run(
     // strain energy of its bonds; rank 0 writes the rest. Each step that a
     // rank does alone is agreed before the next collective.
     let t = crate::stages::Stage::start("output")?;
-    let u = setup.to_particles(&x.gather_to_all()?);
+    let u = if setup.distributed && setup.ranks > 1 {
+        // A rank's part: only its particles' displacements travel to it.
+        let dofs: Vec<i32> = setup
+            .map
+            .new_of_old
+            .iter()
+            .flat_map(|&n| [2 * n as i32, 2 * n as i32 + 1])
+            .collect();
+        let s = crate::petsc::Scatter::to_local(&x, &dofs)?;
+        s.run(&x)?;
+        s.target
+            .read(|v| v.chunks_exact(2).map(|c| [c[0], c[1]]).collect::<Vec<_>>())?
+    } else {
+        setup.to_particles(&x.gather_to_all()?)
+    };
     let piece = agree(world, write_piece(&mut staged, &setup, &u))?;
     let mut energy = 0.0;
     world.all_reduce_into(&piece, &mut energy, mpi::collective::SystemOperation::sum());

@@ -216,6 +216,56 @@ impl Scatter {
         })
     }
 
+    /// The entries `dofs` of `v` (global indices, owned by any rank) into
+    /// a distributed vector whose local part on this rank holds them, in
+    /// the order of `dofs`: each rank gets what it names, and nothing else
+    /// travels. Collective.
+    pub fn to_local(v: &PVec, dofs: &[i32]) -> Result<Scatter> {
+        let target = PVec::mpi(dofs.len(), 1)?;
+        let (mut lo, mut hi) = (0, 0);
+        // SAFETY: valid Vec; out-pointers to locals.
+        check(
+            unsafe { sys::VecGetOwnershipRange(target.raw, &mut lo, &mut hi) },
+            "VecGetOwnershipRange",
+        )?;
+        let mine: Vec<i32> = (lo..hi).collect();
+        let n = to_petsc_int(dofs.len())?;
+        let index_set = |ids: &[i32]| -> Result<sys::IS> {
+            let mut is: sys::IS = std::ptr::null_mut();
+            // SAFETY: PETSc copies `ids` (PETSC_COPY_VALUES); out-pointer
+            // to a local.
+            check(
+                unsafe { sys::ISCreateGeneral(world(), n, ids.as_ptr(), sys::PETSC_COPY_VALUES, &mut is) },
+                "ISCreateGeneral",
+            )?;
+            Ok(is)
+        };
+        let mut ix = index_set(dofs)?;
+        let mut iy = match index_set(&mine) {
+            Ok(is) => is,
+            Err(e) => {
+                // SAFETY: destroys the IS made above.
+                let _ = unsafe { sys::ISDestroy(&mut ix) };
+                return Err(e);
+            }
+        };
+        let mut raw: sys::VecScatter = std::ptr::null_mut();
+        // SAFETY: valid Vecs and index sets of equal local lengths;
+        // out-pointer to a local.
+        let r = check(
+            unsafe { sys::VecScatterCreate(v.raw, ix, target.raw, iy, &mut raw) },
+            "VecScatterCreate",
+        );
+        // SAFETY: destroys the two index sets made above (the scatter keeps
+        // what it needs).
+        unsafe {
+            let _ = sys::ISDestroy(&mut ix);
+            let _ = sys::ISDestroy(&mut iy);
+        }
+        r?;
+        Ok(Scatter { raw, target })
+    }
+
     /// Copies `source` into `self.target`.
     pub fn run(&self, source: &PVec) -> Result<()> {
         // SAFETY: the scatter was made for this layout.
