@@ -5,6 +5,9 @@ set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
 BIN=${BIN:-$ROOT/target/release/dlsm-petsc}
 OPTS=${OPTS:-$ROOT/scripts/slurm/solver.opts}
+# The lattice layout of the scaling runs: replicated (default) or distributed
+# (each rank builds only its part of the lattice; README, -lattice_layout).
+LAYOUT=${LAYOUT:-replicated}
 launch() { # ranks args...  (scripts/launch: srun under Slurm, mpirun otherwise)
   local n=$1; shift
   "$ROOT/scripts/launch" "$n" "$BIN" "$@"

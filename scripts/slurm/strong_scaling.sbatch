@@ -7,6 +7,7 @@
 # up to MAX_RANKS ranks. Output: $OUT/strong.csv (ranks, particles, stage
 # times, iterations, memory) and one directory per run.
 # Here without Slurm: MAX_RANKS=2 N=1e5 scripts/slurm/strong_scaling.sbatch
+# (LAYOUT=distributed: each rank builds only its part of the lattice.)
 set -euo pipefail
 # The project: DLSM_ROOT if set (it must hold it), else this script's tree,
 # else the directory sbatch was run from (sbatch runs a copy of the script
@@ -23,7 +24,7 @@ H=$(h_for "$N" 8400)
 echo "$SCALING_HEADER" > "$OUT/strong.csv"
 r=1
 while [ "$r" -le "$MAX_RANKS" ]; do
-  run_logged "$OUT/np$r.log" "$r" -case square_hole -h "$H" -options_file "$OPTS" -log_view ":$OUT/np$r.log_view.txt" -out "$OUT/np$r"
+  run_logged "$OUT/np$r.log" "$r" -case square_hole -h "$H" -lattice_layout "$LAYOUT" -options_file "$OPTS" -log_view ":$OUT/np$r.log_view.txt" -out "$OUT/np$r"
   scaling_row "$OUT/np$r/summary.json" "$r" >> "$OUT/strong.csv"
   r=$((r * 2))
 done

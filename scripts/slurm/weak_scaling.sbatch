@@ -22,7 +22,7 @@ echo "$SCALING_HEADER" > "$OUT/weak.csv"
 r=1
 while [ "$r" -le "$MAX_RANKS" ]; do
   H=$(h_for "$(python3 -c "print($N_PER_RANK * $r)")" 8400)
-  run_logged "$OUT/np$r.log" "$r" -case square_hole -h "$H" -options_file "$OPTS" -log_view ":$OUT/np$r.log_view.txt" -out "$OUT/np$r"
+  run_logged "$OUT/np$r.log" "$r" -case square_hole -h "$H" -lattice_layout "$LAYOUT" -options_file "$OPTS" -log_view ":$OUT/np$r.log_view.txt" -out "$OUT/np$r"
   scaling_row "$OUT/np$r/summary.json" "$r" >> "$OUT/weak.csv"
   r=$((r * 2))
 done
