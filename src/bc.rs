@@ -269,24 +269,23 @@ pub fn check_rigid_modes(lattice: &Lattice, cs: &[Constraint], given: Option<&Pi
     } else {
         let n = lattice.points.len();
         let mut parent: Vec<u32> = (0..n as u32).collect();
-        fn find(p: &mut [u32], mut x: u32) -> u32 {
-            while p[x as usize] != x {
-                p[x as usize] = p[p[x as usize] as usize];
-                x = p[x as usize];
-            }
-            x
-        }
         for b in &lattice.bonds {
-            let (ri, rj) = (find(&mut parent, b.i), find(&mut parent, b.j));
+            let (ri, rj) = (
+                crate::lattice::find_root(&mut parent, b.i),
+                crate::lattice::find_root(&mut parent, b.j),
+            );
             if ri != rj {
                 parent[ri.max(rj) as usize] = ri.min(rj);
             }
         }
         for p in 0..n as u32 {
-            pieces.entry(find(&mut parent, p)).or_default().0 += 1;
+            pieces
+                .entry(crate::lattice::find_root(&mut parent, p))
+                .or_default()
+                .0 += 1;
         }
         for c in cs {
-            let r = find(&mut parent, c.particle);
+            let r = crate::lattice::find_root(&mut parent, c.particle);
             if let Some(piece) = pieces.get_mut(&r) {
                 piece.1.push((lattice.points[c.particle as usize], c.component));
             }

@@ -285,12 +285,7 @@ fn windows_in(o: Rect, h: f64, clear: &dyn Fn(&Rect) -> bool) -> Vec<Rect> {
 /// in `r` (so every interior bond keeps its stencil), renumbered; returns
 /// the sub-lattice and the original id of each of its particles.
 pub fn sub_lattice(lattice: &Lattice, r: &Rect) -> Result<(Lattice, Vec<u32>)> {
-    sub_lattice_of(&lattice.points, &lattice.triangles, r)
-}
-
-/// [`sub_lattice`] of the lattice with `points` and (canonical, in
-/// canonical order) `triangles`.
-pub fn sub_lattice_of(points: &[[f64; 2]], triangles: &[[u32; 3]], r: &Rect) -> Result<(Lattice, Vec<u32>)> {
+    let (points, triangles) = (&lattice.points, &lattice.triangles);
     let inside = |p: [f64; 2]| p[0] >= r.x0 && p[0] <= r.x1 && p[1] >= r.y0 && p[1] <= r.y1;
     let mut new_id = vec![u32::MAX; points.len()];
     let mut old = Vec::new();

@@ -151,7 +151,8 @@ pub(crate) fn run(
         world.all_reduce_into(&mine, &mut all, mpi::collective::SystemOperation::max());
         all
     };
-    let has_reference = {
+    // Agreed: only rank 0 reads a reference file.
+    let has_reference = || {
         let (mine, mut any) = (
             i32::from(setup.reference.is_some() || setup.scene.exact.is_some()),
             0i32,
@@ -159,7 +160,7 @@ pub(crate) fn run(
         world.all_reduce_into(&mine, &mut any, mpi::collective::SystemOperation::max());
         any == 1
     };
-    let whole = if part && has_reference {
+    let whole = if part && has_reference() {
         gather_whole(world, &setup, &u)
     } else {
         None

@@ -39,15 +39,12 @@ pub(crate) fn setup(
         (Some(own), Some(m)) => own.contains(&m.new_of_old[p as usize]),
         _ => true,
     };
-    let fingerprint = {
-        let mine = lattice.fingerprint_owned(&owns);
-        let mut all = 0u64;
+    let fingerprint = if distributed.is_some() {
+        let (mine, mut all) = (lattice.fingerprint_owned(&owns), 0u64);
         world.all_reduce_into(&mine, &mut all, mpi::collective::SystemOperation::bitwise_xor());
-        if distributed.is_some() {
-            all
-        } else {
-            mine
-        }
+        all
+    } else {
+        lattice.fingerprint()
     };
     let (stats, stats_n_points) = if distributed.is_some() {
         let s = reduce_stats(world, lattice.owned_stats(&owns));

@@ -480,26 +480,22 @@ pub(crate) fn piece_labels(
     lattice: &Lattice,
     n: usize,
 ) -> bc::Pieces {
-    fn find(p: &mut [u32], mut x: u32) -> u32 {
-        while p[x as usize] != x {
-            p[x as usize] = p[p[x as usize] as usize];
-            x = p[x as usize];
-        }
-        x
-    }
     let g = |k: u32| lattice.global_id(k);
     let mut label: Vec<u32> = (0..n as u32).collect();
     loop {
         // This rank's bonds joined, and each particle to its last label.
         let mut parent = label.clone();
         for b in &lattice.bonds {
-            let (ra, rb) = (find(&mut parent, g(b.i)), find(&mut parent, g(b.j)));
+            let (ra, rb) = (
+                crate::lattice::find_root(&mut parent, g(b.i)),
+                crate::lattice::find_root(&mut parent, g(b.j)),
+            );
             if ra != rb {
                 parent[ra.max(rb) as usize] = ra.min(rb);
             }
         }
         for p in 0..n as u32 {
-            let r = find(&mut parent, p);
+            let r = crate::lattice::find_root(&mut parent, p);
             parent[p as usize] = r;
         }
         let mut next = vec![0u32; n];

@@ -2,7 +2,6 @@
 //! line files, the result pieces, and the errors against a reference.
 
 use crate::assembly;
-use crate::comm::offsets;
 use crate::error::{Error, Result};
 use crate::io::Staged;
 use crate::lattice::{Lattice, LatticeStats};
@@ -272,20 +271,7 @@ pub(crate) fn gather_particle_rows(
         return None;
     }
     let mine = crate::io::point_rows(&lattice.points, u, n * rank / ranks..n * (rank + 1) / ranks);
-    let root = world.process_at_rank(0);
-    let len = mine.len() as i32;
-    if rank != 0 {
-        root.gather_into(&len);
-        root.gather_varcount_into(&mine[..]);
-        return None;
-    }
-    let mut counts = vec![0i32; ranks];
-    root.gather_into_root(&len, &mut counts[..]);
-    let displs = offsets(&counts);
-    let mut all = vec![0u8; counts.iter().map(|&c| c as usize).sum()];
-    let mut part = mpi::datatype::PartitionMut::new(&mut all[..], counts, displs);
-    root.gather_varcount_into_root(&mine[..], &mut part);
-    Some(all)
+    crate::comm::gather_to_zero(world, &mine)
 }
 
 /// particles.csv's rows of a distributed lattice on rank 0: every rank's
@@ -332,14 +318,12 @@ pub(crate) fn gather_rows_by_id(
     setup: &Setup,
     u: &[[f64; 2]],
 ) -> Option<RowsById> {
-    use std::fmt::Write as _;
     let l = &setup.lattice;
     let mut text = String::with_capacity(90 * setup.owned_old.len());
     let mut meta: Vec<u32> = Vec::with_capacity(2 * setup.owned_old.len());
     for &p in &setup.owned_old {
-        let (x, d, g) = (l.points[p as usize], u[p as usize], l.global_id(p));
-        let before = text.len();
-        writeln!(text, "{g},{},{},{},{}", x[0], x[1], d[0], d[1]).expect("formatting into a String");
+        let (before, g) = (text.len(), l.global_id(p));
+        crate::io::point_row(&mut text, g, l.points[p as usize], u[p as usize]);
         meta.push(g);
         meta.push((text.len() - before) as u32);
     }

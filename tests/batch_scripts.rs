@@ -45,10 +45,18 @@ fn strong_and_weak_scaling_scripts_run_without_slurm() {
     }
     // LAYOUT=distributed: the same lattice, and on 2 ranks the largest
     // rank's set-up bytes below 0.6x of the replicated layout's.
-    let dist = script("strong_scaling", &[("N", "2e4"), ("MAX_RANKS", "2"), ("LAYOUT", "distributed")]);
+    let dist = script(
+        "strong_scaling",
+        &[("N", "2e4"), ("MAX_RANKS", "2"), ("LAYOUT", "distributed")],
+    );
     assert_eq!(dist.len(), 2);
     assert_eq!(dist[1][1], strong[1][1], "the same lattice in both layouts");
-    assert!(dist[1][13] < 0.6 * strong[1][13], "set-up bytes {} against {}", dist[1][13], strong[1][13]);
+    assert!(
+        dist[1][13] < 0.6 * strong[1][13],
+        "set-up bytes {} against {}",
+        dist[1][13],
+        strong[1][13]
+    );
 }
 
 /// As sbatch runs them: a copy of the script in a spool directory of its

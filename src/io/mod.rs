@@ -620,13 +620,17 @@ pub const PARALLEL_CSV_MAX: usize = 10_000_000;
 /// Rows `id,x,y,ux,uy` of the points `range`, formatted (the ranks format
 /// their shares of a large file in parallel).
 pub fn point_rows(points: &[[f64; 2]], u: &[[f64; 2]], range: std::ops::Range<usize>) -> Vec<u8> {
-    use std::fmt::Write as _;
     let mut s = String::with_capacity(90 * range.len());
     for k in range {
-        let (p, d) = (points[k], u[k]);
-        writeln!(s, "{k},{},{},{},{}", p[0], p[1], d[0], d[1]).expect("formatting into a String");
+        point_row(&mut s, k as u32, points[k], u[k]);
     }
     s.into_bytes()
+}
+
+/// Appends one row of particles.csv (id, position, displacement) to `s`.
+pub fn point_row(s: &mut String, id: u32, p: [f64; 2], d: [f64; 2]) {
+    use std::fmt::Write as _;
+    writeln!(s, "{id},{},{},{},{}", p[0], p[1], d[0], d[1]).expect("formatting into a String");
 }
 
 /// Stages `name` (particles.csv, nodes.csv): one row per point with its

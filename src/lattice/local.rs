@@ -95,7 +95,7 @@ impl Cells {
 }
 
 /// The cells within `reach` (Chebyshev, in cells) of a cell holding an own
-/// interior particle.
+/// particle.
 fn complete_cells(points: &[[f64; 2]], own: &dyn Fn(u32) -> bool, side: f64, reach: usize) -> Cells {
     let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
     for p in points {
@@ -301,20 +301,10 @@ mod tests {
     use crate::physics::Model;
     use crate::physics::Springs;
 
-    /// Springs that differ from bond to bond, by the bond's ends (the same
-    /// in any list that holds the bond).
+    /// Springs that differ from bond to bond, by the lattice's ids of the
+    /// bond's ends (the same in any list that holds the bond, in any
+    /// numbering of its particles).
     fn springs_of(l: &Lattice) -> Vec<Springs> {
-        l.bonds
-            .iter()
-            .map(|b| Springs {
-                k_n: 1.0 + f64::from((7 * b.i + 3 * b.j) % 11),
-                k_s: 0.1 * f64::from((b.i + 5 * b.j) % 7),
-            })
-            .collect()
-    }
-
-    /// [`springs_of`] by the lattice's ids (for a part in its own numbering).
-    fn springs_of_ids(l: &Lattice) -> Vec<Springs> {
         l.bonds
             .iter()
             .map(|b| {
@@ -462,7 +452,7 @@ mod tests {
                         let lown = lmap.owned(r);
                         let lmine = |p: u32| lown.contains(&lmap.new_of_old[p as usize]);
                         assert_eq!(loc.fingerprint_owned(&lmine), f, "{at}: fingerprint");
-                        let sp = springs_of_ids(&loc);
+                        let sp = springs_of(&loc);
                         let bulk = crate::calibrate::bulk_terms(&loc, 0.7, 1.0);
                         let a = local_rows(&whole, &map, r, Model::Dlsm, &sp_whole[..], None, &bulk_whole);
                         let b = local_rows(&loc, &lmap, r, Model::Dlsm, &sp[..], None, &bulk);

@@ -348,7 +348,7 @@ impl Lattice {
         let mut parts = boundary_parts(&g);
         let points = g.points;
         let mut area = [0.0];
-        let mut used = std::collections::HashSet::new();
+        let mut used = vec![false; points.len()];
         // A rank's own error is agreed before the team's next step: no
         // member may wait alone in a collective the others left.
         let mut bad = None;
@@ -362,13 +362,11 @@ impl Lattice {
                 area[0] += 0.5 * twice;
             }
             for &p in tri {
-                if own(p) {
-                    used.insert(p);
-                }
+                used[p as usize] = true;
             }
         }
         let isolated: Vec<u32> = (0..points.len() as u32)
-            .filter(|&p| own(p) && !used.contains(&p))
+            .filter(|&p| own(p) && !used[p as usize])
             .collect();
         drop(used);
         if !isolated.is_empty() {
@@ -521,20 +519,19 @@ impl Lattice {
                 s.n_sliver_triangles += 1;
             }
         }
-        let mut nn = std::collections::HashMap::<u32, f64>::new();
+        let mut nn = vec![f64::INFINITY; self.points.len()];
         for b in &self.bonds {
             let (p, q) = (self.points[b.i as usize], self.points[b.j as usize]);
             let l = (p[0] - q[0]).hypot(p[1] - q[1]);
-            for e in [b.i, b.j] {
-                if own(e) {
-                    let m = nn.entry(e).or_insert(f64::INFINITY);
-                    *m = m.min(l);
-                }
-            }
+            nn[b.i as usize] = nn[b.i as usize].min(l);
+            nn[b.j as usize] = nn[b.j as usize].min(l);
         }
-        s.n_points = (0..self.points.len() as u32).filter(|&p| own(p)).count() as u64;
-        // (An own particle without a bond is refused as isolated.)
-        s.nn_sum = nn.values().sum::<f64>();
+        // Every bond of an own particle is here (an own particle without a
+        // bond is refused as isolated).
+        for p in (0..self.points.len() as u32).filter(|&p| own(p)) {
+            s.n_points += 1;
+            s.nn_sum += nn[p as usize];
+        }
         s
     }
 
@@ -899,6 +896,16 @@ impl Lattice {
     }
 }
 
+/// The root of `x` in the union-find forest `p` (each entry its parent, a
+/// root its own), halving the path on the way.
+pub fn find_root(p: &mut [u32], mut x: u32) -> u32 {
+    while p[x as usize] != x {
+        p[x as usize] = p[p[x as usize] as usize];
+        x = p[x as usize];
+    }
+    x
+}
+
 /// The boundary segments of generated particles, as the triangulation's
 /// constraint edges.
 fn constraint_edges(g: &generate::Particles) -> Vec<[usize; 2]> {
@@ -1176,18 +1183,11 @@ pub fn check_topology(
     drop((turns, start));
     // Pieces: triangles joined through shared edges.
     let mut parent: Vec<u32> = (0..triangles.len() as u32).collect();
-    fn root(p: &mut [u32], mut x: u32) -> u32 {
-        while p[x as usize] != x {
-            p[x as usize] = p[p[x as usize] as usize];
-            x = p[x as usize];
-        }
-        x
-    }
     let mut pieces = triangles.len();
     for b in bonds {
         let [t0, t1] = b.triangles;
         if t1 != NONE {
-            let (r0, r1) = (root(&mut parent, t0), root(&mut parent, t1));
+            let (r0, r1) = (find_root(&mut parent, t0), find_root(&mut parent, t1));
             if r0 != r1 {
                 parent[r0.max(r1) as usize] = r0.min(r1);
                 pieces -= 1;
@@ -1196,7 +1196,7 @@ pub fn check_topology(
     }
     if pieces > 1 {
         let other = (0..triangles.len() as u32)
-            .find(|&t| root(&mut parent, t) != 0)
+            .find(|&t| find_root(&mut parent, t) != 0)
             .expect("more than one piece");
         return Err(LatticeError::Pieces(pieces, 0, other));
     }
