@@ -519,13 +519,7 @@ impl Lattice {
                 s.n_sliver_triangles += 1;
             }
         }
-        let mut nn = vec![f64::INFINITY; self.points.len()];
-        for b in &self.bonds {
-            let (p, q) = (self.points[b.i as usize], self.points[b.j as usize]);
-            let l = (p[0] - q[0]).hypot(p[1] - q[1]);
-            nn[b.i as usize] = nn[b.i as usize].min(l);
-            nn[b.j as usize] = nn[b.j as usize].min(l);
-        }
+        let nn = self.nearest_bonded();
         // Every bond of an own particle is here (an own particle without a
         // bond is refused as isolated).
         for p in (0..self.points.len() as u32).filter(|&p| own(p)) {
@@ -881,10 +875,9 @@ impl Lattice {
             .sum()
     }
 
-    /// Mean nearest-neighbour distance (the Delaunay graph contains each
-    /// particle's nearest neighbour): the lattice spacing h as docs/SCENES.md
-    /// defines it, measured.
-    pub fn mean_nearest_neighbour(&self) -> f64 {
+    /// Each particle's distance to its nearest bonded neighbour (infinite
+    /// for a particle without a bond).
+    fn nearest_bonded(&self) -> Vec<f64> {
         let mut nn = vec![f64::INFINITY; self.points.len()];
         for b in &self.bonds {
             let (p, q) = (self.points[b.i as usize], self.points[b.j as usize]);
@@ -892,6 +885,14 @@ impl Lattice {
             nn[b.i as usize] = nn[b.i as usize].min(l);
             nn[b.j as usize] = nn[b.j as usize].min(l);
         }
+        nn
+    }
+
+    /// Mean nearest-neighbour distance (the Delaunay graph contains each
+    /// particle's nearest neighbour): the lattice spacing h as docs/SCENES.md
+    /// defines it, measured.
+    pub fn mean_nearest_neighbour(&self) -> f64 {
+        let nn = self.nearest_bonded();
         nn.iter().sum::<f64>() / nn.len() as f64
     }
 }
