@@ -148,6 +148,35 @@ pub fn all_gather<T: Equivalence + Copy + Default>(world: &SimpleCommunicator, m
     all
 }
 
+/// Sends `out[r]` to rank r and returns what every rank sent to this one,
+/// in rank order (counts exchanged first, then one varcount all-to-all).
+/// Collective.
+pub fn all_to_all<T: Equivalence + Copy + Default>(
+    world: &SimpleCommunicator,
+    out: &[Vec<T>],
+) -> Vec<Vec<T>> {
+    let size = world.size() as usize;
+    assert_eq!(out.len(), size, "all_to_all: one message per rank");
+    let send_counts: Vec<i32> = out.iter().map(|v| v.len() as i32).collect();
+    let mut recv_counts = vec![0i32; size];
+    world.all_to_all_into(&send_counts[..], &mut recv_counts[..]);
+    let send: Vec<T> = out.concat();
+    let mut recv = vec![T::default(); recv_counts.iter().map(|&c| c as usize).sum()];
+    {
+        let sp = mpi::datatype::Partition::new(&send[..], send_counts.clone(), offsets(&send_counts));
+        let rd = offsets(&recv_counts);
+        let mut rp = mpi::datatype::PartitionMut::new(&mut recv[..], recv_counts.clone(), rd);
+        world.all_to_all_varcount_into(&sp, &mut rp);
+    }
+    let mut got = Vec::with_capacity(size);
+    let mut at = 0;
+    for &c in &recv_counts {
+        got.push(recv[at..at + c as usize].to_vec());
+        at += c as usize;
+    }
+    got
+}
+
 /// Exclusive prefix sums of `counts` (displacements of a varcount gather).
 pub fn offsets(counts: &[i32]) -> Vec<i32> {
     counts

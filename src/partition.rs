@@ -98,7 +98,7 @@ pub fn adjacency(n: usize, bonds: &[Bond], rows: std::ops::Range<usize>) -> (Vec
 }
 
 /// Parts of equal count (to one particle) along the Hilbert curve through
-/// the square on `points`' bounding box (2^HILBERT_BITS cells a side; ties in a cell
+/// the square on `points`' bounding box (2^16 cells a side; ties in a cell
 /// by id), so
 /// that each part is a compact region. The same on every rank.
 pub fn hilbert_parts(points: &[[f64; 2]], nparts: usize) -> Result<Vec<i32>> {
@@ -108,33 +108,11 @@ pub fn hilbert_parts(points: &[[f64; 2]], nparts: usize) -> Result<Vec<i32>> {
             "{n} particles cannot be split over {nparts} ranks"
         )));
     }
-    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-    for p in points {
-        for c in 0..2 {
-            lo[c] = lo[c].min(p[c]);
-            hi[c] = hi[c].max(p[c]);
-        }
-    }
-    // One scale for both axes (the larger side), so that a long plate is
-    // cut across its length.
-    let side = ((1u32 << crate::lattice::generate::HILBERT_BITS) - 1) as f64;
-    let w = (hi[0] - lo[0]).max(hi[1] - lo[1]);
-    let cell = |c: usize, v: f64| {
-        if w > 0.0 {
-            (((v - lo[c]) / w).clamp(0.0, 1.0) * side) as u32
-        } else {
-            0
-        }
-    };
+    let frame = crate::lattice::generate::HilbertFrame::of(points);
     let mut order: Vec<(u64, u32)> = points
         .iter()
         .enumerate()
-        .map(|(k, p)| {
-            (
-                crate::lattice::generate::hilbert_index(cell(0, p[0]), cell(1, p[1])),
-                k as u32,
-            )
-        })
+        .map(|(k, p)| (frame.key(*p), k as u32))
         .collect();
     order.sort_unstable();
     let mut parts = vec![0i32; n];

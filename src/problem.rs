@@ -391,6 +391,9 @@ impl generate::Team for MpiTeam<'_> {
     fn gather_u32(&self, mine: &[u32]) -> Vec<u32> {
         crate::comm::all_gather(self.0, mine)
     }
+    fn exchange(&self, out: &[Vec<f64>]) -> Vec<Vec<f64>> {
+        crate::comm::all_to_all(self.0, out)
+    }
 }
 
 /// The scene's lattice (with what its mesh file was, if read from one,

@@ -24,6 +24,16 @@ impl Rng {
         }
     }
 
+    /// The state, to hand the stream on to another process.
+    pub(crate) fn state(&self) -> [u64; 4] {
+        self.s
+    }
+
+    /// The stream at `state` (from [`Rng::state`]).
+    pub(crate) fn from_state(state: [u64; 4]) -> Rng {
+        Rng { s: state }
+    }
+
     /// The next 64 random bits.
     pub fn next_u64(&mut self) -> u64 {
         let r = self.s[1].wrapping_mul(5).rotate_left(7).wrapping_mul(9);

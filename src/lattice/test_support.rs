@@ -13,6 +13,7 @@ pub(crate) struct Threads {
     barrier: Arc<Barrier>,
     acc: Arc<Mutex<(Vec<f64>, usize)>>,
     parts: Arc<Mutex<Vec<Vec<f64>>>>,
+    mail: Arc<Mutex<Vec<Vec<Vec<f64>>>>>,
 }
 
 impl Threads {
@@ -21,6 +22,7 @@ impl Threads {
         let barrier = Arc::new(Barrier::new(size));
         let acc = Arc::new(Mutex::new((Vec::new(), 0)));
         let parts = Arc::new(Mutex::new(vec![Vec::new(); size]));
+        let mail = Arc::new(Mutex::new(vec![vec![Vec::new(); size]; size]));
         (0..size)
             .map(|rank| Threads {
                 rank,
@@ -28,6 +30,7 @@ impl Threads {
                 barrier: barrier.clone(),
                 acc: acc.clone(),
                 parts: parts.clone(),
+                mail: mail.clone(),
             })
             .collect()
     }
@@ -78,6 +81,20 @@ impl Team for Threads {
         // Ids below 2^32 are exact in f64.
         let wide: Vec<f64> = mine.iter().map(|&v| f64::from(v)).collect();
         self.gather(&wide).into_iter().map(|v| v as u32).collect()
+    }
+    fn exchange(&self, out: &[Vec<f64>]) -> Vec<Vec<f64>> {
+        // mail[to][from]
+        {
+            let mut m = self.mail.lock().unwrap();
+            for (to, v) in out.iter().enumerate() {
+                m[to][self.rank] = v.clone();
+            }
+        }
+        self.barrier.wait();
+        let got = std::mem::take(&mut self.mail.lock().unwrap()[self.rank]);
+        self.mail.lock().unwrap()[self.rank] = vec![Vec::new(); self.size];
+        self.barrier.wait();
+        got
     }
 }
 

@@ -11,13 +11,17 @@ mod ordering;
 mod perturbation;
 mod sampling;
 mod smoothing;
+mod spread;
 
-pub(crate) use ordering::{hilbert_index, HILBERT_BITS};
+#[cfg(test)]
+use ordering::hilbert_index;
+pub(crate) use ordering::HilbertFrame;
 use perturbation::*;
 pub(crate) use sampling::row_layout;
 use sampling::*;
 pub(crate) use smoothing::circumcircle_x;
 use smoothing::*;
+pub use spread::{generate_share, Share, GHOST_WIDTH};
 
 /// Lattice structure (paper Table 2).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -114,6 +118,9 @@ pub trait Team {
     fn gather(&self, mine: &[f64]) -> Vec<f64>;
     /// As [`Team::gather`] for ids.
     fn gather_u32(&self, mine: &[u32]) -> Vec<u32>;
+    /// Sends `out[m]` to member m and returns what every member sent to
+    /// this one, in member order (an all-to-all).
+    fn exchange(&self, out: &[Vec<f64>]) -> Vec<Vec<f64>>;
 }
 
 /// A team of one process.
@@ -136,6 +143,9 @@ impl Team for Alone {
     fn gather_u32(&self, mine: &[u32]) -> Vec<u32> {
         mine.to_vec()
     }
+    fn exchange(&self, out: &[Vec<f64>]) -> Vec<Vec<f64>> {
+        out.to_vec()
+    }
 }
 
 /// Width of the band of particles beyond its slab that a team member
@@ -155,6 +165,20 @@ pub fn generate_with(
     generate_in_team(domain, h, structure, seed, perturbation, &Alone)
 }
 
+/// The spacing of the boundary particles on horizontal and vertical
+/// edges: the regular lattice fits its rows and columns to the plate, and
+/// its boundary particles follow the same spacings, so that the plate's
+/// sides are lattice rows and columns.
+fn spacings(domain: &Domain, h: f64, structure: Structure) -> (f64, f64) {
+    match structure {
+        Structure::B | Structure::D => {
+            let (_, _, dx, dy) = row_layout(domain, h);
+            (dx, dy)
+        }
+        Structure::A | Structure::C => (h, h),
+    }
+}
+
 /// As [`generate_with`], sharing the smoothing with `team` (every member
 /// gets the same particles).
 pub fn generate_in_team(
@@ -166,16 +190,7 @@ pub fn generate_in_team(
     team: &dyn Team,
 ) -> Particles {
     let loops = domain.loops();
-    // The regular lattice fits its rows and columns to the plate; its
-    // boundary particles on horizontal and vertical edges follow the same
-    // spacings, so that the plate's sides are lattice rows and columns.
-    let (hx, hy) = match structure {
-        Structure::B | Structure::D => {
-            let (_, _, dx, dy) = row_layout(domain, h);
-            (dx, dy)
-        }
-        Structure::A | Structure::C => (h, h),
-    };
+    let (hx, hy) = spacings(domain, h, structure);
     let mut p = boundary_particles(&loops, h, hx, hy);
     let interior = match structure {
         Structure::A | Structure::C => {
@@ -201,15 +216,15 @@ pub fn generate_in_team(
     // Interior particles in Hilbert-curve order: particles near in space
     // get near ids, so the assembly's row writes, the matrix rows of a rank
     // and the vectors are walked with cache locality (placement is done;
-    // this only renumbers).
-    let o = domain.outer;
-    let side = ((1u32 << HILBERT_BITS) - 1) as f64;
-    let key = |q: &[f64; 2]| {
-        let ix = (((q[0] - o.x0) / o.width()).clamp(0.0, 1.0) * side) as u32;
-        let iy = (((q[1] - o.y0) / o.height()).clamp(0.0, 1.0) * side) as u32;
-        hilbert_index(ix, iy)
-    };
-    interior.sort_by_cached_key(key);
+    // this only renumbers). The frame is the Hilbert parts' (the bounding
+    // box of every particle), so a part's interior ids are contiguous.
+    let (lo, hi) = HilbertFrame::bounds(&p.points);
+    let (ilo, ihi) = HilbertFrame::bounds(&interior);
+    let frame = HilbertFrame::new(
+        [lo[0].min(ilo[0]), lo[1].min(ilo[1])],
+        [hi[0].max(ihi[0]), hi[1].max(ihi[1])],
+    );
+    interior.sort_by_cached_key(|q| frame.key(*q));
     p.points.extend(interior);
     p
 }

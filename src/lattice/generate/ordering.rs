@@ -26,3 +26,55 @@ pub(crate) fn hilbert_index(mut x: u32, mut y: u32) -> u64 {
     }
     d
 }
+
+/// The square frame of the Hilbert keys: the points' bounding box, one
+/// scale for both axes (its longer side), so that a long plate is cut
+/// across its length. The ids of generated interior particles and the
+/// Hilbert parts both use it, so that a part's interior particles have
+/// contiguous ids.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct HilbertFrame {
+    lo: [f64; 2],
+    w: f64,
+}
+
+impl HilbertFrame {
+    /// The frame of `lo`, `hi` (the bounding box's corners).
+    pub(crate) fn new(lo: [f64; 2], hi: [f64; 2]) -> HilbertFrame {
+        HilbertFrame {
+            lo,
+            w: (hi[0] - lo[0]).max(hi[1] - lo[1]),
+        }
+    }
+
+    /// The bounding box's corners of `points`.
+    pub(crate) fn bounds(points: &[[f64; 2]]) -> ([f64; 2], [f64; 2]) {
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for p in points {
+            for c in 0..2 {
+                lo[c] = lo[c].min(p[c]);
+                hi[c] = hi[c].max(p[c]);
+            }
+        }
+        (lo, hi)
+    }
+
+    /// The frame of `points`.
+    pub(crate) fn of(points: &[[f64; 2]]) -> HilbertFrame {
+        let (lo, hi) = HilbertFrame::bounds(points);
+        HilbertFrame::new(lo, hi)
+    }
+
+    /// The Hilbert key of `p`.
+    pub(crate) fn key(&self, p: [f64; 2]) -> u64 {
+        let side = ((1u32 << HILBERT_BITS) - 1) as f64;
+        let cell = |c: usize| {
+            if self.w > 0.0 {
+                (((p[c] - self.lo[c]) / self.w).clamp(0.0, 1.0) * side) as u32
+            } else {
+                0
+            }
+        };
+        hilbert_index(cell(0), cell(1))
+    }
+}

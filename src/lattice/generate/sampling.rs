@@ -121,51 +121,31 @@ pub(super) fn poisson_disc(
     seed: u64,
     team: &dyn Team,
 ) -> Vec<[f64; 2]> {
-    let r = POISSON_RADIUS * h;
-    let o = domain.outer;
-    let cell = r / 2f64.sqrt();
-    let gw = (o.width() / cell).ceil() as usize + 1;
-    let gh = (o.height() / cell).ceil() as usize + 1;
-    // Tile side in cells: at least 8 r, about 16 tiles along the longer side.
-    let tc = ((8.0 * r / cell).ceil() as usize).max(gw.max(gh).div_ceil(16));
-    let (ntx, nty) = (gw.div_ceil(tc), gh.div_ceil(tc));
-    let mut g = Grid {
-        head: vec![u32::MAX; gw * gh],
-        next: Vec::new(),
-        pts: Vec::new(),
-        gw,
-        gh,
-        cell,
-        x0: o.x0,
-        y0: o.y0,
-    };
+    let tiles = Tiles::new(domain, h);
+    let r = tiles.r;
+    let mut g = Grid::new(&tiles, [0, tiles.gw, 0, tiles.gh]);
     for &p in boundary {
         g.insert(p);
     }
-    // The cells `[x0, x1) x [y0, y1)` of tile t.
-    let tile_cells = |t: usize| {
-        let (tx, ty) = (t % ntx, t / ntx);
-        [tx * tc, ((tx + 1) * tc).min(gw), ty * tc, ((ty + 1) * tc).min(gh)]
-    };
+    let tile_cells = |t: usize| tiles.cells(t);
     for colour in 0..4 {
-        let tiles: Vec<usize> = (0..ntx * nty)
-            .filter(|t| (t % ntx) % 2 + 2 * ((t / ntx) % 2) == colour)
+        let mine: Vec<usize> = tiles
+            .of_colour(colour)
+            .filter(|&t| tiles.owner(t, team.size()) == team.rank())
             .collect();
-        let share = |m: usize| tiles.len() * m / team.size();
-        let mine = &tiles[share(team.rank())..share(team.rank() + 1)];
         let before = g.pts.len();
-        for &t in mine {
-            let rng = Rng::new(seed ^ 0xA5A5_0001 ^ (t as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15));
-            sample_tile(domain, loops, &mut g, tile_cells(t), r, rng);
+        for &t in &mine {
+            sample_tile(domain, loops, &mut g, tile_cells(t), r, tile_rng(seed, t));
         }
         let new: Vec<f64> = g.pts[before..].iter().flat_map(|p| [p[0], p[1]]).collect();
         // Take this member's particles out again and insert everyone's in
         // tile order, so that every member holds them in the same order.
-        for &t in mine {
+        for &t in &mine {
             let [x0, x1, y0, y1] = tile_cells(t);
             for cy in y0..y1 {
                 for cx in x0..x1 {
-                    let c = &mut g.head[cy * gw + cx];
+                    let s = g.slot((cx, cy));
+                    let c = &mut g.head[s];
                     while *c != u32::MAX && *c as usize >= before {
                         *c = g.next[*c as usize];
                     }
@@ -181,40 +161,190 @@ pub(super) fn poisson_disc(
     g.pts.split_off(boundary.len())
 }
 
+/// Each tile's own random stream of the sampling.
+pub(super) fn tile_rng(seed: u64, t: usize) -> Rng {
+    Rng::new(seed ^ 0xA5A5_0001 ^ (t as u64 + 1).wrapping_mul(0x9E37_79B9_7F4A_7C15))
+}
+
+/// The tiles of the Poisson-disc sampling: square blocks of at least 8 r
+/// (about 16 along the plate's longer side) of the cells of side
+/// `r / sqrt 2`, fixed by the geometry and h alone; coloured in a 2 x 2
+/// pattern, and the tiles of each colour shared out to the members of a
+/// team in equal runs in tile order.
+pub(super) struct Tiles {
+    /// The Poisson-disc radius.
+    pub(super) r: f64,
+    /// The cell side.
+    pub(super) cell: f64,
+    /// The cells along x and y.
+    pub(super) gw: usize,
+    pub(super) gh: usize,
+    /// Tile side in cells.
+    pub(super) tc: usize,
+    /// Tiles along x and y.
+    pub(super) ntx: usize,
+    pub(super) nty: usize,
+    /// The grid's origin (the plate's lower left corner).
+    pub(super) x0: f64,
+    pub(super) y0: f64,
+}
+
+impl Tiles {
+    pub(super) fn new(domain: &Domain, h: f64) -> Tiles {
+        let r = POISSON_RADIUS * h;
+        let o = domain.outer;
+        let cell = r / 2f64.sqrt();
+        let gw = (o.width() / cell).ceil() as usize + 1;
+        let gh = (o.height() / cell).ceil() as usize + 1;
+        let tc = ((8.0 * r / cell).ceil() as usize).max(gw.max(gh).div_ceil(16));
+        Tiles {
+            r,
+            cell,
+            gw,
+            gh,
+            tc,
+            ntx: gw.div_ceil(tc),
+            nty: gh.div_ceil(tc),
+            x0: o.x0,
+            y0: o.y0,
+        }
+    }
+    /// The cells `[x0, x1) x [y0, y1)` of tile t.
+    pub(super) fn cells(&self, t: usize) -> [usize; 4] {
+        let (tx, ty) = (t % self.ntx, t / self.ntx);
+        let tc = self.tc;
+        [
+            tx * tc,
+            ((tx + 1) * tc).min(self.gw),
+            ty * tc,
+            ((ty + 1) * tc).min(self.gh),
+        ]
+    }
+    /// The number of tiles.
+    pub(super) fn len(&self) -> usize {
+        self.ntx * self.nty
+    }
+    /// Tile t's colour, 0..4.
+    pub(super) fn colour(&self, t: usize) -> usize {
+        (t % self.ntx) % 2 + 2 * ((t / self.ntx) % 2)
+    }
+    /// The tiles of `colour` in tile order.
+    pub(super) fn of_colour(&self, colour: usize) -> impl Iterator<Item = usize> + '_ {
+        (0..self.len()).filter(move |&t| self.colour(t) == colour)
+    }
+    /// The member of a team of `size` that samples tile t: each colour's
+    /// tiles, in tile order, are cut into `size` runs of equal count (to
+    /// one tile).
+    pub(super) fn owner(&self, t: usize, size: usize) -> usize {
+        let c = self.colour(t);
+        let (tx, ty) = (t % self.ntx, t / self.ntx);
+        let across = (self.ntx - c % 2).div_ceil(2);
+        let up = (self.nty - c / 2).div_ceil(2);
+        let (i, n) = ((ty / 2) * across + tx / 2, across * up);
+        (0..size).find(|&m| n * (m + 1) / size > i).unwrap_or(size - 1)
+    }
+    /// The tile of the cell holding `p` (clamped to the grid).
+    pub(super) fn tile_of(&self, p: [f64; 2]) -> usize {
+        let cx = ((((p[0] - self.x0) / self.cell).max(0.0)) as usize).min(self.gw - 1);
+        let cy = ((((p[1] - self.y0) / self.cell).max(0.0)) as usize).min(self.gh - 1);
+        (cy / self.tc) * self.ntx + cx / self.tc
+    }
+    /// The distance from `p` to tile t's square (0 inside).
+    pub(super) fn distance(&self, t: usize, p: [f64; 2]) -> f64 {
+        let [x0, x1, y0, y1] = self.cells(t);
+        let s = self.cell;
+        let (ax, bx) = (self.x0 + x0 as f64 * s, self.x0 + x1 as f64 * s);
+        let (ay, by) = (self.y0 + y0 as f64 * s, self.y0 + y1 as f64 * s);
+        let dx = (ax - p[0]).max(p[0] - bx).max(0.0);
+        let dy = (ay - p[1]).max(p[1] - by).max(0.0);
+        dx.hypot(dy)
+    }
+    /// The tiles within `d` of `p` (a square of tiles around p's).
+    pub(super) fn near(&self, p: [f64; 2], d: f64) -> impl Iterator<Item = usize> + '_ {
+        let t = self.tile_of(p);
+        let k = (d / (self.tc as f64 * self.cell)).ceil() as usize + 1;
+        let (tx, ty) = (t % self.ntx, t / self.ntx);
+        let xs = tx.saturating_sub(k)..(tx + k + 1).min(self.ntx);
+        let ys = ty.saturating_sub(k)..(ty + k + 1).min(self.nty);
+        ys.flat_map(move |y| xs.clone().map(move |x| y * self.ntx + x))
+            .filter(move |&u| self.distance(u, p) < d)
+    }
+}
+
 /// Cell lists of the particles placed so far (head per cell, next per
 /// particle): boundary particles may sit closer than r, so a cell can hold
-/// more than one.
+/// more than one. The grid may be a window `[wx0, wx1) x [wy0, wy1)` of the
+/// plate's cells (a member's tiles and their surroundings): it then holds
+/// only the particles in it.
 pub(super) struct Grid {
     head: Vec<u32>,
     next: Vec<u32>,
-    pts: Vec<[f64; 2]>,
+    pub(super) pts: Vec<[f64; 2]>,
     gw: usize,
     gh: usize,
     cell: f64,
     x0: f64,
     y0: f64,
+    window: [usize; 4],
 }
 
 impl Grid {
+    pub(super) fn new(tiles: &Tiles, window: [usize; 4]) -> Grid {
+        let [wx0, wx1, wy0, wy1] = window;
+        Grid {
+            head: vec![u32::MAX; (wx1 - wx0) * (wy1 - wy0)],
+            next: Vec::new(),
+            pts: Vec::new(),
+            gw: tiles.gw,
+            gh: tiles.gh,
+            cell: tiles.cell,
+            x0: tiles.x0,
+            y0: tiles.y0,
+            window,
+        }
+    }
     fn cell_of(&self, p: [f64; 2]) -> (usize, usize) {
         let cx = ((((p[0] - self.x0) / self.cell).max(0.0)) as usize).min(self.gw - 1);
         let cy = ((((p[1] - self.y0) / self.cell).max(0.0)) as usize).min(self.gh - 1);
         (cx, cy)
     }
-    fn insert(&mut self, p: [f64; 2]) -> u32 {
-        let (cx, cy) = self.cell_of(p);
+    /// Whether cell `(cx, cy)` is in the window.
+    pub(super) fn holds(&self, (cx, cy): (usize, usize)) -> bool {
+        let [wx0, wx1, wy0, wy1] = self.window;
+        cx >= wx0 && cx < wx1 && cy >= wy0 && cy < wy1
+    }
+    /// Whether `p`'s cell is in the window.
+    pub(super) fn holds_point(&self, p: [f64; 2]) -> bool {
+        self.holds(self.cell_of(p))
+    }
+    fn slot(&self, (cx, cy): (usize, usize)) -> usize {
+        let [wx0, wx1, wy0, _] = self.window;
+        (cy - wy0) * (wx1 - wx0) + (cx - wx0)
+    }
+    pub(super) fn insert(&mut self, p: [f64; 2]) -> u32 {
+        let c = self.cell_of(p);
+        let s = self.slot(c);
         let id = self.pts.len() as u32;
         self.pts.push(p);
-        self.next.push(self.head[cy * self.gw + cx]);
-        self.head[cy * self.gw + cx] = id;
+        self.next.push(self.head[s]);
+        self.head[s] = id;
         id
+    }
+    /// The first particle of cell `(cx, cy)`'s list (`u32::MAX` if none or
+    /// outside the window).
+    fn first(&self, c: (usize, usize)) -> u32 {
+        if self.holds(c) {
+            self.head[self.slot(c)]
+        } else {
+            u32::MAX
+        }
     }
     /// Whether no particle lies within `r` of `q` (in cell `(cx, cy)`).
     fn free(&self, q: [f64; 2], (cx, cy): (usize, usize), r: f64) -> bool {
         let r2 = r * r;
         for yy in cy.saturating_sub(2)..(cy + 3).min(self.gh) {
             for xx in cx.saturating_sub(2)..(cx + 3).min(self.gw) {
-                let mut id = self.head[yy * self.gw + xx];
+                let mut id = self.first((xx, yy));
                 while id != u32::MAX {
                     let s = self.pts[id as usize];
                     if (s[0] - q[0]).powi(2) + (s[1] - q[1]).powi(2) < r2 {
@@ -258,7 +388,7 @@ pub(super) fn sample_tile(
     let mut active: Vec<u32> = Vec::new();
     for cy in y0.saturating_sub(reach)..(y1 + reach).min(g.gh) {
         for cx in x0.saturating_sub(reach)..(x1 + reach).min(g.gw) {
-            let mut id = g.head[cy * g.gw + cx];
+            let mut id = g.first((cx, cy));
             while id != u32::MAX {
                 active.push(id);
                 id = g.next[id as usize];

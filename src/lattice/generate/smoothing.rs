@@ -6,8 +6,8 @@ use super::*;
 /// A particle with its index, for triangulations that reorder their input.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Indexed {
-    p: spade::Point2<f64>,
-    k: u32,
+    pub(super) p: spade::Point2<f64>,
+    pub(super) k: u32,
 }
 
 impl spade::HasPosition for Indexed {
@@ -122,20 +122,8 @@ pub(super) fn smooth(
     for _ in 0..sweeps {
         let mut moved = vec![0.0; 2 * interior.len()];
         for (m, &k) in movers.iter().enumerate() {
-            let (mut sx, mut sy) = (0.0, 0.0);
-            for &j in &nbrs[ptr[m]..ptr[m + 1]] {
-                let q = at(j as usize, interior);
-                sx += q[0];
-                sy += q[1];
-            }
-            let n = (ptr[m + 1] - ptr[m]) as f64;
-            let mut q = interior[k as usize];
-            if n > 0.0 {
-                let c = [sx / n, sy / n];
-                if domain.contains(c) && domain.distance_to_boundary(c, loops) >= 0.4 * h {
-                    q = c;
-                }
-            }
+            let around = nbrs[ptr[m]..ptr[m + 1]].iter().map(|&j| at(j as usize, interior));
+            let q = centred(domain, loops, h, interior[k as usize], around);
             moved[2 * k as usize] = q[0];
             moved[2 * k as usize + 1] = q[1];
         }
@@ -147,6 +135,31 @@ pub(super) fn smooth(
         }
     }
     split
+}
+
+/// Where one sweep of the smoothing puts a particle at `old` with its
+/// neighbours at `around` (in the order of their ids): their mean, if
+/// that keeps the clearance of 0.4 h from the boundary.
+pub(super) fn centred(
+    domain: &Domain,
+    loops: &[Vec<Edge>],
+    h: f64,
+    old: [f64; 2],
+    around: impl Iterator<Item = [f64; 2]>,
+) -> [f64; 2] {
+    let (mut sx, mut sy, mut n) = (0.0, 0.0, 0usize);
+    for q in around {
+        sx += q[0];
+        sy += q[1];
+        n += 1;
+    }
+    if n > 0 {
+        let c = [sx / n as f64, sy / n as f64];
+        if domain.contains(c) && domain.distance_to_boundary(c, loops) >= 0.4 * h {
+            return c;
+        }
+    }
+    old
 }
 
 /// The x coordinate of the circumcentre of triangle `a b c` and the
