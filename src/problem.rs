@@ -412,6 +412,48 @@ pub(crate) fn build_lattice(
     let lattice = match &scene.geometry {
         Geometry::Generated(d) => {
             let team = MpiTeam(world);
+            let lattice_error = |e| Error::Input(format!("{}: lattice: {e}", scene.source.display()));
+            if partition::Layout::get() == partition::Layout::Distributed {
+                // Each rank places its own particles and receives its
+                // Hilbert part of them, cut in the generation's sort of the
+                // ids (so the partition stage takes no time of its own);
+                // then each rank's part of the lattice.
+                let share = generate::generate_share(
+                    d,
+                    scene.h,
+                    scene.structure,
+                    scene.seed,
+                    scene.perturbation,
+                    &team,
+                );
+                times.end(t);
+                times.push(("partition", 0.0));
+                let t = crate::stages::Stage::start("triangulation")?;
+                if share.n < world.size() as usize {
+                    return Err(Error::Input(format!(
+                        "{} particles cannot be split over {} ranks",
+                        share.n,
+                        world.size()
+                    )));
+                }
+                let starts = share.starts.clone();
+                // A member that saw no fault of its own (Elsewhere) lets
+                // the agreement carry the failing rank's own error.
+                let built = match Lattice::from_share(d, share, scene.h, &team) {
+                    Ok(b) => Ok(Some(b)),
+                    Err(crate::lattice::LatticeError::Elsewhere) => Ok(None),
+                    Err(e) => Err(lattice_error(e)),
+                };
+                let (l, split, new_of_old) =
+                    crate::comm::agree(world, built)?.expect("agreed: every rank built its part");
+                let local = DofMap {
+                    new_of_old,
+                    old_of_new: Vec::new(),
+                    starts,
+                };
+                times.end(t);
+                return Ok((l, None, split, Some(local)));
+            }
             let g = generate::generate_in_team(
                 d,
                 scene.h,
@@ -421,39 +463,6 @@ pub(crate) fn build_lattice(
                 &team,
             );
             times.end(t);
-            let lattice_error = |e| Error::Input(format!("{}: lattice: {e}", scene.source.display()));
-            if partition::Layout::get() == partition::Layout::Distributed {
-                // The parts first (from the particles alone, the same on
-                // every rank), then each rank's part of the lattice.
-                let t = crate::stages::Stage::start("partition")?;
-                let ranks = world.size() as usize;
-                let map = DofMap::from_parts(&partition::hilbert_parts(&g.points, ranks)?, ranks);
-                times.end(t);
-                let t = crate::stages::Stage::start("triangulation")?;
-                let own = map.owned(world.rank() as usize);
-                let mine = |p: u32| own.contains(&map.new_of_old[p as usize]);
-                let nb = g.n_boundary;
-                // A member that saw no fault of its own (Elsewhere) lets
-                // the agreement carry the failing rank's own error.
-                let built = match Lattice::from_particles_local(d, g, scene.h, &mine, &team) {
-                    Ok(b) => Ok(Some(b)),
-                    Err(crate::lattice::LatticeError::Elsewhere) => Ok(None),
-                    Err(e) => Err(lattice_error(e)),
-                };
-                let (l, split) =
-                    crate::comm::agree(world, built)?.expect("agreed: every rank built its part");
-                // This rank's particles only, numbered in the order of
-                // their ids, and the dof map of those.
-                let l = l.localize(nb);
-                let local = DofMap {
-                    new_of_old: l.gid.iter().map(|&g| map.new_of_old[g as usize]).collect(),
-                    old_of_new: Vec::new(),
-                    starts: map.starts.clone(),
-                };
-                drop(map);
-                times.end(t);
-                return Ok((l, None, split, Some(local)));
-            }
             let t = crate::stages::Stage::start("triangulation")?;
             let (l, split) = Lattice::from_particles_in_team(d, g, scene.h, &team).map_err(lattice_error)?;
             times.end(t);

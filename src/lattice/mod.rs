@@ -318,6 +318,21 @@ impl Lattice {
         own: &dyn Fn(u32) -> bool,
         team: &dyn generate::Team,
     ) -> Result<(Lattice, bool), LatticeError> {
+        Ok(Lattice::part_of(domain, g, h, own, team, true)?.expect("the whole set is triangulated"))
+    }
+
+    /// As [`Lattice::from_particles_local`]; `g` is the whole set if
+    /// `whole`, otherwise a part of it (every boundary particle and every
+    /// particle in the cells within `2 LOCAL_REACH` cells of an own one),
+    /// and then `None` where a check fails on any member.
+    fn part_of(
+        domain: &Domain,
+        g: generate::Particles,
+        h: f64,
+        own: &dyn Fn(u32) -> bool,
+        team: &dyn generate::Team,
+        whole: bool,
+    ) -> Result<Option<(Lattice, bool)>, LatticeError> {
         let edges = constraint_edges(&g);
         let inside = |c: [f64; 2]| domain.contains(c);
         let mut found = None;
@@ -329,6 +344,9 @@ impl Lattice {
             }
         }
         let split = found.is_some();
+        if !split && !whole {
+            return Ok(None);
+        }
         let triangles = match found {
             Some(t) => t,
             None => {
@@ -412,7 +430,7 @@ impl Lattice {
             p.nodes.sort_unstable();
             p.nodes.dedup();
         }
-        Ok((
+        Ok(Some((
             Lattice {
                 points,
                 triangles,
@@ -423,7 +441,158 @@ impl Lattice {
                 gid: Vec::new(),
             },
             split,
-        ))
+        )))
+    }
+
+    /// This member's part of the lattice of a distributed generation
+    /// ([`generate::generate_share`]), in its own numbering as
+    /// [`Lattice::localize`] gives it (with [`Lattice::gid`] the lattice's
+    /// ids), and each of its particles' position in the numbering by part
+    /// ([`crate::partition::DofMap::from_parts`]). The particles within
+    /// `2 LOCAL_REACH` cells of `2 h` of its own come from their owners
+    /// (sent to the members whose own particles lie in the 3 x 3 blocks of
+    /// that many cells around theirs); where the band is not enough, the
+    /// whole set is gathered, as the replicated team's fallback does. The
+    /// lattice is the one [`Lattice::from_particles_local`] builds from the
+    /// whole set. Collective over `team`.
+    pub fn from_share(
+        domain: &Domain,
+        share: generate::Share,
+        h: f64,
+        team: &dyn generate::Team,
+    ) -> Result<(Lattice, bool, Vec<u32>), LatticeError> {
+        let (me, size) = (team.rank(), team.size());
+        let nb = share.boundary.n_boundary;
+        let first_new = share.starts[me];
+        // Blocks of cells as local_triangles lays them (from the lower left
+        // corner of every particle's box, which the boundary's box is).
+        let (lo, hi) = generate::HilbertFrame::bounds(&share.boundary.points);
+        // The cell of local_triangles (side 2 h), then its block of
+        // 2 LOCAL_REACH cells a side in integers, so that a cell within
+        // 2 LOCAL_REACH cells of another is in one of the 3 x 3 blocks
+        // around that one's.
+        let side = 2.0 * h;
+        let span = 2 * local::LOCAL_REACH;
+        let ncx = ((hi[0] - lo[0]) / side).floor() as usize + 1;
+        let ncy = ((hi[1] - lo[1]) / side).floor() as usize + 1;
+        let nbx = ncx.div_ceil(span);
+        let block = |p: [f64; 2]| {
+            let cx = ((p[0] - lo[0]) / side).floor().clamp(0.0, (ncx - 1) as f64) as usize;
+            let cy = ((p[1] - lo[1]) / side).floor().clamp(0.0, (ncy - 1) as f64) as usize;
+            (cx / span, cy / span)
+        };
+        let mut mine: Vec<u32> = share
+            .points
+            .iter()
+            .map(|&p| {
+                let (bx, by) = block(p);
+                (by * nbx + bx) as u32
+            })
+            .collect();
+        mine.sort_unstable();
+        mine.dedup();
+        let lens = team.gather_u32(&[mine.len() as u32]);
+        let all = team.gather_u32(&mine);
+        let mut holders: std::collections::HashMap<u32, Vec<usize>> = std::collections::HashMap::new();
+        let mut at = 0;
+        for (m, &l) in lens.iter().enumerate() {
+            for &b in &all[at..at + l as usize] {
+                if m != me {
+                    holders.entry(b).or_default().push(m);
+                }
+            }
+            at += l as usize;
+        }
+        drop(all);
+        let mut out: Vec<Vec<f64>> = vec![Vec::new(); size];
+        let mut to: Vec<usize> = Vec::new();
+        for (k, (&id, &p)) in share.ids.iter().zip(&share.points).enumerate() {
+            if (id as usize) < nb {
+                continue;
+            }
+            let (bx, by) = block(p);
+            to.clear();
+            for y in by.saturating_sub(1)..=by + 1 {
+                for x in bx.saturating_sub(1)..=(bx + 1).min(nbx - 1) {
+                    if let Some(ms) = holders.get(&((y * nbx + x) as u32)) {
+                        to.extend(ms);
+                    }
+                }
+            }
+            to.sort_unstable();
+            to.dedup();
+            for &m in &to {
+                out[m].extend([f64::from(id), p[0], p[1], f64::from(first_new + k as u32)]);
+            }
+        }
+        drop(holders);
+        let own_items: Vec<(u32, [f64; 2], u32)> = share
+            .ids
+            .iter()
+            .zip(&share.points)
+            .enumerate()
+            .filter(|(_, (&id, _))| id as usize >= nb)
+            .map(|(k, (&id, &p))| (id, p, first_new + k as u32))
+            .collect();
+        let mut band: Vec<(u32, [f64; 2], u32, bool)> = team
+            .exchange(&out)
+            .concat()
+            .chunks_exact(4)
+            .map(|q| (q[0] as u32, [q[1], q[2]], q[3] as u32, false))
+            .collect();
+        drop(out);
+        band.extend(own_items.iter().map(|&(id, p, n)| (id, p, n, true)));
+        band.sort_unstable_by_key(|b| b.0);
+        // The part: every boundary particle, then the interior ones in id
+        // order (a numbering that keeps the order of the ids).
+        let mut own_flags = vec![false; nb];
+        for &id in share.ids.iter().filter(|&&id| (id as usize) < nb) {
+            own_flags[id as usize] = true;
+        }
+        let ids: Vec<u32> = (0..nb as u32).chain(band.iter().map(|b| b.0)).collect();
+        let mut new: Vec<u32> = share.boundary_new.clone();
+        new.extend(band.iter().map(|b| b.2));
+        own_flags.extend(band.iter().map(|b| b.3));
+        let boundary = share.boundary.clone();
+        let mut g = share.boundary;
+        g.points.extend(band.iter().map(|b| b.1));
+        drop(band);
+        let same_box = generate::HilbertFrame::bounds(&g.points) == (lo, hi);
+        let done = |l: Lattice, split: bool, ids: &[u32], new: &[u32]| {
+            let l = l.localize(nb);
+            let new_of = l.gid.iter().map(|&k| new[k as usize]).collect::<Vec<u32>>();
+            let gid = l.gid.iter().map(|&k| ids[k as usize]).collect();
+            (Lattice { gid, ..l }, split, new_of)
+        };
+        if team.all(same_box) {
+            let own = |k: u32| own_flags[k as usize];
+            if let Some((l, split)) =
+                Lattice::part_of(domain, g, h, &own, team, false).map_err(|e| remap(e, &ids))?
+            {
+                return Ok(done(l, split, &ids, &new));
+            }
+        }
+        // The band was not enough: the whole set, gathered (ids,
+        // coordinates, numbers), as the replicated team triangulates it.
+        let flat: Vec<f64> = own_items
+            .iter()
+            .flat_map(|&(id, p, n)| [f64::from(id), p[0], p[1], f64::from(n)])
+            .collect();
+        let mut all: Vec<(u32, [f64; 2], u32)> = team
+            .gather(&flat)
+            .chunks_exact(4)
+            .map(|q| (q[0] as u32, [q[1], q[2]], q[3] as u32))
+            .collect();
+        all.sort_unstable_by_key(|a| a.0);
+        let mut whole = boundary;
+        whole.points.extend(all.iter().map(|a| a.1));
+        let mut new: Vec<u32> = share.boundary_new;
+        new.extend(all.iter().map(|a| a.2));
+        let ids: Vec<u32> = (0..whole.points.len() as u32).collect();
+        let (lo_new, hi_new) = (first_new, share.starts[me + 1]);
+        let own = |k: u32| (lo_new..hi_new).contains(&new[k as usize]);
+        let (l, _) = Lattice::from_particles_local(domain, whole, h, &own, team)?;
+        Ok(done(l, false, &ids, &new))
     }
 
     /// The lattice's own id of particle `k` of this lattice.
@@ -909,6 +1078,25 @@ pub fn find_root(p: &mut [u32], mut x: u32) -> u32 {
 
 /// The boundary segments of generated particles, as the triangulation's
 /// constraint edges.
+/// `e` with the particles of a part (numbered `0..`) given their ids in
+/// the whole lattice.
+fn remap(e: LatticeError, ids: &[u32]) -> LatticeError {
+    let m = |k: u32| ids.get(k as usize).copied().unwrap_or(k);
+    use LatticeError as E;
+    match e {
+        E::Duplicate(a, b, x, y) => E::Duplicate(m(a), m(b), x, y),
+        E::NearCoincident(a, b, d, x, y) => E::NearCoincident(m(a), m(b), d, x, y),
+        E::Degenerate(t, a, b, c) => E::Degenerate(t, m(a), m(b), m(c)),
+        E::Isolated(v) => E::Isolated(v.into_iter().map(m).collect()),
+        E::DuplicateTriangle(s, t, a, b, c) => E::DuplicateTriangle(s, t, m(a), m(b), m(c)),
+        E::NonManifold(a, b, n, t) => E::NonManifold(m(a), m(b), n, t),
+        E::Folded(s, t, a, b) => E::Folded(s, t, m(a), m(b)),
+        E::Hinge(a, n) => E::Hinge(m(a), n),
+        E::FoldedNode(a, n) => E::FoldedNode(m(a), n),
+        other => other,
+    }
+}
+
 fn constraint_edges(g: &generate::Particles) -> Vec<[usize; 2]> {
     g.segments
         .iter()
