@@ -241,7 +241,15 @@ impl Tiles {
         let across = (self.ntx - c % 2).div_ceil(2);
         let up = (self.nty - c / 2).div_ceil(2);
         let (i, n) = ((ty / 2) * across + tx / 2, across * up);
-        (0..size).find(|&m| n * (m + 1) / size > i).unwrap_or(size - 1)
+        // The m with n m / size <= i < n (m + 1) / size, from its estimate.
+        let mut m = (i * size / n).min(size - 1);
+        while m + 1 < size && n * (m + 1) / size <= i {
+            m += 1;
+        }
+        while m > 0 && n * m / size > i {
+            m -= 1;
+        }
+        m
     }
     /// The tile of the cell holding `p` (clamped to the grid).
     pub(super) fn tile_of(&self, p: [f64; 2]) -> usize {
@@ -258,6 +266,15 @@ impl Tiles {
         let dx = (ax - p[0]).max(p[0] - bx).max(0.0);
         let dy = (ay - p[1]).max(p[1] - by).max(0.0);
         dx.hypot(dy)
+    }
+    /// Whether `p` lies deeper than `d` inside its tile (no other tile is
+    /// within `d` of it).
+    pub(super) fn deep_inside(&self, p: [f64; 2], d: f64) -> bool {
+        let [x0, x1, y0, y1] = self.cells(self.tile_of(p));
+        let s = self.cell;
+        let (ax, bx) = (self.x0 + x0 as f64 * s, self.x0 + x1 as f64 * s);
+        let (ay, by) = (self.y0 + y0 as f64 * s, self.y0 + y1 as f64 * s);
+        (p[0] - ax).min(bx - p[0]).min(p[1] - ay).min(by - p[1]) > d
     }
     /// The tiles within `d` of `p` (a square of tiles around p's).
     pub(super) fn near(&self, p: [f64; 2], d: f64) -> impl Iterator<Item = usize> + '_ {
@@ -342,9 +359,13 @@ impl Grid {
     /// Whether no particle lies within `r` of `q` (in cell `(cx, cy)`).
     fn free(&self, q: [f64; 2], (cx, cy): (usize, usize), r: f64) -> bool {
         let r2 = r * r;
-        for yy in cy.saturating_sub(2)..(cy + 3).min(self.gh) {
-            for xx in cx.saturating_sub(2)..(cx + 3).min(self.gw) {
-                let mut id = self.first((xx, yy));
+        // Cells outside the window hold nothing of it.
+        let [wx0, wx1, wy0, wy1] = self.window;
+        let xs = cx.saturating_sub(2).max(wx0)..(cx + 3).min(self.gw).min(wx1);
+        for yy in cy.saturating_sub(2).max(wy0)..(cy + 3).min(self.gh).min(wy1) {
+            let row = (yy - wy0) * (wx1 - wx0);
+            for xx in xs.clone() {
+                let mut id = self.head[row + xx - wx0];
                 while id != u32::MAX {
                     let s = self.pts[id as usize];
                     if (s[0] - q[0]).powi(2) + (s[1] - q[1]).powi(2) < r2 {

@@ -105,6 +105,9 @@ impl Placed {
 /// The members other than `me` with a tile within `d` of `p`, ascending.
 fn targets(tiles: &Tiles, p: [f64; 2], d: f64, me: usize, size: usize, out: &mut Vec<usize>) {
     out.clear();
+    if me != usize::MAX && tiles.deep_inside(p, d) && tiles.owner(tiles.tile_of(p), size) == me {
+        return;
+    }
     for t in tiles.near(p, d) {
         let m = tiles.owner(t, size);
         if m != me && !out.contains(&m) {
@@ -410,16 +413,27 @@ fn smooth_share(
         if dt.num_vertices() != pos.len() {
             return None;
         }
-        let mut star: Vec<Vec<u32>> = vec![Vec::new(); n_own];
+        // Degrees first, then the lists in place (CSR by own index).
+        let mut ptr = vec![0usize; n_own + 1];
+        for v in dt.vertices() {
+            let k = v.data().k as usize;
+            if k >= first_own && k < first_own + n_own {
+                ptr[k - first_own + 1] = v.out_edges().count();
+            }
+        }
+        for m in 0..n_own {
+            ptr[m + 1] += ptr[m];
+        }
+        let mut flat = vec![0u32; ptr[n_own]];
         for v in dt.vertices() {
             let k = v.data().k as usize;
             if k < first_own || k >= first_own + n_own {
                 continue;
             }
             let tile = tiles.tile_of(pos[k]);
-            let list = &mut star[k - first_own];
-            for e in v.out_edges() {
-                list.push(e.to().data().k);
+            let list = &mut flat[ptr[k - first_own]..ptr[k - first_own + 1]];
+            for (slot, e) in list.iter_mut().zip(v.out_edges()) {
+                *slot = e.to().data().k;
                 let f = e.face().as_inner()?;
                 let [a, b, c] = f.vertices().map(|u| [u.position().x, u.position().y]);
                 let (cx, cy, r) = crate::lattice::local::circumcircle(a, b, c)?;
@@ -428,12 +442,6 @@ fn smooth_share(
                 }
             }
             list.sort_unstable_by_key(|&l| ids[l as usize]);
-        }
-        let mut ptr = vec![0usize];
-        let mut flat = Vec::new();
-        for l in star {
-            flat.extend(l);
-            ptr.push(flat.len());
         }
         Some((ptr, flat))
     };
