@@ -10,7 +10,8 @@ Runs the case once per (ranks, layout), one run at a time (ranks above 2 oversub
 partition, and prints one row per run from its summary.json: the counted bytes of the project's
 own data on the largest rank at the end of the set-up, after assembly and at the output (project_bytes;
 PETSc's matrix and preconditioner are not in them; the output's includes particles.csv's rows and,
-in the distributed layout, rank 0's gathered particles and displacements), the largest rank's peak resident memory, the lattice
+in the distributed layout, rank 0's gathered particles and displacements), the largest rank's peak resident memory (at the end of the lattice stage, the generation's
+peak, and over the whole run), the lattice
 stages (lattice + partition + triangulation) and the whole run's wall time. Then, per layout,
 the largest rank's set-up bytes against the first rank count's. --h 0.1434 is about 4e5
 particles on square_hole, 0.04535 about 4e6.
@@ -35,8 +36,9 @@ env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIR
 work = tempfile.mkdtemp(prefix="layout_scaling_")
 rows = []
 print("| layout | ranks | particles | set-up bytes, largest rank (B/particle) | after assembly (B/particle) "
-      "| output (B/particle) | peak RSS, largest rank (MB) | lattice stages (s) | total (s) |")
-print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+      "| output (B/particle) | peak RSS after generation, largest rank (MB) | peak RSS, largest rank (MB) "
+      "| lattice stages (s) | total (s) |")
+print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
 for layout in a.layouts.split(","):
     for ranks in [int(r) for r in a.ranks.split(",")]:
         out = os.path.join(work, f"{layout}_{ranks}")
@@ -54,10 +56,11 @@ for layout in a.layouts.split(","):
         stages = sum(w.get(k, 0.0) for k in ("lattice", "partition", "triangulation"))
         row = dict(layout=layout, ranks=ranks, n=n, setup=pb["set_up"]["max_rank"],
                    kept=pb["after_assembly"]["max_rank"], out=pb["output"]["max_rank"], rss=s["peak_rss_bytes_max_rank"],
+                   gen=s["peak_rss_bytes_after_stage"]["lattice"]["max_rank"],
                    stages=stages, total=w["total"], fp=s["lattice_fingerprint"])
         rows.append(row)
         print(f"| {layout} | {ranks} | {n} | {row['setup']} ({row['setup'] / n:.0f}) | {row['kept']} ({row['kept'] / n:.0f}) "
-              f"| {row['out'] / n:.0f} | {row['rss'] / 1e6:.0f} | {stages:.2f} | {row['total']:.2f} |", flush=True)
+              f"| {row['out'] / n:.0f} | {row['gen'] / 1e6:.0f} | {row['rss'] / 1e6:.0f} | {stages:.2f} | {row['total']:.2f} |", flush=True)
 print()
 for layout in a.layouts.split(","):
     rs = [r for r in rows if r["layout"] == layout]

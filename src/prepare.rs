@@ -78,9 +78,10 @@ pub(crate) fn setup(
             crate::io::PARALLEL_CSV_MAX
         )));
     }
-    let pieces = distributed
-        .as_ref()
-        .map(|_| crate::problem::piece_labels(world, &lattice, n_particles));
+    let pieces = match (&distributed, &local_map) {
+        (Some(_), Some(m)) => Some(crate::problem::piece_labels(world, &lattice, m)),
+        _ => None,
+    };
     if let Some(p) = &pieces {
         let mut roots = p.sizes.keys();
         if let (Some(a), Some(b)) = (roots.next(), roots.next()) {

@@ -478,45 +478,79 @@ pub(crate) fn build_lattice(
     Ok(lattice)
 }
 
-/// The pieces of a distributed lattice (`n` particles in all): each of
-/// this rank's particles' piece, the smallest particle id joined to it by
-/// bonds over all ranks' bonds, and every piece's size. Labels by particle
-/// id are passed between the ranks (a minimum over them) until no label
-/// changes: each round carries a piece's smallest label across at least
-/// one boundary between parts, so the rounds grow with how often a piece
-/// passes from part to part, not with N. Collective;
-/// it holds three arrays of `n` ids while it runs (12 bytes per particle,
-/// freed before the next stage).
+/// The pieces of a distributed lattice (its particles' owners from
+/// `map`, the part's dof map): each of this rank's particles' piece, the
+/// smallest particle id joined to it by bonds over all ranks' bonds, and
+/// every piece's size. Each round joins the part's own bonds (a union-find
+/// over its particles), then every rank sends the labels of the particles
+/// it holds but does not own to their owners, which keep the smallest and
+/// send it back; until no label changes anywhere. Each round carries a
+/// piece's smallest label across at least one boundary between parts, so
+/// the rounds grow with how often a piece passes from part to part, not
+/// with N. Holds nothing of the whole lattice. Collective.
 pub(crate) fn piece_labels(
     world: &mpi::topology::SimpleCommunicator,
     lattice: &Lattice,
-    n: usize,
+    map: &DofMap,
 ) -> bc::Pieces {
-    let g = |k: u32| lattice.global_id(k);
-    let mut label: Vec<u32> = (0..n as u32).collect();
+    let me = world.rank() as usize;
+    let size = world.size() as usize;
+    let n = lattice.points.len();
+    let owner: Vec<usize> = map.new_of_old.iter().map(|&q| map.owner(q)).collect();
+    let mut label: Vec<u32> = (0..n as u32).map(|k| lattice.global_id(k)).collect();
     loop {
-        // This rank's bonds joined, and each particle to its last label.
-        let mut parent = label.clone();
+        // This part's bonds joined, each component to its smallest label.
+        let mut parent: Vec<u32> = (0..n as u32).collect();
         for b in &lattice.bonds {
             let (ra, rb) = (
-                crate::lattice::find_root(&mut parent, g(b.i)),
-                crate::lattice::find_root(&mut parent, g(b.j)),
+                crate::lattice::find_root(&mut parent, b.i),
+                crate::lattice::find_root(&mut parent, b.j),
             );
             if ra != rb {
                 parent[ra.max(rb) as usize] = ra.min(rb);
             }
         }
-        for p in 0..n as u32 {
-            let r = crate::lattice::find_root(&mut parent, p);
-            parent[p as usize] = r;
+        let mut least = vec![u32::MAX; n];
+        for k in 0..n as u32 {
+            let r = crate::lattice::find_root(&mut parent, k) as usize;
+            least[r] = least[r].min(label[k as usize]);
         }
-        let mut next = vec![0u32; n];
-        world.all_reduce_into(
-            &parent[..],
-            &mut next[..],
-            mpi::collective::SystemOperation::min(),
-        );
+        let mut next: Vec<u32> = (0..n as u32)
+            .map(|k| least[crate::lattice::find_root(&mut parent, k) as usize])
+            .collect();
         drop(parent);
+        // The owners take the least label any holder has, and answer it.
+        let mut ask: Vec<Vec<u32>> = vec![Vec::new(); size];
+        for k in 0..n {
+            if owner[k] != me {
+                ask[owner[k]].extend([lattice.global_id(k as u32), next[k]]);
+            }
+        }
+        let local_of = |g: u32| {
+            lattice
+                .gid
+                .binary_search(&g)
+                .expect("an owner holds its particle")
+        };
+        let asked = crate::comm::all_to_all(world, &ask);
+        for q in asked.iter().flat_map(|v| v.chunks_exact(2)) {
+            let k = local_of(q[0]);
+            next[k] = next[k].min(q[1]);
+        }
+        let answers: Vec<Vec<u32>> = asked
+            .iter()
+            .map(|v| {
+                v.chunks_exact(2)
+                    .flat_map(|q| [q[0], next[local_of(q[0])]])
+                    .collect()
+            })
+            .collect();
+        for q in crate::comm::all_to_all(world, &answers)
+            .iter()
+            .flat_map(|v| v.chunks_exact(2))
+        {
+            next[local_of(q[0])] = q[1];
+        }
         let same = next == label;
         let (flag, mut all) = (i32::from(same), 0i32);
         world.all_reduce_into(&flag, &mut all, mpi::collective::SystemOperation::min());
@@ -525,16 +559,17 @@ pub(crate) fn piece_labels(
             break;
         }
     }
+    // Sizes: each rank counts its own particles per piece.
+    let mut mine = std::collections::BTreeMap::new();
+    for k in (0..n).filter(|&k| owner[k] == me) {
+        *mine.entry(label[k]).or_insert(0u32) += 1;
+    }
+    let flat: Vec<u32> = mine.iter().flat_map(|(&l, &c)| [l, c]).collect();
     let mut sizes = std::collections::BTreeMap::new();
-    for &l in &label {
-        *sizes.entry(l).or_insert(0usize) += 1;
+    for q in crate::comm::all_gather(world, &flat).chunks_exact(2) {
+        *sizes.entry(q[0]).or_insert(0usize) += q[1] as usize;
     }
-    bc::Pieces {
-        label: (0..lattice.points.len() as u32)
-            .map(|k| label[g(k) as usize])
-            .collect(),
-        sizes,
-    }
+    bc::Pieces { label, sizes }
 }
 
 /// The mean of the diagonal, used on eliminated rows so that they do not
