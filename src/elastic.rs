@@ -165,14 +165,29 @@ pub(crate) fn run(
     } else {
         None
     };
+    let stream = if csv && part {
+        crate::report::row_stream(world, &setup)
+    } else {
+        None
+    };
     let (rows, by_id) = match (csv, part) {
         (true, false) => (gather_particle_rows(world, &setup.lattice, &u), None),
-        (true, true) => (None, crate::report::gather_rows_by_id(world, &setup, &u)),
+        (true, true) if stream.is_none() => (None, crate::report::gather_rows_by_id(world, &setup, &u)),
         _ => (None, None),
     };
-    let rows_bytes =
+    let mut rows_bytes =
         rows.as_ref().map_or(0, |r| r.capacity()) as u64 + by_id.as_ref().map_or(0, |r| r.heap_bytes());
-    let written = if setup.rank == 0 {
+    let written = if let Some(s) = &stream {
+        let (w, held) = crate::report::stream_rows(world, &setup, &u, &mut staged, s);
+        rows_bytes += held;
+        w.and_then(|()| {
+            if setup.rank == 0 {
+                write_outputs(&mut staged, &setup.scene, &setup.lattice, &u, None, false)
+            } else {
+                Ok(())
+            }
+        })
+    } else if setup.rank == 0 {
         match &by_id {
             Some(r) => r
                 .write(&mut staged, "particles.csv")

@@ -345,6 +345,124 @@ pub(crate) fn gather_rows_by_id(
     Some(RowsById { bytes, start, order })
 }
 
+/// How a distributed lattice's particles.csv reaches rank 0 without rank 0
+/// holding it whole: rank 0 formats the boundary particles' rows (every
+/// part holds them, ids `0..n_boundary`), and each rank's interior ids
+/// are one run, the runs following each other in rank order (the Hilbert
+/// parts cut the ids so), so the ranks' rows can be written one rank after
+/// the other.
+pub(crate) struct RowStream {
+    n_boundary: u32,
+}
+
+/// Bytes of rows per message of the stream.
+const STREAM_CHUNK: usize = 1 << 22;
+
+/// The stream of particles.csv for a rank's part of the lattice, if its
+/// ids allow it (`None`: they do not, [`gather_rows_by_id`] is used).
+/// The same answer on every rank. Collective.
+pub(crate) fn row_stream(world: &mpi::topology::SimpleCommunicator, setup: &Setup) -> Option<RowStream> {
+    let l = &setup.lattice;
+    let nb = l
+        .parts
+        .values()
+        .flat_map(|p| p.nodes.iter())
+        .max()
+        .map_or(0, |&m| m + 1);
+    let ids: Vec<u32> = setup
+        .owned_old
+        .iter()
+        .map(|&p| l.global_id(p))
+        .filter(|&g| g >= nb)
+        .collect();
+    let run = ids.windows(2).all(|w| w[1] == w[0] + 1);
+    let first = ids.first().copied().unwrap_or(u32::MAX);
+    let all = crate::comm::all_gather(world, &[first, ids.len() as u32, u32::from(run), nb]);
+    let mut next = nb;
+    for q in all.chunks_exact(4) {
+        if q[2] == 0 || q[3] != nb || (q[1] > 0 && q[0] != next) {
+            return None;
+        }
+        next += q[1];
+    }
+    (next as usize == setup.n_particles).then_some(RowStream { n_boundary: nb })
+}
+
+/// Writes particles.csv through `stream` (see [`RowStream`]): every rank
+/// formats its own interior rows, rank 0 writes the boundary rows, its
+/// own, then each other rank's as they arrive in messages of at most
+/// [`STREAM_CHUNK`] bytes. Rank 0 receives every message even if writing
+/// fails, so no rank waits for it. Returns rank 0's write (`Ok` on the
+/// others) and the bytes of rows this rank held. Collective.
+pub(crate) fn stream_rows(
+    world: &mpi::topology::SimpleCommunicator,
+    setup: &Setup,
+    u: &[[f64; 2]],
+    staged: &mut Staged,
+    stream: &RowStream,
+) -> (Result<()>, u64) {
+    let l = &setup.lattice;
+    let nb = stream.n_boundary;
+    let mut own = String::with_capacity(90 * setup.owned_old.len());
+    for &p in &setup.owned_old {
+        let g = l.global_id(p);
+        if g >= nb {
+            crate::io::point_row(&mut own, g, l.points[p as usize], u[p as usize]);
+        }
+    }
+    let mut held = own.capacity() as u64;
+    if world.rank() != 0 {
+        let root = world.process_at_rank(0);
+        let mut at = 0;
+        while at < own.len() {
+            // Whole rows per message (a row ends with its newline).
+            let mut end = (at + STREAM_CHUNK).min(own.len());
+            while end < own.len() && own.as_bytes()[end - 1] != b'\n' {
+                end += 1;
+            }
+            root.send(&own.as_bytes()[at..end]);
+            at = end;
+        }
+        root.send(&[0u8; 0][..]);
+        return (Ok(()), held);
+    }
+    let mut drained = false;
+    let written = staged.write("particles.csv", |w| {
+        writeln!(w, "id,x,y,ux,uy")?;
+        let mut rows = String::with_capacity(90 * nb as usize);
+        for k in 0..nb {
+            crate::io::point_row(&mut rows, k, l.points[k as usize], u[k as usize]);
+        }
+        held += rows.capacity() as u64;
+        w.write_all(rows.as_bytes())?;
+        drop(rows);
+        w.write_all(own.as_bytes())?;
+        let mut failed = None;
+        let mut largest = 0;
+        for r in 1..world.size() {
+            loop {
+                let (v, _) = world.process_at_rank(r).receive_vec::<u8>();
+                if v.is_empty() {
+                    break;
+                }
+                largest = largest.max(v.capacity());
+                if failed.is_none() {
+                    failed = w.write_all(&v).err();
+                }
+            }
+        }
+        held += largest as u64;
+        drained = true;
+        failed.map_or(Ok(()), Err)
+    });
+    if !drained {
+        for r in 1..world.size() {
+            while !world.process_at_rank(r).receive_vec::<u8>().0.is_empty() {}
+        }
+    }
+    (written, held)
+}
+
 /// Rank 0's files of the whole lattice; `rows` are particles.csv's rows if
 /// the ranks formatted them.
 pub(crate) fn write_outputs(
