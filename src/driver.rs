@@ -82,6 +82,33 @@ pub fn main_with_args(args: Vec<String>) -> i32 {
     code
 }
 
+/// What `-lattice_layout auto` is for `scene` on `ranks` ranks: distributed
+/// for a generated elastic lattice of at least
+/// [`crate::partition::AUTO_DISTRIBUTED_MIN`] particles (estimated from its
+/// area and h) on several ranks whose point selectors are corners of the
+/// boundary (always boundary particles, which the distributed layout
+/// requires); replicated otherwise.
+fn auto_layout(scene: &scene::Scene, ranks: usize) -> crate::partition::Layout {
+    use crate::partition::Layout;
+    let Geometry::Generated(d) = &scene.geometry else {
+        return Layout::Replicated;
+    };
+    if ranks < 2 || scene.fem.is_some() || scene.effects.contains(&Effect::Fracture) {
+        return Layout::Replicated;
+    }
+    let particles = crate::resources::need(d.area(), scene.h, scene.structure, ranks, false, false).particles;
+    let corners: Vec<[f64; 2]> = d.loops().iter().flatten().map(|e| e.a).collect();
+    let on_corners = scene.bcs.iter().all(|b| match &b.on {
+        crate::bc::Selector::Point(p) => corners.contains(p),
+        crate::bc::Selector::Part(_) => true,
+    });
+    if particles >= crate::partition::AUTO_DISTRIBUTED_MIN && on_corners {
+        Layout::Distributed
+    } else {
+        Layout::Replicated
+    }
+}
+
 fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> Result<()> {
     let t_total = Instant::now();
     // Fault injection for the tests of the exit agreement: rank R fails
@@ -94,8 +121,6 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
     let settings: Settings = options::read()?;
     crate::io::vtk::Compression::choose(settings.vtk_compression);
     crate::io::Formats::choose(settings.formats);
-    crate::partition::Partitioner::choose(settings.partitioner);
-    crate::partition::Layout::choose(settings.layout);
     crate::certificate::StabilityCheck::choose(settings.stability_check);
     if let Some((spec, out)) = &settings.plot_load {
         return if rank == 0 {
@@ -106,6 +131,16 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
     }
     let path = scene::resolve_case(&settings.case)?;
     let scene = scene::load(&path, &settings.overrides)?;
+    let layout = match settings.layout {
+        crate::partition::Layout::Auto => auto_layout(&scene, ranks),
+        l => l,
+    };
+    crate::partition::Layout::choose(layout);
+    crate::partition::Partitioner::choose(if layout == crate::partition::Layout::Distributed {
+        crate::partition::Partitioner::Hilbert
+    } else {
+        settings.partitioner
+    });
     if rank == 0 {
         let fracture = scene.effects.contains(&Effect::Fracture);
         for (name, by) in settings.ignored(scene.fem.is_some(), fracture) {
@@ -126,7 +161,7 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
         .clone()
         .or_else(|| settings.restart.clone())
         .unwrap_or_else(|| PathBuf::from("out").join(&scene.name));
-    if settings.layout == crate::partition::Layout::Distributed && scene.fem.is_none() {
+    if layout == crate::partition::Layout::Distributed && scene.fem.is_none() {
         if let Geometry::Mesh(m) = &scene.geometry {
             return Err(Error::Input(format!(
                 "{}: -lattice_layout distributed builds generated lattices only, and {} is a mesh file: use -lattice_layout replicated",
@@ -288,4 +323,55 @@ fn report_unused(rank: usize) -> Result<()> {
         Options::report_unused()?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::partition::Layout;
+
+    fn scene(case: &str, h: Option<f64>) -> scene::Scene {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("meshes")
+            .join(format!("{case}.toml"));
+        scene::load(
+            &path,
+            &scene::Overrides {
+                h,
+                ..Default::default()
+            },
+        )
+        .unwrap()
+    }
+
+    /// `-lattice_layout auto` is distributed for a generated elastic
+    /// lattice of about 1e6 particles or more on several ranks, and
+    /// replicated on one rank, below that size, for fracture, and where a
+    /// point selector is not a corner of the boundary (which the
+    /// distributed layout might refuse).
+    #[test]
+    fn auto_layout_is_distributed_where_it_applies_and_pays() {
+        // square_hole: 8400 m^2 of plate, about 1.3e6 particles at h = 0.08.
+        let big = scene("square_hole", Some(0.08));
+        assert_eq!(auto_layout(&big, 2), Layout::Distributed);
+        assert_eq!(auto_layout(&big, 3), Layout::Distributed);
+        assert_eq!(auto_layout(&big, 1), Layout::Replicated);
+        assert_eq!(
+            auto_layout(&scene("square_hole", Some(0.2)), 2),
+            Layout::Replicated
+        );
+        assert_eq!(auto_layout(&scene("square_hole", None), 2), Layout::Replicated);
+        let mut off = big.clone();
+        for b in &mut off.bcs {
+            if let crate::bc::Selector::Point(p) = &mut b.on {
+                *p = [1.0, 0.0];
+            }
+        }
+        assert_eq!(auto_layout(&off, 2), Layout::Replicated);
+        // notched_tension fractures: about 1.6e6 particles at h = 0.0008.
+        assert_eq!(
+            auto_layout(&scene("notched_tension", Some(0.0008)), 2),
+            Layout::Replicated
+        );
+    }
 }

@@ -121,7 +121,7 @@ pub const OPTIONS: &[OptionSpec] = &[
     spec("-supports", Text, "scene's", Run, "support variant of the scene, one of its support_variants (e.g. clamped | paper for beam_bending)"),
     spec("-out", Directory, "out/NAME", Run, "output directory (not ., .. or /), replaced whole by the run's result"),
     spec("-partitioner", Text, "metis", Run, "metis (k-way on rank 0, broadcast), ptscotch (PT-Scotch through PETSc's MatPartitioning, in parallel) or hilbert (equal counts along a Hilbert curve, on every rank: near-free, a larger edge cut)"),
-    spec("-lattice_layout", Text, "replicated", Run, "replicated (every rank builds the whole lattice) or distributed (each rank only the triangles, bonds, stencils and springs around its own particles; generated elastic lattices, Hilbert parts; the particles are still whole on every rank)"),
+    spec("-lattice_layout", Text, "replicated", Run, "replicated (every rank builds the whole lattice), distributed (each rank places only its own particles and builds only the triangles, bonds, stencils and springs around them; generated elastic lattices, Hilbert parts) or auto (distributed on several ranks for generated elastic lattices of about 1e6 particles or more whose point selectors are boundary corners, without -partitioner other than hilbert; replicated otherwise)"),
     spec("-hdf5", Flag, "false", Run, "elastic runs: also write result.h5 (parallel HDF5: coordinates, displacement, ids, bonds) and result.xmf for ParaView"),
     spec("-csv_max_particles", Integer, "10000000", Run, "elastic runs: particles.csv only up to N particles; above, result.h5 + result.xmf instead"),
     spec("-vtk_compression", Integer, "1", Run, "zlib level of the ParaView files, 1 (fastest) to 9 (smallest); 0: uncompressed"),
@@ -563,9 +563,15 @@ pub fn read() -> Result<Settings> {
     let layout = match g.text("-lattice_layout").as_deref().unwrap_or("replicated") {
         "replicated" => crate::partition::Layout::Replicated,
         "distributed" => crate::partition::Layout::Distributed,
+        // A partitioner of the user's choice other than the Hilbert curve
+        // is the replicated layout's.
+        "auto" if g.text("-partitioner").is_some_and(|p| p != "hilbert") => {
+            crate::partition::Layout::Replicated
+        }
+        "auto" => crate::partition::Layout::Auto,
         other => {
             return Err(Error::Input(format!(
-                "-lattice_layout {other}: must be replicated or distributed"
+                "-lattice_layout {other}: must be replicated, distributed or auto"
             )))
         }
     };

@@ -46,11 +46,21 @@ impl Partitioner {
 pub enum Layout {
     /// Every rank builds the whole lattice.
     Replicated,
-    /// Each rank builds only its part: the triangles around its own
-    /// particles and their neighbours, the bonds whose stencils reach its
-    /// particles (`lattice::local`); the particles stay whole.
+    /// Each rank places only its own particles and builds only its part:
+    /// the triangles around its own particles and their neighbours, the
+    /// bonds whose stencils reach its particles (`lattice::local`).
     Distributed,
+    /// Distributed where it applies and pays ([`AUTO_DISTRIBUTED_MIN`]),
+    /// replicated otherwise; resolved once the scene is read.
+    Auto,
 }
+
+/// The estimated lattice size from which `-lattice_layout auto` chooses
+/// the distributed layout: below it a run's lattice stages take seconds on
+/// one node, and METIS's smaller edge cut is kept; above it the whole
+/// lattice on every rank is what limits the size a node can run
+/// (docs/PERFORMANCE.md, "The distributed layout").
+pub const AUTO_DISTRIBUTED_MIN: f64 = 1e6;
 
 static LAYOUT: std::sync::OnceLock<Layout> = std::sync::OnceLock::new();
 
@@ -68,6 +78,7 @@ impl Layout {
         match self {
             Layout::Replicated => "replicated",
             Layout::Distributed => "distributed",
+            Layout::Auto => "auto",
         }
     }
 }
