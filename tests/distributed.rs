@@ -356,3 +356,47 @@ fn memory_per_rank_stays_flat_at_fixed_particles_per_rank() {
         );
     }
 }
+
+/// particles.csv streamed to rank 0 (the distributed layout): when rank 0
+/// cannot write it, every rank still ends (rank 0 receives every other
+/// rank's rows before it reports), with exit code 5, the file's name in
+/// the message and no result left; on 2 and 3 ranks under a 60 s timeout.
+/// Each file rank 0 opens is failed in turn until particles.csv's.
+#[test]
+fn a_failed_particles_csv_stream_stops_every_rank() {
+    let dir = out_dir("stream_failure");
+    for np in [2usize, 3] {
+        let mut hit = false;
+        for n in 1..=12 {
+            let spec = format!("0:{n}");
+            let o = command_within(60, np, &[("DLSM_FAIL_WRITE", &spec)])
+                .args([
+                    "-case",
+                    "square_hole",
+                    "-h",
+                    "1",
+                    "-lattice_layout",
+                    "distributed",
+                    "-out",
+                    dir.to_str().unwrap(),
+                ])
+                .output()
+                .expect("cannot start dlsm-petsc");
+            let e = stderr(&o);
+            assert_ne!(o.status.code(), Some(124), "np {np}, {spec}: hung: {e}");
+            if o.status.code() == Some(0) {
+                break;
+            }
+            assert_eq!(o.status.code(), Some(5), "np {np}, {spec}: {e}");
+            assert!(
+                !dir.join("summary.json").exists(),
+                "np {np}, {spec}: a result was left"
+            );
+            if e.contains("particles.csv") {
+                hit = true;
+                break;
+            }
+        }
+        assert!(hit, "np {np}: no injected failure reached particles.csv");
+    }
+}
