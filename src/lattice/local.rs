@@ -539,4 +539,160 @@ mod tests {
             assert_eq!(got, keep, "member {r}");
         }
     }
+
+    /// The part of member `r` of the whole lattice `whole`'s particles
+    /// `g` in Hilbert parts, built alone from the whole set and numbered
+    /// as `localize` numbers it.
+    fn whole_part(
+        d: &crate::lattice::geometry::Domain,
+        g: &generate::Particles,
+        map: &DofMap,
+        size: usize,
+    ) -> Vec<Lattice> {
+        let handles: Vec<_> = Threads::team(size)
+            .into_iter()
+            .map(|t| {
+                let (d, g, map) = (d.clone(), g.clone(), map.clone());
+                std::thread::spawn(move || {
+                    use crate::lattice::generate::Team;
+                    let own = map.owned(t.rank());
+                    let mine = |p: u32| own.contains(&map.new_of_old[p as usize]);
+                    let nb = g.n_boundary;
+                    Lattice::from_particles_local(&d, g, h_of(&d), &mine, &t)
+                        .unwrap()
+                        .0
+                        .localize(nb)
+                })
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().unwrap()).collect()
+    }
+
+    /// The spacing the tests below use on each plate.
+    fn h_of(d: &crate::lattice::geometry::Domain) -> f64 {
+        if d.outer.width() > 10.0 {
+            2.0
+        } else {
+            0.02
+        }
+    }
+
+    /// Two parts built from different inputs are the same part: the same
+    /// particles (ids and coordinates bit for bit), triangles, bonds and
+    /// stencils in the same local numbering.
+    fn assert_same_part(a: &Lattice, b: &Lattice, what: &str) {
+        assert_eq!(a.gid, b.gid, "{what}: particles");
+        assert!(
+            a.points
+                .iter()
+                .zip(&b.points)
+                .all(|(p, q)| p[0].to_bits() == q[0].to_bits() && p[1].to_bits() == q[1].to_bits()),
+            "{what}: coordinates"
+        );
+        assert_eq!(a.triangles, b.triangles, "{what}: triangles");
+        let bonds = |l: &Lattice| {
+            l.bonds
+                .iter()
+                .map(|b| (b.i, b.j, b.opposite, b.triangles))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(bonds(a), bonds(b), "{what}: bonds");
+        assert_eq!(a.stencils, b.stencils, "{what}: stencils");
+        assert_eq!(a.area.to_bits(), b.area.to_bits(), "{what}: area");
+    }
+
+    /// A member's part built from its share of a distributed generation
+    /// (its own particles, the band received from their owners) is the part
+    /// built from the whole set, with each particle's number in the
+    /// numbering by part; for teams of 2 and 3 on structures a-d and two
+    /// plates, without the whole-set fallback.
+    #[test]
+    fn parts_from_shares_are_the_whole_sets_parts() {
+        for d in [plate_with_hole(), notched()] {
+            let h = h_of(&d);
+            for s in [Structure::A, Structure::B, Structure::C, Structure::D] {
+                let g = generate::generate_with(&d, h, s, 3, PERTURBATION);
+                for size in [2, 3] {
+                    let map = DofMap::from_parts(&hilbert_parts(&g.points, size).unwrap(), size);
+                    let want = whole_part(&d, &g, &map, size);
+                    let handles: Vec<_> = Threads::team(size)
+                        .into_iter()
+                        .map(|t| {
+                            let d = d.clone();
+                            std::thread::spawn(move || {
+                                let share = generate::generate_share(&d, h, s, 3, PERTURBATION, &t);
+                                Lattice::from_share(&d, share, h, &t).unwrap()
+                            })
+                        })
+                        .collect();
+                    for (r, hd) in handles.into_iter().enumerate() {
+                        let (l, split, new_of) = hd.join().unwrap();
+                        let what = format!("{s:?}, member {r} of {size}");
+                        assert!(split, "{what}: fell back to the whole set");
+                        assert_same_part(&l, &want[r], &what);
+                        let expect: Vec<u32> = l.gid.iter().map(|&k| map.new_of_old[k as usize]).collect();
+                        assert_eq!(new_of, expect, "{what}: numbers");
+                    }
+                }
+            }
+        }
+    }
+
+    /// Where the band cannot prove its triangles (exact cocircular ties of a
+    /// square grid), every member gathers the whole set and still builds
+    /// the whole set's part (the flag false).
+    #[test]
+    fn parts_from_shares_fall_back_to_the_whole_set() {
+        let (points, nb, d) = crate::lattice::test_support::square_grid(12);
+        let segments: Vec<(u32, u32, usize)> = (0..nb as u32).map(|k| (k, (k + 1) % nb as u32, 0)).collect();
+        let g = generate::Particles {
+            points,
+            n_boundary: nb,
+            segments,
+            part_names: vec!["edge".into()],
+        };
+        let size = 2;
+        let map = DofMap::from_parts(&hilbert_parts(&g.points, size).unwrap(), size);
+        let handles: Vec<_> = Threads::team(size)
+            .into_iter()
+            .map(|t| {
+                let (d, g, map) = (d.clone(), g.clone(), map.clone());
+                std::thread::spawn(move || {
+                    use crate::lattice::generate::Team;
+                    let r = t.rank();
+                    let mut ids: Vec<u32> = map.owned(r).map(|k| map.old_of_new[k as usize]).collect();
+                    ids.sort_unstable();
+                    let share = generate::Share {
+                        boundary: generate::Particles {
+                            points: g.points[..nb].to_vec(),
+                            n_boundary: nb,
+                            segments: g.segments.clone(),
+                            part_names: g.part_names.clone(),
+                        },
+                        n: g.points.len(),
+                        points: ids.iter().map(|&k| g.points[k as usize]).collect(),
+                        ids,
+                        starts: map.starts.clone(),
+                        boundary_new: map.new_of_old[..nb].to_vec(),
+                        local_smoothing: false,
+                    };
+                    let nbw = g.n_boundary;
+                    let own = map.owned(r);
+                    let mine = |p: u32| own.contains(&map.new_of_old[p as usize]);
+                    let whole = Lattice::from_particles_local(&d, g, 1.0, &mine, &t)
+                        .unwrap()
+                        .0
+                        .localize(nbw);
+                    (Lattice::from_share(&d, share, 1.0, &t).unwrap(), whole)
+                })
+            })
+            .collect();
+        for (r, hd) in handles.into_iter().enumerate() {
+            let ((l, split, new_of), want) = hd.join().unwrap();
+            assert!(!split, "member {r}: the ties were not seen");
+            assert_same_part(&l, &want, &format!("member {r}"));
+            let expect: Vec<u32> = l.gid.iter().map(|&k| map.new_of_old[k as usize]).collect();
+            assert_eq!(new_of, expect, "member {r}: numbers");
+        }
+    }
 }
