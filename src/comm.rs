@@ -157,7 +157,10 @@ pub fn all_to_all<T: Equivalence + Copy + Default>(
 ) -> Vec<Vec<T>> {
     let size = world.size() as usize;
     assert_eq!(out.len(), size, "all_to_all: one message per rank");
-    let send_counts: Vec<i32> = out.iter().map(|v| v.len() as i32).collect();
+    let send_counts: Vec<i32> = out
+        .iter()
+        .map(|v| i32::try_from(v.len()).expect("all_to_all: a message of more than 2^31 - 1 items"))
+        .collect();
     let mut recv_counts = vec![0i32; size];
     world.all_to_all_into(&send_counts[..], &mut recv_counts[..]);
     let send: Vec<T> = out.concat();

@@ -166,7 +166,12 @@ pub(crate) fn run(
         None
     };
     let stream = if csv && part {
-        crate::report::row_stream(world, &setup)
+        crate::report::row_stream(
+            world,
+            &setup.lattice,
+            setup.owned_old.iter().copied(),
+            setup.n_particles,
+        )
     } else {
         None
     };

@@ -64,19 +64,25 @@ pub(crate) fn setup(
     } else {
         lattice.points.len()
     };
-    // The distributed layout's particles.csv is gathered on rank 0 as
-    // formatted rows, with 32-bit counts: refused where it would not fit
-    // them, before anything is solved (the same answer on every rank).
-    if distributed.is_some()
-        && ranks > 1
-        && crate::io::Formats::get().for_particles(n_particles).0
-        && n_particles > crate::io::PARALLEL_CSV_MAX
-    {
-        return Err(Error::Input(format!(
-            "{}: -lattice_layout distributed writes particles.csv for at most {} particles, and this lattice has {n_particles}: lower -csv_max_particles (result.h5 and result.xmf are written instead)",
-            scene.source.display(),
-            crate::io::PARALLEL_CSV_MAX
-        )));
+    // The distributed layout's particles.csv is streamed to rank 0 where
+    // each rank's ids are one run (the Hilbert parts cut them so);
+    // otherwise it is gathered as formatted rows with 32-bit counts, and
+    // refused where it would not fit them, before anything is solved (the
+    // same answer on every rank).
+    if let (Some(own), Some(m)) = (&distributed, &local_map) {
+        if ranks > 1
+            && crate::io::Formats::get().for_particles(n_particles).0
+            && n_particles > crate::io::PARALLEL_CSV_MAX
+        {
+            let mine = (0..lattice.points.len() as u32).filter(|&p| own.contains(&m.new_of_old[p as usize]));
+            if crate::report::row_stream(world, &lattice, mine, n_particles).is_none() {
+                return Err(Error::Input(format!(
+                    "{}: -lattice_layout distributed gathers particles.csv for at most {} particles when its parts' ids are not one run each, and this lattice has {n_particles}: lower -csv_max_particles (result.h5 and result.xmf are written instead)",
+                    scene.source.display(),
+                    crate::io::PARALLEL_CSV_MAX
+                )));
+            }
+        }
     }
     let pieces = match (&distributed, &local_map) {
         (Some(_), Some(m)) => Some(crate::problem::piece_labels(world, &lattice, m)),

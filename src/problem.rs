@@ -425,7 +425,8 @@ pub(crate) fn build_lattice(
                     scene.seed,
                     scene.perturbation,
                     &team,
-                );
+                )
+                .map_err(|e| Error::Input(format!("{}: lattice: {e}", scene.source.display())))?;
                 times.end(t);
                 times.push(("partition", 0.0));
                 let t = crate::stages::Stage::start("triangulation")?;

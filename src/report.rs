@@ -358,34 +358,36 @@ pub(crate) struct RowStream {
 /// Bytes of rows per message of the stream.
 const STREAM_CHUNK: usize = 1 << 22;
 
-/// The stream of particles.csv for a rank's part of the lattice, if its
-/// ids allow it (`None`: they do not, [`gather_rows_by_id`] is used).
-/// The same answer on every rank. Collective.
-pub(crate) fn row_stream(world: &mpi::topology::SimpleCommunicator, setup: &Setup) -> Option<RowStream> {
-    let l = &setup.lattice;
-    let nb = l
+/// The stream of particles.csv for a rank's part of the lattice (`own`:
+/// its own particles, in its numbering; `n`: particles of the whole
+/// lattice), if its ids allow it (`None`: they do not, and
+/// [`gather_rows_by_id`] is used). The same answer on every rank.
+/// Collective.
+pub(crate) fn row_stream(
+    world: &mpi::topology::SimpleCommunicator,
+    lattice: &Lattice,
+    own: impl Iterator<Item = u32>,
+    n: usize,
+) -> Option<RowStream> {
+    let nb = lattice
         .parts
         .values()
         .flat_map(|p| p.nodes.iter())
         .max()
         .map_or(0, |&m| m + 1);
-    let ids: Vec<u32> = setup
-        .owned_old
-        .iter()
-        .map(|&p| l.global_id(p))
-        .filter(|&g| g >= nb)
-        .collect();
+    let mut ids: Vec<u32> = own.map(|p| lattice.global_id(p)).filter(|&g| g >= nb).collect();
+    ids.sort_unstable();
     let run = ids.windows(2).all(|w| w[1] == w[0] + 1);
     let first = ids.first().copied().unwrap_or(u32::MAX);
     let all = crate::comm::all_gather(world, &[first, ids.len() as u32, u32::from(run), nb]);
-    let mut next = nb;
+    let mut next = nb as u64;
     for q in all.chunks_exact(4) {
-        if q[2] == 0 || q[3] != nb || (q[1] > 0 && q[0] != next) {
+        if q[2] == 0 || q[3] != nb || (q[1] > 0 && u64::from(q[0]) != next) {
             return None;
         }
-        next += q[1];
+        next += u64::from(q[1]);
     }
-    (next as usize == setup.n_particles).then_some(RowStream { n_boundary: nb })
+    (next == n as u64).then_some(RowStream { n_boundary: nb })
 }
 
 /// Writes particles.csv through `stream` (see [`RowStream`]): every rank

@@ -203,7 +203,7 @@ fn distributed_layout_refusals_are_clear() {
             ),
             (
                 &["-case", "square_hole", "-lattice_layout", "sideways"],
-                "must be replicated or distributed",
+                "must be replicated, distributed or auto",
             ),
         ];
         for (args, message) in cases {
@@ -399,4 +399,13 @@ fn a_failed_particles_csv_stream_stops_every_rank() {
         }
         assert!(hit, "np {np}: no injected failure reached particles.csv");
     }
+}
+
+/// `-lattice_layout auto` below its size (square_hole's 2215 particles, 2
+/// ranks) runs the replicated layout, and summary.json says so (the rule
+/// itself: driver.rs's unit test).
+#[test]
+fn auto_layout_below_its_size_is_replicated() {
+    let d = run_layout("square_hole", 2, "auto", &[]);
+    assert_eq!(summary(&d)["lattice_layout"], "replicated");
 }

@@ -1,9 +1,10 @@
 //! A rank's own part of the lattice without the whole triangulation
 //! (docs/DISTRIBUTED_PLAN.md, stage 3): the triangles around the rank's
 //! particles, found by triangulating them with a band of their
-//! neighbours, and the bonds whose stencils reach its particles. The
-//! particles stay whole on every rank (stage 4 removes them); nothing
-//! else global is built.
+//! neighbours, and the bonds whose stencils reach its particles. Its
+//! input is the boundary particles, its own and those in the cells within
+//! the band (`Lattice::from_share` receives them from their owners), or
+//! the whole set; nothing else global is built.
 //!
 //! Which triangles. Let O be the rank's own particles, T1 the triangles
 //! with a vertex in O and V the vertices of T1 (O and its neighbours). The
@@ -46,19 +47,34 @@ pub(crate) fn circumcircle(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> Option<(f64
     Some((a[0] + ux, a[1] + uy, ux.hypot(uy)))
 }
 
-/// Cells of side `side` over the points' bounding box, each marked
-/// complete or not.
-struct Cells {
+/// Cells of side `side` over a bounding box, a point's cell clamped to the
+/// grid: the grid of [`local_triangles`]' complete cells, and the one
+/// [`super::Lattice::from_share`] sends particles by.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct CellGrid {
     x0: f64,
     y0: f64,
     side: f64,
-    nx: usize,
-    ny: usize,
-    complete: Vec<bool>,
+    /// Cells along x.
+    pub(crate) nx: usize,
+    /// Cells along y.
+    pub(crate) ny: usize,
 }
 
-impl Cells {
-    fn cell(&self, p: [f64; 2]) -> (usize, usize) {
+impl CellGrid {
+    /// The cells of side `side` from `lo` that cover the box to `hi`.
+    pub(crate) fn over(lo: [f64; 2], hi: [f64; 2], side: f64) -> CellGrid {
+        CellGrid {
+            x0: lo[0],
+            y0: lo[1],
+            side,
+            nx: (((hi[0] - lo[0]) / side).floor() as usize + 1).max(1),
+            ny: (((hi[1] - lo[1]) / side).floor() as usize + 1).max(1),
+        }
+    }
+
+    /// The cell of `p`.
+    pub(crate) fn cell(&self, p: [f64; 2]) -> (usize, usize) {
         let i = ((p[0] - self.x0) / self.side)
             .floor()
             .clamp(0.0, (self.nx - 1) as f64) as usize;
@@ -67,25 +83,33 @@ impl Cells {
             .clamp(0.0, (self.ny - 1) as f64) as usize;
         (i, j)
     }
+}
 
+/// The cells over the points' bounding box, each marked complete or not.
+struct Cells {
+    grid: CellGrid,
+    complete: Vec<bool>,
+}
+
+impl Cells {
     /// Whether every cell meeting the box `[x0, x1] x [y0, y1]` is complete
     /// (outside the grid there are no particles: complete).
     fn box_complete(&self, x0: f64, y0: f64, x1: f64, y1: f64) -> bool {
-        let lo = |v: f64, o: f64| ((v - o) / self.side).floor();
+        let lo = |v: f64, o: f64| ((v - o) / self.grid.side).floor();
         let (i0, i1) = (
-            lo(x0, self.x0).max(0.0),
-            lo(x1, self.x0).min((self.nx - 1) as f64),
+            lo(x0, self.grid.x0).max(0.0),
+            lo(x1, self.grid.x0).min((self.grid.nx - 1) as f64),
         );
         let (j0, j1) = (
-            lo(y0, self.y0).max(0.0),
-            lo(y1, self.y0).min((self.ny - 1) as f64),
+            lo(y0, self.grid.y0).max(0.0),
+            lo(y1, self.grid.y0).min((self.grid.ny - 1) as f64),
         );
         if i0 > i1 || j0 > j1 {
             return true;
         }
         for j in j0 as usize..=j1 as usize {
             for i in i0 as usize..=i1 as usize {
-                if !self.complete[j * self.nx + i] {
+                if !self.complete[j * self.grid.nx + i] {
                     return false;
                 }
             }
@@ -97,27 +121,17 @@ impl Cells {
 /// The cells within `reach` (Chebyshev, in cells) of a cell holding an own
 /// particle.
 fn complete_cells(points: &[[f64; 2]], own: &dyn Fn(u32) -> bool, side: f64, reach: usize) -> Cells {
-    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-    for p in points {
-        for c in 0..2 {
-            lo[c] = lo[c].min(p[c]);
-            hi[c] = hi[c].max(p[c]);
-        }
-    }
-    let nx = (((hi[0] - lo[0]) / side).floor() as usize + 1).max(1);
-    let ny = (((hi[1] - lo[1]) / side).floor() as usize + 1).max(1);
+    let (lo, hi) = crate::lattice::generate::HilbertFrame::bounds(points);
+    let grid = CellGrid::over(lo, hi, side);
+    let (nx, ny) = (grid.nx, grid.ny);
     let mut cells = Cells {
-        x0: lo[0],
-        y0: lo[1],
-        side,
-        nx,
-        ny,
+        grid,
         complete: vec![false; nx * ny],
     };
     let mut mark = vec![false; nx * ny];
     for (k, p) in points.iter().enumerate() {
         if own(k as u32) {
-            let (i, j) = cells.cell(*p);
+            let (i, j) = cells.grid.cell(*p);
             mark[j * nx + i] = true;
         }
     }
@@ -176,8 +190,8 @@ pub fn local_triangles(
     let cells = complete_cells(points, own, 2.0 * h, reach);
     let gid: Vec<u32> = (0..nb as u32)
         .chain((nb as u32..points.len() as u32).filter(|&k| {
-            let (i, j) = cells.cell(points[k as usize]);
-            cells.complete[j * cells.nx + i]
+            let (i, j) = cells.grid.cell(points[k as usize]);
+            cells.complete[j * cells.grid.nx + i]
         }))
         .collect();
     let verts: Vec<Point2<f64>> = gid
@@ -598,7 +612,13 @@ mod tests {
         };
         assert_eq!(bonds(a), bonds(b), "{what}: bonds");
         assert_eq!(a.stencils, b.stencils, "{what}: stencils");
-        assert_eq!(a.area.to_bits(), b.area.to_bits(), "{what}: area");
+        // The area is summed over the team, in the order the threads come.
+        assert!(
+            (a.area - b.area).abs() <= 1e-13 * b.area,
+            "{what}: area {} against {}",
+            a.area,
+            b.area
+        );
     }
 
     /// A member's part built from its share of a distributed generation
@@ -620,7 +640,7 @@ mod tests {
                         .map(|t| {
                             let d = d.clone();
                             std::thread::spawn(move || {
-                                let share = generate::generate_share(&d, h, s, 3, PERTURBATION, &t);
+                                let share = generate::generate_share(&d, h, s, 3, PERTURBATION, &t).unwrap();
                                 Lattice::from_share(&d, share, h, &t).unwrap()
                             })
                         })

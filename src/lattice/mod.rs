@@ -464,21 +464,17 @@ impl Lattice {
         let (me, size) = (team.rank(), team.size());
         let nb = share.boundary.n_boundary;
         let first_new = share.starts[me];
-        // Blocks of cells as local_triangles lays them (from the lower left
-        // corner of every particle's box, which the boundary's box is).
         let (lo, hi) = generate::HilbertFrame::bounds(&share.boundary.points);
-        // The cell of local_triangles (side 2 h), then its block of
-        // 2 LOCAL_REACH cells a side in integers, so that a cell within
-        // 2 LOCAL_REACH cells of another is in one of the 3 x 3 blocks
-        // around that one's.
-        let side = 2.0 * h;
+        // The cell of local_triangles (side 2 h, from the lower left corner
+        // of every particle's box, which the boundary's box is; checked
+        // below), then its block of 2 LOCAL_REACH cells a side in integers,
+        // so that a cell within 2 LOCAL_REACH cells of another is in one of
+        // the 3 x 3 blocks around that one's.
+        let grid = local::CellGrid::over(lo, hi, 2.0 * h);
         let span = 2 * local::LOCAL_REACH;
-        let ncx = ((hi[0] - lo[0]) / side).floor() as usize + 1;
-        let ncy = ((hi[1] - lo[1]) / side).floor() as usize + 1;
-        let nbx = ncx.div_ceil(span);
+        let nbx = grid.nx.div_ceil(span);
         let block = |p: [f64; 2]| {
-            let cx = ((p[0] - lo[0]) / side).floor().clamp(0.0, (ncx - 1) as f64) as usize;
-            let cy = ((p[1] - lo[1]) / side).floor().clamp(0.0, (ncy - 1) as f64) as usize;
+            let (cx, cy) = grid.cell(p);
             (cx / span, cy / span)
         };
         let mut mine: Vec<u32> = share
@@ -1076,8 +1072,6 @@ pub fn find_root(p: &mut [u32], mut x: u32) -> u32 {
     x
 }
 
-/// The boundary segments of generated particles, as the triangulation's
-/// constraint edges.
 /// `e` with the particles of a part (numbered `0..`) given their ids in
 /// the whole lattice.
 fn remap(e: LatticeError, ids: &[u32]) -> LatticeError {
@@ -1097,6 +1091,8 @@ fn remap(e: LatticeError, ids: &[u32]) -> LatticeError {
     }
 }
 
+/// The boundary segments of generated particles, as the triangulation's
+/// constraint edges.
 fn constraint_edges(g: &generate::Particles) -> Vec<[usize; 2]> {
     g.segments
         .iter()

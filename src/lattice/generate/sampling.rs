@@ -259,21 +259,21 @@ impl Tiles {
     }
     /// The distance from `p` to tile t's square (0 inside).
     pub(super) fn distance(&self, t: usize, p: [f64; 2]) -> f64 {
-        let [x0, x1, y0, y1] = self.cells(t);
-        let s = self.cell;
-        let (ax, bx) = (self.x0 + x0 as f64 * s, self.x0 + x1 as f64 * s);
-        let (ay, by) = (self.y0 + y0 as f64 * s, self.y0 + y1 as f64 * s);
+        let [ax, bx, ay, by] = self.rect(t);
         let dx = (ax - p[0]).max(p[0] - bx).max(0.0);
         let dy = (ay - p[1]).max(p[1] - by).max(0.0);
         dx.hypot(dy)
     }
+    /// Tile t's square, `[x0, x1, y0, y1]` in coordinates.
+    fn rect(&self, t: usize) -> [f64; 4] {
+        let [x0, x1, y0, y1] = self.cells(t);
+        let at = |c: usize, o: f64| o + c as f64 * self.cell;
+        [at(x0, self.x0), at(x1, self.x0), at(y0, self.y0), at(y1, self.y0)]
+    }
     /// Whether `p` lies deeper than `d` inside its tile (no other tile is
     /// within `d` of it).
     pub(super) fn deep_inside(&self, p: [f64; 2], d: f64) -> bool {
-        let [x0, x1, y0, y1] = self.cells(self.tile_of(p));
-        let s = self.cell;
-        let (ax, bx) = (self.x0 + x0 as f64 * s, self.x0 + x1 as f64 * s);
-        let (ay, by) = (self.y0 + y0 as f64 * s, self.y0 + y1 as f64 * s);
+        let [ax, bx, ay, by] = self.rect(self.tile_of(p));
         (p[0] - ax).min(bx - p[0]).min(p[1] - ay).min(by - p[1]) > d
     }
     /// The tiles within `d` of `p` (a square of tiles around p's).

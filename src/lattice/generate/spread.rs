@@ -19,7 +19,9 @@
 //! - the perturbation, whose one random stream is passed from member to
 //!   member in the order the whole set draws it (its state and the moved
 //!   ghosts broadcast after each member's turn: 4 turns per member for a
-//!   and c, about one per row of tiles crossed for b and d);
+//!   and c; for b and d one per run of a lattice row that one member owns,
+//!   so at least one per row where the owner changes, O(sqrt N) in all,
+//!   and every member walks every lattice point to list them);
 //! - the ids: a sample sort of the interior particles by Hilbert key
 //!   (ties in the order they were placed), as the whole set sorts them,
 //!   and the Hilbert parts ([`crate::partition::hilbert_parts`]) counted
@@ -29,7 +31,10 @@
 //! set's ids, cut into the Hilbert parts (the module's tests check it for
 //! teams of 1 to 4 threads on all four structures). What every member
 //! still holds whole: the boundary particles (about 4 sqrt(N)), one count
-//! per tile, and the perturbation's turn list.
+//! per tile, and the perturbation's turn list. The tiles are fixed by the
+//! geometry and h (about 16 along the longer side, so 64 of each colour on
+//! a square plate, fewer on a strip): beyond that many members some own no
+//! tile, and the generation stops spreading its work and memory.
 
 use super::perturbation::{perturbation_rng, Jitter};
 use super::sampling::{sample_tile, tile_rng, Grid, Tiles};
@@ -119,6 +124,10 @@ fn targets(tiles: &Tiles, p: [f64; 2], d: f64, me: usize, size: usize, out: &mut
 
 /// As [`generate_in_team`], each member placing and keeping only its own
 /// share (see the module's documentation). Collective over `team`.
+///
+/// Fails (on every member) where a particle moved further in the smoothing
+/// than the perturbation's ghosts cover, or the lattice would have more
+/// particles than 32-bit ids number.
 pub fn generate_share(
     domain: &Domain,
     h: f64,
@@ -126,38 +135,58 @@ pub fn generate_share(
     seed: u64,
     perturbation: f64,
     team: &dyn Team,
-) -> Share {
+) -> Result<Share, String> {
     let loops = domain.loops();
     let (hx, hy) = spacings(domain, h, structure);
     let bp = boundary_particles(&loops, h, hx, hy);
     let tiles = Tiles::new(domain, h);
+    let own_tiles: Vec<usize> = (0..tiles.len())
+        .filter(|&t| tiles.owner(t, team.size()) == team.rank())
+        .collect();
+    let perturbed = matches!(structure, Structure::C | Structure::D);
     let mut local_smoothing = false;
     let (mut placed, turns) = match structure {
         Structure::A | Structure::C => {
-            let (mut placed, turns) = sample(domain, &loops, &bp.points, h, seed, &tiles, team);
+            let (mut placed, turns) = sample(domain, &loops, &bp.points, h, seed, &tiles, &own_tiles, team);
+            let start: Vec<[f64; 2]> = placed.own.iter().map(|o| o.1).collect();
             local_smoothing = smooth_share(domain, &loops, &bp.points, &mut placed, h, &tiles, team);
+            // The perturbation's ghosts were chosen where the particles
+            // were placed: they cover its checks while no particle moved
+            // more than (GHOST_WIDTH - 1.1) / 2 h in the smoothing.
+            let far = placed
+                .own
+                .iter()
+                .zip(&start)
+                .map(|(o, s)| (o.1[0] - s[0]).hypot(o.1[1] - s[1]))
+                .fold(0.0, f64::max);
+            if !team.all(!perturbed || far < 0.5 * (GHOST_WIDTH - 1.1) * h) {
+                return Err(format!(
+                    "the distributed generation's ghosts do not cover the perturbation: a particle moved {:.2} h in the smoothing (at most {:.2} h), here or on another rank; use -lattice_layout replicated",
+                    far / h,
+                    0.5 * (GHOST_WIDTH - 1.1)
+                ));
+            }
             (placed, turns)
         }
-        Structure::B | Structure::D => rows(domain, &loops, h, &tiles, team),
+        Structure::B | Structure::D => rows(domain, &loops, h, &tiles, perturbed, team),
     };
-    if matches!(structure, Structure::C | Structure::D) {
+    if perturbed {
+        let w = (domain, loops.as_slice(), bp.points.as_slice(), h);
         perturb_share(
-            domain,
-            &loops,
-            &bp.points,
+            w,
             &mut placed,
-            h,
             perturbation,
             seed,
             &tiles,
+            &own_tiles,
             &turns,
             team,
         );
     }
-    Share {
+    Ok(Share {
         local_smoothing,
-        ..share_out(bp, placed.own, team)
-    }
+        ..share_out(bp, placed.own, team)?
+    })
 }
 
 /// The window of a grid of cells of side `cell` (from the plate's lower
@@ -184,6 +213,7 @@ fn window(tiles: &Tiles, own: &[usize], cell: f64, margin: f64, n: [usize; 2]) -
 /// its own tiles (the tiles, streams and colours of `poisson_disc`); the
 /// particles within the ghost width of another member's tiles are sent to
 /// it after each colour. Also returns the perturbation's turns.
+#[allow(clippy::too_many_arguments)]
 fn sample(
     domain: &Domain,
     loops: &[Vec<Edge>],
@@ -191,14 +221,14 @@ fn sample(
     h: f64,
     seed: u64,
     tiles: &Tiles,
+    own_tiles: &[usize],
     team: &dyn Team,
 ) -> (Placed, Vec<(usize, u64, u64)>) {
     let (me, size) = (team.rank(), team.size());
     let reach = GHOST_WIDTH * h;
-    let own_tiles: Vec<usize> = (0..tiles.len()).filter(|&t| tiles.owner(t, size) == me).collect();
     let win = window(
         tiles,
-        &own_tiles,
+        own_tiles,
         tiles.cell,
         reach + tiles.cell,
         [tiles.gw, tiles.gh],
@@ -243,7 +273,7 @@ fn sample(
     }
     // Positions in the whole set's order: colour by colour, tile by tile.
     let mut count = vec![0.0; tiles.len()];
-    for &t in &own_tiles {
+    for &t in own_tiles {
         count[t] = in_tile[t].len() as f64;
     }
     team.sum(&mut count);
@@ -304,13 +334,15 @@ fn sample(
 
 /// The regular rows of structures b and d, each member keeping the lattice
 /// points in its tiles (keyed by row and column, the whole set's order);
-/// the ghosts are sent once. Also returns the perturbation's turns: the
-/// runs of points, row by row, that one member owns.
+/// the ghosts are sent once, if the points are to be perturbed (d). Also
+/// returns the perturbation's turns: the runs of points, row by row, that
+/// one member owns.
 fn rows(
     domain: &Domain,
     loops: &[Vec<Edge>],
     h: f64,
     tiles: &Tiles,
+    ghosts_too: bool,
     team: &dyn Team,
 ) -> (Placed, Vec<(usize, u64, u64)>) {
     let (me, size) = (team.rank(), team.size());
@@ -338,6 +370,15 @@ fn rows(
     let reach = GHOST_WIDTH * h;
     let mut out = vec![Vec::new(); size];
     let mut to = vec![Vec::new(); size];
+    if !ghosts_too {
+        let alone = Placed {
+            own,
+            ghosts: Vec::new(),
+            from: vec![0..0; size],
+            to,
+        };
+        return (alone, turns);
+    }
     let mut near = Vec::new();
     for (i, &(key, p)) in own.iter().enumerate() {
         targets(tiles, p, reach, me, size, &mut near);
@@ -472,7 +513,6 @@ fn smooth_share(
         return false;
     }
     let (ptr, nbrs) = found.expect("agreed");
-    let start: Vec<[f64; 2]> = pl.own.iter().map(|o| o.1).collect();
     for _ in 0..SMOOTHING_SWEEPS {
         let moved: Vec<[f64; 2]> = (0..n_own)
             .map(|m| {
@@ -488,19 +528,6 @@ fn smooth_share(
             pos[first_own + k] = p;
         }
     }
-    // The perturbation's ghosts were chosen where the particles were
-    // placed: they cover its checks while no particle moved more than
-    // (GHOST_WIDTH - 1.1) / 2 h here.
-    let far = pl
-        .own
-        .iter()
-        .zip(&start)
-        .map(|(o, s)| (o.1[0] - s[0]).hypot(o.1[1] - s[1]))
-        .fold(0.0, f64::max);
-    assert!(
-        team.all(far < 0.5 * (GHOST_WIDTH - 1.1) * h),
-        "distributed generation: a particle moved {far:e} in the smoothing, beyond what its ghosts cover"
-    );
     true
 }
 
@@ -510,27 +537,22 @@ fn smooth_share(
 /// after each turn.
 #[allow(clippy::too_many_arguments)]
 fn perturb_share(
-    domain: &Domain,
-    loops: &[Vec<Edge>],
-    boundary: &[[f64; 2]],
+    (domain, loops, boundary, h): (&Domain, &[Vec<Edge>], &[[f64; 2]], f64),
     pl: &mut Placed,
-    h: f64,
     amplitude: f64,
     seed: u64,
     tiles: &Tiles,
+    own_tiles: &[usize],
     turns: &[(usize, u64, u64)],
     team: &dyn Team,
 ) {
     let me = team.rank();
-    let own_tiles: Vec<usize> = (0..tiles.len())
-        .filter(|&t| tiles.owner(t, team.size()) == me)
-        .collect();
     let o = domain.outer;
     let n = [
         (o.width() / h).ceil() as usize + 1,
         (o.height() / h).ceil() as usize + 1,
     ];
-    let win = window(tiles, &own_tiles, h, (GHOST_WIDTH + 2.0) * h, n);
+    let win = window(tiles, own_tiles, h, (GHOST_WIDTH + 2.0) * h, n);
     let mut j = Jitter::new(domain, loops, h, amplitude, Some(win));
     let inside = |p: [f64; 2]| {
         let (cx, cy) = (
@@ -581,7 +603,7 @@ fn perturb_share(
 /// The ids and the Hilbert parts of the placed particles (`own`: this
 /// member's, keyed in the whole set's order), and each member's part sent
 /// to it.
-fn share_out(boundary: Particles, own: Vec<(u64, [f64; 2])>, team: &dyn Team) -> Share {
+fn share_out(boundary: Particles, own: Vec<(u64, [f64; 2])>, team: &dyn Team) -> Result<Share, String> {
     let (me, size) = (team.rank(), team.size());
     let nb = boundary.n_boundary;
     // The frame of every particle (the boundary's box holds the interior,
@@ -637,6 +659,9 @@ fn share_out(boundary: Particles, own: Vec<(u64, [f64; 2])>, team: &dyn Team) ->
     let before: u64 = counts[..me].iter().map(|&c| c as u64).sum();
     let n_interior: u64 = counts.iter().map(|&c| c as u64).sum();
     let n = nb as u64 + n_interior;
+    if n >= u64::from(u32::MAX) {
+        return Err(format!("{n} particles: more than 32-bit ids number"));
+    }
     // Positions along the curve of every particle (ties: boundary first,
     // then by id), and the parts cut from them as hilbert_parts cuts.
     let mut bkeys: Vec<(u64, u32)> = boundary
@@ -685,7 +710,7 @@ fn share_out(boundary: Particles, own: Vec<(u64, [f64; 2])>, team: &dyn Team) ->
         .unzip();
     ids.extend(mine.iter().map(|m| m.0));
     points.extend(mine.iter().map(|m| m.1));
-    Share {
+    Ok(Share {
         boundary,
         n: n as usize,
         ids,
@@ -693,7 +718,7 @@ fn share_out(boundary: Particles, own: Vec<(u64, [f64; 2])>, team: &dyn Team) ->
         starts,
         boundary_new,
         local_smoothing: false,
-    }
+    })
 }
 
 #[cfg(test)]
@@ -717,7 +742,7 @@ mod tests {
                         .into_iter()
                         .map(|t| {
                             let d = domain.clone();
-                            std::thread::spawn(move || generate_share(&d, h, s, 7, PERTURBATION, &t))
+                            std::thread::spawn(move || generate_share(&d, h, s, 7, PERTURBATION, &t).unwrap())
                         })
                         .collect();
                     for (r, sh) in handles.into_iter().map(|t| t.join().unwrap()).enumerate() {
