@@ -121,7 +121,7 @@ pub(super) fn poisson_disc(
     seed: u64,
     team: &dyn Team,
 ) -> Vec<[f64; 2]> {
-    let tiles = Tiles::new(domain, h);
+    let tiles = Tiles::new(domain, h, team.size());
     let r = tiles.r;
     let mut g = Grid::new(&tiles, [0, tiles.gw, 0, tiles.gh]);
     for &p in boundary {
@@ -131,7 +131,7 @@ pub(super) fn poisson_disc(
     for colour in 0..4 {
         let mine: Vec<usize> = tiles
             .of_colour(colour)
-            .filter(|&t| tiles.owner(t, team.size()) == team.rank())
+            .filter(|&t| tiles.owner(t) == team.rank())
             .collect();
         let before = g.pts.len();
         for &t in &mine {
@@ -187,10 +187,18 @@ pub(super) struct Tiles {
     /// The grid's origin (the plate's lower left corner).
     pub(super) x0: f64,
     pub(super) y0: f64,
+    /// The member of the team that samples each tile.
+    owners: Vec<usize>,
 }
 
 impl Tiles {
-    pub(super) fn new(domain: &Domain, h: f64) -> Tiles {
+    /// The tiles of `domain` at spacing `h`, shared out to a team of
+    /// `size`: each colour's tiles, in tile order, are cut into `size` runs
+    /// of about equal material (the share of each tile inside the plate,
+    /// from 8 x 8 probes), so that no member waits long for the others at
+    /// the end of a colour. Which member samples a tile changes nothing in
+    /// the particles.
+    pub(super) fn new(domain: &Domain, h: f64, size: usize) -> Tiles {
         let r = POISSON_RADIUS * h;
         let o = domain.outer;
         let cell = r / 2f64.sqrt();
@@ -207,7 +215,39 @@ impl Tiles {
             nty: gh.div_ceil(tc),
             x0: o.x0,
             y0: o.y0,
+            owners: Vec::new(),
         }
+        .shared(domain, size)
+    }
+    /// `self` with each tile's member of a team of `size` (see [`Tiles::new`]).
+    fn shared(mut self, domain: &Domain, size: usize) -> Tiles {
+        let weight = |t: usize| {
+            let [ax, bx, ay, by] = self.rect(t);
+            let probe = |k: usize, a: f64, b: f64| a + (k as f64 + 0.5) / 8.0 * (b - a);
+            (0..64)
+                .filter(|&k| domain.contains([probe(k % 8, ax, bx), probe(k / 8, ay, by)]))
+                .count() as f64
+        };
+        let mut owners = vec![0; self.len()];
+        for colour in 0..4 {
+            let tiles: Vec<usize> = self.of_colour(colour).collect();
+            let w: Vec<f64> = tiles.iter().map(|&t| weight(t)).collect();
+            let total: f64 = w.iter().sum();
+            let mut before = 0.0;
+            for (k, &t) in tiles.iter().enumerate() {
+                // The member whose share holds the tile's middle (equal
+                // counts where the colour holds no material).
+                let at = if total > 0.0 {
+                    (before + 0.5 * w[k]) / total
+                } else {
+                    (k as f64 + 0.5) / tiles.len() as f64
+                };
+                owners[t] = ((at * size as f64) as usize).min(size - 1);
+                before += w[k];
+            }
+        }
+        self.owners = owners;
+        self
     }
     /// The cells `[x0, x1) x [y0, y1)` of tile t.
     pub(super) fn cells(&self, t: usize) -> [usize; 4] {
@@ -232,24 +272,9 @@ impl Tiles {
     pub(super) fn of_colour(&self, colour: usize) -> impl Iterator<Item = usize> + '_ {
         (0..self.len()).filter(move |&t| self.colour(t) == colour)
     }
-    /// The member of a team of `size` that samples tile t: each colour's
-    /// tiles, in tile order, are cut into `size` runs of equal count (to
-    /// one tile).
-    pub(super) fn owner(&self, t: usize, size: usize) -> usize {
-        let c = self.colour(t);
-        let (tx, ty) = (t % self.ntx, t / self.ntx);
-        let across = (self.ntx - c % 2).div_ceil(2);
-        let up = (self.nty - c / 2).div_ceil(2);
-        let (i, n) = ((ty / 2) * across + tx / 2, across * up);
-        // The m with n m / size <= i < n (m + 1) / size, from its estimate.
-        let mut m = (i * size / n).min(size - 1);
-        while m + 1 < size && n * (m + 1) / size <= i {
-            m += 1;
-        }
-        while m > 0 && n * m / size > i {
-            m -= 1;
-        }
-        m
+    /// The member that samples tile t.
+    pub(super) fn owner(&self, t: usize) -> usize {
+        self.owners[t]
     }
     /// The tile of the cell holding `p` (clamped to the grid).
     pub(super) fn tile_of(&self, p: [f64; 2]) -> usize {

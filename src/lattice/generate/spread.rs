@@ -108,13 +108,13 @@ impl Placed {
 }
 
 /// The members other than `me` with a tile within `d` of `p`, ascending.
-fn targets(tiles: &Tiles, p: [f64; 2], d: f64, me: usize, size: usize, out: &mut Vec<usize>) {
+fn targets(tiles: &Tiles, p: [f64; 2], d: f64, me: usize, out: &mut Vec<usize>) {
     out.clear();
-    if me != usize::MAX && tiles.deep_inside(p, d) && tiles.owner(tiles.tile_of(p), size) == me {
+    if me != usize::MAX && tiles.deep_inside(p, d) && tiles.owner(tiles.tile_of(p)) == me {
         return;
     }
     for t in tiles.near(p, d) {
-        let m = tiles.owner(t, size);
+        let m = tiles.owner(t);
         if m != me && !out.contains(&m) {
             out.push(m);
         }
@@ -139,9 +139,9 @@ pub fn generate_share(
     let loops = domain.loops();
     let (hx, hy) = spacings(domain, h, structure);
     let bp = boundary_particles(&loops, h, hx, hy);
-    let tiles = Tiles::new(domain, h);
+    let tiles = Tiles::new(domain, h, team.size());
     let own_tiles: Vec<usize> = (0..tiles.len())
-        .filter(|&t| tiles.owner(t, team.size()) == team.rank())
+        .filter(|&t| tiles.owner(t) == team.rank())
         .collect();
     let perturbed = matches!(structure, Structure::C | Structure::D);
     let mut local_smoothing = false;
@@ -252,7 +252,7 @@ fn sample(
             sample_tile(domain, loops, &mut g, tiles.cells(t), tiles.r, tile_rng(seed, t));
             in_tile[t] = g.pts[before..].to_vec();
             for (k, &p) in in_tile[t].iter().enumerate() {
-                targets(tiles, p, reach, me, size, &mut to);
+                targets(tiles, p, reach, me, &mut to);
                 for &m in &to {
                     out[m].extend([t as f64, k as f64, p[0], p[1]]);
                     sent[m].push((t, k as u64));
@@ -285,7 +285,7 @@ fn sample(
         for t in tiles.of_colour(colour) {
             first[t] = at;
             at += count[t] as u64;
-            let m = tiles.owner(t, size);
+            let m = tiles.owner(t);
             match &mut run {
                 Some(r) if r.0 == m => r.2 = at,
                 _ => {
@@ -357,7 +357,7 @@ fn rows(
         for c in 0..=nx {
             let q = [o.x0 + shift + c as f64 * dx, y];
             let key = (r * (nx + 1) + c) as u64;
-            let m = tiles.owner(tiles.tile_of(q), size);
+            let m = tiles.owner(tiles.tile_of(q));
             match turns.last_mut() {
                 Some(t) if t.0 == m => t.2 = key + 1,
                 _ => turns.push((m, key, key + 1)),
@@ -381,7 +381,7 @@ fn rows(
     }
     let mut near = Vec::new();
     for (i, &(key, p)) in own.iter().enumerate() {
-        targets(tiles, p, reach, me, size, &mut near);
+        targets(tiles, p, reach, me, &mut near);
         for &m in &near {
             out[m].extend([key as f64, p[0], p[1]]);
             to[m].push(i as u32);
@@ -417,7 +417,7 @@ fn smooth_share(
     team: &dyn Team,
 ) -> bool {
     use spade::{DelaunayTriangulation, Triangulation};
-    let (me, size) = (team.rank(), team.size());
+    let me = team.rank();
     let nb = boundary.len() as u64;
     let reach = GHOST_WIDTH * h;
     // The local set: boundary particles near an own tile, own particles,
@@ -427,7 +427,7 @@ fn smooth_share(
     let mut ids: Vec<u64> = Vec::new();
     let mut pos: Vec<[f64; 2]> = Vec::new();
     for (j, &p) in boundary.iter().enumerate() {
-        targets(tiles, p, reach, usize::MAX, size, &mut near);
+        targets(tiles, p, reach, usize::MAX, &mut near);
         if near.contains(&me) {
             ids.push(j as u64);
             pos.push(p);
