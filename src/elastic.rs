@@ -166,7 +166,7 @@ pub(crate) fn run(
         None
     };
     let stream = if csv && part {
-        crate::report::row_stream(
+        crate::problem::row_stream(
             world,
             &setup.lattice,
             setup.owned_old.iter().copied(),

@@ -75,7 +75,7 @@ pub(crate) fn setup(
             && n_particles > crate::io::PARALLEL_CSV_MAX
         {
             let mine = (0..lattice.points.len() as u32).filter(|&p| own.contains(&m.new_of_old[p as usize]));
-            if crate::report::row_stream(world, &lattice, mine, n_particles).is_none() {
+            if crate::problem::row_stream(world, &lattice, mine, n_particles).is_none() {
                 return Err(Error::Input(format!(
                     "{}: -lattice_layout distributed gathers particles.csv for at most {} particles when its parts' ids are not one run each, and this lattice has {n_particles}: lower -csv_max_particles (result.h5 and result.xmf are written instead)",
                     scene.source.display(),

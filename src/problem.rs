@@ -573,6 +573,49 @@ pub(crate) fn piece_labels(
     bc::Pieces { label, sizes }
 }
 
+/// How a distributed lattice's particles.csv reaches rank 0 without rank 0
+/// holding it whole: rank 0 formats the boundary particles' rows (every
+/// part holds them, ids `0..n_boundary`), and each rank's interior ids
+/// are one run, the runs following each other in rank order (the Hilbert
+/// parts cut the ids so), so the ranks' rows can be written one rank after
+/// the other.
+pub(crate) struct RowStream {
+    /// Boundary particles (ids `0..n_boundary`).
+    pub(crate) n_boundary: u32,
+}
+
+/// The stream of particles.csv for a rank's part of the lattice (`own`:
+/// its own particles, in its numbering; `n`: particles of the whole
+/// lattice), if its ids allow it (`None`: they do not, and
+/// [`crate::report::gather_rows_by_id`] is used). The same answer on every rank.
+/// Collective.
+pub(crate) fn row_stream(
+    world: &mpi::topology::SimpleCommunicator,
+    lattice: &Lattice,
+    own: impl Iterator<Item = u32>,
+    n: usize,
+) -> Option<RowStream> {
+    let nb = lattice
+        .parts
+        .values()
+        .flat_map(|p| p.nodes.iter())
+        .max()
+        .map_or(0, |&m| m + 1);
+    let mut ids: Vec<u32> = own.map(|p| lattice.global_id(p)).filter(|&g| g >= nb).collect();
+    ids.sort_unstable();
+    let run = ids.windows(2).all(|w| w[1] == w[0] + 1);
+    let first = ids.first().copied().unwrap_or(u32::MAX);
+    let all = crate::comm::all_gather(world, &[first, ids.len() as u32, u32::from(run), nb]);
+    let mut next = nb as u64;
+    for q in all.chunks_exact(4) {
+        if q[2] == 0 || q[3] != nb || (q[1] > 0 && u64::from(q[0]) != next) {
+            return None;
+        }
+        next += u64::from(q[1]);
+    }
+    (next == n as u64).then_some(RowStream { n_boundary: nb })
+}
+
 /// The mean of the diagonal, used on eliminated rows so that they do not
 /// change the matrix's scale.
 pub(crate) fn mean_diagonal(a: &Mat, like: &PVec) -> Result<f64> {
