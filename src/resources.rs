@@ -19,10 +19,12 @@ use crate::lattice::Structure;
 /// Bytes per particle that every rank holds (the replicated lattice).
 const PER_RANK_BYTES: f64 = 600.0;
 /// The distributed layout (`-lattice_layout distributed`): bytes per
-/// particle every rank still holds for a moment (the generation of every
-/// particle, the whole dof map, the piece labels), and the lattice's bytes
-/// the ranks share.
-const DISTRIBUTED_BYTES: (f64, f64) = (150.0, 450.0);
+/// particle of the whole lattice that every rank holds (since each rank
+/// generates only its share, next to nothing: the boundary particles), and
+/// the lattice's bytes the ranks share. Fitted to the peaks measured at 4e6
+/// particles on 2 and 8 ranks (5705 and 1443 MB on the largest rank:
+/// about 0 and 2840 bytes with GAMG's), rounded up.
+const DISTRIBUTED_BYTES: (f64, f64) = (20.0, 1300.0);
 /// Bytes per particle that the ranks share: CG + GAMG.
 const SHARED_GAMG_BYTES: f64 = 1700.0;
 /// Bytes per particle that the ranks share: MUMPS LDL^T.
@@ -223,6 +225,27 @@ mod tests {
             assert!(
                 per_particle >= measured && per_particle <= 1.6 * measured,
                 "{ranks} ranks: estimate {per_particle} B/particle against measured {measured}"
+            );
+        }
+    }
+
+    /// The distributed layout's estimate against its measured peaks
+    /// (docs/PERFORMANCE.md, "The generation per rank": square_hole, the
+    /// largest rank's peak resident memory): at least the measured, at
+    /// most 1.35 times it.
+    #[test]
+    fn distributed_estimate_brackets_the_measured_peaks() {
+        let area = 100.0 * 100.0 - 40.0 * 40.0;
+        for (h, ranks, measured) in [
+            (0.04535, 2usize, 5705e6),
+            (0.04535, 8, 1443e6),
+            (0.0343, 2, 9887e6),
+        ] {
+            let n = need_in(area, h, Structure::C, ranks, false, false, true);
+            assert!(
+                n.bytes_per_rank >= measured && n.bytes_per_rank <= 1.35 * measured,
+                "h {h}, {ranks} ranks: estimate {} against measured {measured}",
+                n.bytes_per_rank
             );
         }
     }
