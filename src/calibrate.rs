@@ -675,6 +675,7 @@ pub(crate) fn window_setup(
         lattice_info: serde_json::Value::Null,
         mesh: None,
         n_particles,
+        row_stream: None,
         stats,
         distributed: false,
     })

@@ -135,7 +135,7 @@ pub(crate) fn run(
     };
     // A rank's part of the lattice (distributed layout, more than one
     // rank): particles.csv's rows are formatted by their owners and
-    // written by rank 0 in id order; the lines need only the boundary
+    // streamed to rank 0, which writes them in id order; the lines need only the boundary
     // particles, which every part holds; the largest displacement is
     // reduced. Rank 0 gathers the whole lattice's particles and
     // displacements only to measure them against a reference. What rank 0
@@ -165,24 +165,13 @@ pub(crate) fn run(
     } else {
         None
     };
-    let stream = if csv && part {
-        crate::problem::row_stream(
-            world,
-            &setup.lattice,
-            setup.owned_old.iter().copied(),
-            setup.n_particles,
-        )
+    let rows = if csv && !part {
+        gather_particle_rows(world, &setup.lattice, &u)
     } else {
         None
     };
-    let (rows, by_id) = match (csv, part) {
-        (true, false) => (gather_particle_rows(world, &setup.lattice, &u), None),
-        (true, true) if stream.is_none() => (None, crate::report::gather_rows_by_id(world, &setup, &u)),
-        _ => (None, None),
-    };
-    let mut rows_bytes =
-        rows.as_ref().map_or(0, |r| r.capacity()) as u64 + by_id.as_ref().map_or(0, |r| r.heap_bytes());
-    let written = if let Some(s) = &stream {
+    let mut rows_bytes = rows.as_ref().map_or(0, |r| r.capacity()) as u64;
+    let written = if let Some(s) = &setup.row_stream {
         let (w, held) = crate::report::stream_rows(world, &setup, &u, &mut staged, s);
         rows_bytes += held;
         w.and_then(|()| {
@@ -193,12 +182,7 @@ pub(crate) fn run(
             }
         })
     } else if setup.rank == 0 {
-        match &by_id {
-            Some(r) => r
-                .write(&mut staged, "particles.csv")
-                .and_then(|()| write_outputs(&mut staged, &setup.scene, &setup.lattice, &u, None, false)),
-            None => write_outputs(&mut staged, &setup.scene, &setup.lattice, &u, rows, csv),
-        }
+        write_outputs(&mut staged, &setup.scene, &setup.lattice, &u, rows, csv)
     } else {
         Ok(())
     };

@@ -64,26 +64,6 @@ pub(crate) fn setup(
     } else {
         lattice.points.len()
     };
-    // The distributed layout's particles.csv is streamed to rank 0 where
-    // each rank's ids are one run (the Hilbert parts cut them so);
-    // otherwise it is gathered as formatted rows with 32-bit counts, and
-    // refused where it would not fit them, before anything is solved (the
-    // same answer on every rank).
-    if let (Some(own), Some(m)) = (&distributed, &local_map) {
-        if ranks > 1
-            && crate::io::Formats::get().for_particles(n_particles).0
-            && n_particles > crate::io::PARALLEL_CSV_MAX
-        {
-            let mine = (0..lattice.points.len() as u32).filter(|&p| own.contains(&m.new_of_old[p as usize]));
-            if crate::problem::row_stream(world, &lattice, mine, n_particles).is_none() {
-                return Err(Error::Input(format!(
-                    "{}: -lattice_layout distributed gathers particles.csv for at most {} particles when its parts' ids are not one run each, and this lattice has {n_particles}: lower -csv_max_particles (result.h5 and result.xmf are written instead)",
-                    scene.source.display(),
-                    crate::io::PARALLEL_CSV_MAX
-                )));
-            }
-        }
-    }
     let pieces = match (&distributed, &local_map) {
         (Some(_), Some(m)) => Some(crate::problem::piece_labels(world, &lattice, m)),
         _ => None,
@@ -179,6 +159,21 @@ pub(crate) fn setup(
     } else {
         own.clone().map(|p| map.old_of_new[p as usize]).collect()
     };
+    // A part's particles.csv is streamed to rank 0, one rank's id run
+    // after the other (the Hilbert parts of the distributed generation cut
+    // the ids so); planned before anything is solved, the same on every
+    // rank.
+    let row_stream = match &local_map {
+        Some(_) if ranks > 1 && crate::io::Formats::get().for_particles(n_particles).0 => Some(
+            crate::problem::row_stream(world, &lattice, owned_old.iter().copied(), n_particles).ok_or_else(|| {
+                Error::Internal(format!(
+                    "{}: the distributed parts' ids are not one run each, so particles.csv cannot be streamed",
+                    scene.source.display()
+                ))
+            })?,
+        ),
+        _ => None,
+    };
     let map = local_map.or(replicated_map).expect("one of the two");
     let setup = Setup {
         scene,
@@ -206,6 +201,7 @@ pub(crate) fn setup(
         stats,
         distributed: distributed.is_some(),
         n_particles,
+        row_stream,
     };
     Ok(setup)
 }

@@ -76,6 +76,9 @@ pub(crate) struct Setup {
     /// Particles in the whole lattice (`lattice.points` holds only this
     /// rank's part of them in the distributed layout).
     pub n_particles: usize,
+    /// How particles.csv reaches rank 0 from a rank's part (distributed
+    /// layout, several ranks, particles.csv written).
+    pub(crate) row_stream: Option<RowStream>,
 }
 
 impl Setup {
@@ -586,9 +589,8 @@ pub(crate) struct RowStream {
 
 /// The stream of particles.csv for a rank's part of the lattice (`own`:
 /// its own particles, in its numbering; `n`: particles of the whole
-/// lattice), if its ids allow it (`None`: they do not, and
-/// [`crate::report::gather_rows_by_id`] is used). The same answer on every rank.
-/// Collective.
+/// lattice), if its ids allow it (`None`: they are not one run per rank).
+/// The same answer on every rank. Collective.
 pub(crate) fn row_stream(
     world: &mpi::topology::SimpleCommunicator,
     lattice: &Lattice,
