@@ -8,7 +8,7 @@ docs/results/fracture_energy.csv. A batch system can call it as is.
 
     scripts/fracture_energy.py [--np N] [--bin target/release/dlsm-petsc] [--fine] [--reuse]
 
---fine adds h = 0.0025 (1.6e5 particles) on structure c.
+--fine adds h = 0.0025 (1.6e5 particles) on structure c, with the scene's notch and the narrow one.
 """
 import json, math, os, re, subprocess, sys, time
 
@@ -64,24 +64,46 @@ elastic = re.sub(r'(?m)^effects = \["fracture"\]\n', "", scene)
 elastic = re.sub(r"(?ms)^\[fracture\].*?(?=^\[material\])", "", elastic)
 
 
-def fem_energy(a, fem_h):
-    text = elastic.replace("rect = [0.0, 0.49, 0.2, 0.51]", f"rect = [0.0, 0.49, {a!r}, 0.51]")
+def notch(text, a, w):
+    """The scene text with its notch [0, a] x [0.5 - w/2, 0.5 + w/2]."""
+    rect = "rect = [0.0, 0.49, 0.2, 0.51]"
+    assert rect in text
+    if w == 0.02:
+        return text.replace(rect, f"rect = [0.0, 0.49, {a!r}, 0.51]")
+    return text.replace(rect, f"rect = [0.0, {0.5 - w / 2!r}, {a!r}, {0.5 + w / 2!r}]")
+
+
+def fem_energy(a, fem_h, w=0.02):
+    text = notch(elastic, a, w)
     assert text != elastic or a == 0.2
-    path = os.path.join(OUT, f"notch_{a:.4f}.toml")
+    suffix = "" if w == 0.02 else f"_w{w}"
+    path = os.path.join(OUT, f"notch_{a:.4f}{suffix}.toml")
     open(path, "w").write(text)
-    s = run(f"fem_{a:.4f}_{fem_h}", ["-case", path, "-model", "fem2", "-fem_h", repr(fem_h), "-ksp_rtol", "1e-11"])
+    # -h: the lattice's h is checked against the narrowest feature even for FEM.
+    s = run(f"fem_{a:.4f}_{fem_h}{suffix}", ["-case", path, "-model", "fem2", "-fem_h", repr(fem_h),
+                                             "-h", repr(min(w, 0.02)), "-ksp_rtol", "1e-11"])
     return s["strain_energy"]
+
+
+def critical_load(fem_h, w=0.02):
+    u_m, u_c, u_p = (fem_energy(a, fem_h, w) for a in (A - da, A, A + da))
+    g = -(u_p - u_m) / (2 * da * B)
+    f0 = 2 * u_c / u0
+    return {"G": g, "F0": f0, "Fc": f0 * math.sqrt(GF / g)}
 
 
 u0, da = 0.01, 0.01
 lefm = {}
 for fem_h in [0.01, 0.005, 0.0025]:
-    u_m, u_c, u_p = (fem_energy(a, fem_h) for a in (A - da, A, A + da))
-    g = -(u_p - u_m) / (2 * da * B)
-    f0 = 2 * u_c / u0
-    lefm[fem_h] = {"G": g, "F0": f0, "Fc": f0 * math.sqrt(GF / g)}
-    print(f"LEFM fem_h {fem_h}: G {g:.5g} at u0, F_c {lefm[fem_h]['Fc']:.4f} MN")
+    lefm[fem_h] = critical_load(fem_h)
+    print(f"LEFM fem_h {fem_h}: G {lefm[fem_h]['G']:.5g} at u0, F_c {lefm[fem_h]['Fc']:.4f} MN")
 fem_best = lefm[0.0025]["Fc"]
+# The same for notches narrower than the scene's (the narrow-notch runs below
+# cut a notch one lattice spacing wide), at the finest fem_h.
+lefm_width = {0.02: fem_best}
+for w in [0.01, 0.005]:
+    lefm_width[w] = critical_load(0.0025, w)["Fc"]
+    print(f"LEFM notch width {w}: F_c {lefm_width[w]:.4f} MN")
 al = A / W
 tada = 1.12 - 0.231 * al + 10.55 * al ** 2 - 21.72 * al ** 3 + 30.39 * al ** 4
 f_tada = math.sqrt(GF * E) * B * W / (math.sqrt(math.pi * A) * tada)
@@ -94,11 +116,23 @@ configs = [("b", "energy", ["-structure", "b", "-fracture_energy", repr(GF)]),
            ("c", "energy", ["-structure", "c", "-fracture_energy", repr(GF)]),
            ("c", "energy, load steps", ["-structure", "c", "-fracture_energy", repr(GF), "-fracture_control", "steps"]),
            ("c", "energy, Weibull m = 6", ["-structure", "c", "-fracture_energy", repr(GF), "-weibull_modulus", "6", "-weibull_seed", "3"]),
+           ("c", "energy, notch one spacing wide", ["-structure", "c", "-fracture_energy", repr(GF)]),
            ("c", "gamma_t = 3e-4 (paper)", ["-structure", "c", "-springs", "paper", "-calibrate", "0"])]
+NARROW = "energy, notch one spacing wide"
+
+
+def narrow_scene(h):
+    """notched_tension with its notch h wide instead of 0.02 (the same at h = 0.02)."""
+    path = os.path.join(OUT, f"notched_tension_narrow_{h}.toml")
+    open(path, "w").write(notch(scene, A, h))
+    return path
+
+
 for st, what, extra in configs:
-    for h in HS + ([0.0025] if FINE and st == "c" and what == "energy" else []):
+    for h in HS + ([0.0025] if FINE and st == "c" and what in ("energy", NARROW) else []):
         tag = f"{st}_{re.sub('[^a-z0-9]+', '_', what)}_{h}"
-        s = run(tag, ["-case", "notched_tension", "-h", repr(h)] + extra)
+        case = narrow_scene(h) if what == NARROW else "notched_tension"
+        s = run(tag, ["-case", case, "-h", repr(h)] + extra)
         f = s["fracture"]
         rows.append({"structure": st, "criterion": what, "control": f["control"], "h": h, "particles": s["n_particles"],
                      "peak": f["peak_reaction"], "u_peak": f["displacement_at_peak"], "final": f["final_reaction"],
@@ -155,7 +189,10 @@ md = ["# Fracture that converges with h: the fracture energy criterion", "",
       "| --- | --- | --- | --- |"]
 for fem_h, v in lefm.items():
     md.append(f"| {fem_h} | {v['G']:.5g} | {v['F0']:.4f} | {v['Fc']:.4f} |")
-md += ["", f"F_c of the clamped plate: {fem_best:.4f} MN, against {f_tada:.4f} MN from the free-end handbook factor.", "",
+md += ["", f"F_c of the clamped plate: {fem_best:.4f} MN, against {f_tada:.4f} MN from the free-end handbook factor.",
+       "Narrower notches of the same length, at fem_h = 0.0025 (used for the rows 'notch one spacing wide'): "
+       + ", ".join(f"{lefm_width[w]:.4f} MN {w} wide" for w in lefm_width if w != 0.02)
+       + ": the notch's width barely moves the LEFM load.", "",
        "## Convergence", "",
        "Dissipated: the work of the top load less the energy still stored at the end (between two steps or",
        "events the lattice is linear with the earlier damage, so the reaction follows its secant; event by",
@@ -164,7 +201,8 @@ md += ["", f"F_c of the clamped plate: {fem_best:.4f} MN, against {f_tada:.4f} M
        "| structure | criterion | h | particles | peak reaction (MN) | peak / LEFM | top u at peak (m) | final / peak | broken (detached) | dissipated (MN m) | dissipated / (G_f t L) | broken-bond energy / (G_f t L) | solves (re-solves) | wall s |",
        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
 for r in rows:
-    lef = f"{r['peak'] / fem_best:.3f}" if "energy" in r["criterion"] else "-"
+    f_c = lefm_width[r["h"]] if r["criterion"] == NARROW else fem_best
+    lef = f"{r['peak'] / f_c:.3f}" if "energy" in r["criterion"] else "-"
     md.append(f"| {r['structure']} | {r['criterion']} | {r['h']} | {r['particles']} | {r['peak']:.4f} | {lef} | {r['u_peak']:.4f} | "
               f"{r['final'] / r['peak']:.2e} | {r['broken']} ({r['detached']}) | {r['dissipated']:.4g} | {r['dissipated'] / (GF * B * L):.3f} | {r['bond_energy'] / (GF * B * L):.3f} | "
               f"{r['solves']} ({r['resolves']}) | {r['seconds']:.1f} |")
