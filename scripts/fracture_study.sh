@@ -18,6 +18,7 @@ run crack_one 1
 run crack_all 1 -fracture_policy all
 run delete_one 1 -fracture_stencils delete
 run full_one 1 -fracture_full_reassembly
+run direct_one 1 -fracture_solver direct
 run crack_one_np2 2
 run weibull_one 1 -weibull_modulus 6 -weibull_seed 3
 for r in crack_one crack_all delete_one weibull_one; do cp "$OUT/$r/load.csv" "$RES/fracture_load_$r.csv"; done
@@ -33,6 +34,7 @@ runs = [("crack_one", "most overloaded first, crack stencils (default)", 1),
         ("crack_all", "all overloaded at once, crack stencils", 1),
         ("delete_one", "most overloaded first, delete the bond only", 1),
         ("full_one", "default, full re-assembly after each break", 1),
+        ("direct_one", "default, direct re-solves (MUMPS after every break)", 1),
         ("crack_one_np2", "default, 2 ranks", 2),
         ("weibull_one", "default, Weibull strength m = 6, seed 3", 1)]
 rows = []
@@ -82,9 +84,17 @@ md.append(f"- **In-place update against full re-assembly.** Removing a broken bo
           f"neighbours) in place costs {base['crack_one']['seconds_per_update']:.1e} s per break; a full re-assembly with a new "
           f"solver costs {base['full_one']['seconds_per_update']:.1e} s. Per re-solve (update + solve) that is "
           f"{base['crack_one']['seconds_per_resolve']:.4f} s against {base['full_one']['seconds_per_resolve']:.4f} s. "
-          f"The solve dominates either way at this size; the preconditioner is reused for up to 5 solves "
-          f"({base['crack_one']['pc_builds']} builds for {base['crack_one']['solves']} solves) and rebuilt when the iterations "
-          "double.")
+          "The solve dominates either way at this size.")
+it, dr = base['crack_one'], base['direct_one']
+same = [tuple(x) for x in it['broken_order']] == [tuple(x) for x in dr['broken_order']]
+md.append(f"- **Iterative against direct re-solves.** The default (`-fracture_solver iterative`) follows each break "
+          f"with CG + GAMG from the last solution, its preconditioner reused for up to 5 solves and rebuilt when the "
+          f"iterations double ({it['pc_builds']} builds for {it['solves']} solves, {it['iterations_total']} CG "
+          f"iterations, {it['seconds_per_solve']:.2e} s per solve). `-fracture_solver direct` factors the matrix with "
+          f"MUMPS after every break, its ordering and symbolic analysis kept: {dr['seconds_per_solve']:.2e} s per solve"
+          f"{', the same bonds broken in the same order' if same else '; the break sequences differ'} "
+          f"(peak {dr['peak_reaction']:.6f} against {it['peak_reaction']:.6f} MN). One run each: larger sizes are "
+          "in FRACTURE_ENERGY.md, 'Direct against iterative re-solves'.")
 md.append("- **Ranks.** 2 ranks break the same bonds in the same order as 1 (tested in `tests/fracture.rs`).")
 md.append(f"- **Heterogeneity.** Weibull strengths (modulus 6, mean gamma_t, seed 3): peak {base['weibull_one']['peak_reaction']:.4f} MN "
           f"at {base['weibull_one']['displacement_at_peak']:.4g} m, {base['weibull_one']['broken_bonds']} broken bonds "

@@ -32,6 +32,7 @@ pub(crate) fn run(
     // still holds them all (or, distributed, over the ranks' parts), so
     // that every rank chooses the same.
     let mut strategy = Strategy::for_springs(setup.weakest_springs_over(world));
+    let negative_shear = strategy == Strategy::MumpsCholesky;
     let stats = setup.stats;
     let bytes_setup = setup.heap_bytes();
     setup.keep_own_bonds();
@@ -60,7 +61,7 @@ pub(crate) fn run(
             "dlsm-petsc: warning: {why}; solved again with MUMPS LDL^T"
         ));
     }
-    solver::check_definite(&info, &material_text(&setup))?;
+    solver::check_definite(&info, &material_text(&setup), negative_shear)?;
     setup.times.push_quiet(("solver_setup", info.setup_seconds));
     let t_solve = t.elapsed().as_secs_f64();
     setup.times.push_quiet(("solve", t_solve - info.setup_seconds));

@@ -331,10 +331,13 @@ pub fn solve(a: &Mat, b: &PVec, x: &PVec, coords: &PVec, strategy: Strategy, rto
 /// no negative and no zero eigenvalue. `what` names the material and
 /// lattice in the message.
 ///
-/// When the springs have k_s < 0 (the strategy is the direct solver) the
-/// outcome is stated on rank 0, once per `what`: the inertia found, or that
-/// the solver options in use gave none, so definiteness was not checked.
-pub fn check_definite(info: &SolveInfo, what: &str) -> Result<()> {
+/// When the springs have k_s < 0 (`negative_shear`: the strategy is the
+/// direct solver because of them) the outcome is stated on rank 0, once per
+/// `what`: the inertia found, or that the solver options in use gave none,
+/// so definiteness was not checked. A direct solve chosen for another
+/// reason (`-fracture_solver direct`) is checked the same way but says
+/// nothing when it passes.
+pub fn check_definite(info: &SolveInfo, what: &str, negative_shear: bool) -> Result<()> {
     if let Some((neg, zero, _)) = info.inertia {
         if neg > 0 || zero > 0 {
             return Err(Error::Numerical(format!(
@@ -342,7 +345,7 @@ pub fn check_definite(info: &SolveInfo, what: &str) -> Result<()> {
             )));
         }
     }
-    if info.strategy == Strategy::MumpsCholesky {
+    if info.strategy == Strategy::MumpsCholesky && (negative_shear || info.fallback.is_some()) {
         if let Some(note) = definiteness_note(info, what) {
             say_once(&note);
         }

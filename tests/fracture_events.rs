@@ -15,8 +15,9 @@
 //!   strain), and a stepped run breaks first in the step that holds it;
 //! - a traction-loaded part is refused (the rows assume a prescribed
 //!   displacement);
-//! - the same breaks, in the same order, on 1 and 3 ranks; a killed run
-//!   continued with -restart ends as an uninterrupted one.
+//! - the same breaks, in the same order, on 1 and 3 ranks, and with the
+//!   direct and the iterative fracture solver; a killed run continued with
+//!   -restart ends as an uninterrupted one.
 mod common;
 use common::*;
 use std::path::Path;
@@ -161,6 +162,49 @@ fn events_same_on_one_and_three_ranks() {
     assert!((p(&d1) / p(&d3) - 1.0).abs() < 1e-6, "{} vs {}", p(&d1), p(&d3));
 }
 
+/// The two fracture solvers (CG + GAMG from the last solution, the
+/// default, and MUMPS after every break) break the same bonds in the same
+/// order, on different rank counts; their peaks agree to the solver
+/// tolerance (rtol 1e-10 on the residual: 1e-6 on the peak leaves room for
+/// the condition number). summary.json says which ran, and the direct
+/// one does not claim a k_s < 0 check.
+#[test]
+fn direct_and_iterative_solves_break_the_same_bonds() {
+    let mut args: Vec<&str> = MATERIAL.to_vec();
+    args.extend(["-structure", "c"]);
+    let mut direct = args.clone();
+    direct.extend(["-fracture_solver", "direct"]);
+    let mut iterative = args.clone();
+    iterative.extend(["-fracture_solver", "iterative"]);
+    let dd = run_case(2, "solver_default", "notched_tension", &args);
+    // The direct run by hand, for its messages: MUMPS chosen by the option
+    // on a material with k_s > 0 must not be reported as a k_s < 0 check.
+    let dm = out_dir("solver_direct");
+    let mut a = vec!["-case", "notched_tension"];
+    a.extend_from_slice(&direct);
+    a.extend(["-out", dm.to_str().unwrap()]);
+    let o = run_ok(3, &a);
+    assert!(!stderr(&o).contains("k_s < 0"), "{}", stderr(&o));
+    let di = run_case(1, "solver_iterative", "notched_tension", &iterative);
+    let f = |d: &Path| summary(d)["fracture"].clone();
+    assert_eq!(f(&dd)["solver"], "iterative");
+    assert_eq!(f(&dd)["solver_used"], "iterative");
+    assert_eq!(f(&dm)["solver"], "direct");
+    assert_eq!(f(&dm)["solver_used"], "direct");
+    assert_eq!(f(&di)["solver_used"], "iterative");
+    // CG takes iterations on every solve; a direct solve counts one.
+    let its = |d: &Path| f(d)["iterations_total"].as_u64().unwrap();
+    let solves = |d: &Path| f(d)["solves"].as_u64().unwrap();
+    assert!(its(&dd) > 2 * solves(&dd), "{} for {}", its(&dd), solves(&dd));
+    assert_eq!(its(&dm), solves(&dm));
+    let (a, b, c) = (broken_order(&dd), broken_order(&dm), broken_order(&di));
+    assert!(a.len() > 20, "the crack must grow: {} bonds", a.len());
+    assert_eq!(a, b);
+    assert_eq!(a, c);
+    let p = |d: &Path| f(d)["peak_reaction"].as_f64().unwrap();
+    assert!((p(&dd) / p(&dm) - 1.0).abs() < 1e-6, "{} vs {}", p(&dd), p(&dm));
+}
+
 /// Killed after a checkpoint and continued: the same rows and breaks.
 #[test]
 fn killed_event_run_restarts_to_the_same_result() {
@@ -247,6 +291,24 @@ fn bad_controls_are_refused() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(
         stderr(&o).contains("fracture.policy") && stderr(&o).contains("events"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!d.exists());
+    let o = run(
+        1,
+        &[
+            "-case",
+            "notched_tension",
+            "-fracture_solver",
+            "lu",
+            "-out",
+            d.to_str().unwrap(),
+        ],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("fracture.solver") && stderr(&o).contains("lu"),
         "{}",
         stderr(&o)
     );

@@ -829,6 +829,7 @@ mod tests {
             frames: 50,
             load_part: "top".into(),
             pc_reuse: 5,
+            solver: crate::fracture::spec::FractureSolver::Iterative,
             full_reassembly: false,
         }
     }

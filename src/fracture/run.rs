@@ -19,7 +19,7 @@ use crate::io::{fnv1a, Staged, FNV1A_START};
 use crate::petsc::Mat;
 use crate::problem::{mean_diagonal, PetscSink, Setup};
 use crate::report::{material_text, solve_line, summary_json, BondCells, LatticeArrays};
-use crate::scene::{BreakPolicy, Control, Criterion, FractureSpec, StencilUpdate};
+use crate::scene::{BreakPolicy, Control, Criterion, FractureSolver, FractureSpec, StencilUpdate};
 use crate::solver::{LinearSolver, SolveInfo, Strategy};
 use std::io::{IsTerminal, Write};
 use std::path::Path;
@@ -147,6 +147,8 @@ struct Engine {
     coords: crate::petsc::PVec,
     diag: f64,
     strategy: Strategy,
+    /// Some bond has k_s < 0 (the direct solve is the springs' choice).
+    negative_shear: bool,
     solver: LinearSolver,
     iterative: bool,
     since_build: usize,
@@ -174,7 +176,13 @@ impl Engine {
         let diag = mean_diagonal(&k, &b)?;
         drop(log);
         let t_assembly = t.elapsed().as_secs_f64();
-        let strategy = Strategy::for_springs(setup.weakest_springs());
+        // `-fracture_solver direct` factors the matrix after every break
+        // instead of following it with CG (FractureSolver).
+        let negative_shear = setup.weakest_springs().k_s < 0.0;
+        let strategy = match Strategy::for_springs(setup.weakest_springs()) {
+            Strategy::CgGamg if spec.solver == FractureSolver::Direct => Strategy::MumpsCholesky,
+            s => s,
+        };
         let solver = LinearSolver::new(&a, &coords, strategy, setup.scene.rtol)?;
         let iterative = solver.is_iterative()?;
         // Each solve starts from the last one: after a break the field
@@ -193,6 +201,7 @@ impl Engine {
             coords,
             diag,
             strategy,
+            negative_shear,
             solver,
             iterative,
             since_build: usize::MAX,
@@ -234,7 +243,7 @@ impl Engine {
             Err(e) => return Err(e),
         };
         self.costs.t_solve += t.elapsed().as_secs_f64();
-        crate::solver::check_definite(&info, &material_text(setup))?;
+        crate::solver::check_definite(&info, &material_text(setup), self.negative_shear)?;
         if reuse {
             self.since_build += 1;
         } else {
@@ -658,6 +667,8 @@ pub(crate) fn run(
         "resolves": resolves,
         "iterations_total": costs.iterations,
         "pc_builds": costs.pc_builds,
+        "solver": spec.solver.name(),
+        "solver_used": if engine.iterative { "iterative" } else { "direct" },
         "full_reassembly": spec.full_reassembly,
         "seconds_initial_assembly": engine.t_assembly,
         "seconds_per_step": match spec.control {

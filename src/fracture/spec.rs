@@ -58,6 +58,35 @@ pub enum Criterion {
     Energy(f64),
 }
 
+/// How each solve of a fracture run is done (`fracture.solver`,
+/// `-fracture_solver`). Both give the same breaks in the same order. On 2
+/// ranks the iterative one was faster at 2.6e3 particles, the two were even
+/// at 4e4 and the direct one 1.3x faster at 1.6e5 (one run each at the
+/// finer sizes: docs/FRACTURE_ENERGY.md, "Direct against iterative
+/// re-solves"); the default is the elastic solve's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FractureSolver {
+    /// The elastic solve's choice: CG + GAMG from the last solution, the
+    /// preconditioner reused for up to `pc_reuse` solves; MUMPS where
+    /// k_s < 0 somewhere (CG needs a positive definite matrix).
+    Iterative,
+    /// MUMPS LDL^T, factored again after every change of the matrix; its
+    /// analysis (ordering, symbolic factorization) is kept, since the
+    /// in-place updates keep the nonzero pattern. No iterations to follow a
+    /// break, so its cost does not depend on how much a break changed.
+    Direct,
+}
+
+impl FractureSolver {
+    /// The name in scenes, options and summary.json.
+    pub fn name(self) -> &'static str {
+        match self {
+            FractureSolver::Iterative => "iterative",
+            FractureSolver::Direct => "direct",
+        }
+    }
+}
+
 /// Settings of the fracture effect.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FractureSpec {
@@ -86,6 +115,8 @@ pub struct FractureSpec {
     pub load_part: String,
     /// Reuse the preconditioner for at most this many solves.
     pub pc_reuse: usize,
+    /// Direct or iterative solves (`fracture.solver`, `-fracture_solver`).
+    pub solver: FractureSolver,
     /// Re-assemble the whole matrix after each break instead of updating it
     /// in place (for measuring what the in-place update saves).
     pub full_reassembly: bool,

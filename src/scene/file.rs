@@ -76,6 +76,8 @@ pub(super) struct RawFracture {
     pub(super) load_part: Option<String>,
     #[serde(default)]
     pub(super) pc_reuse: Option<i64>,
+    #[serde(default)]
+    pub(super) solver: Option<String>,
 }
 
 #[derive(Debug, Deserialize)]

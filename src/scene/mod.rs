@@ -9,7 +9,9 @@ use crate::lattice::Structure;
 use crate::physics::Plane;
 
 pub use crate::bc::{BoundaryCondition, Profile, Selector};
-pub use crate::fracture::spec::{BreakPolicy, Control, Criterion, FractureSpec, StencilUpdate, Weibull};
+pub use crate::fracture::spec::{
+    BreakPolicy, Control, Criterion, FractureSolver, FractureSpec, StencilUpdate, Weibull,
+};
 pub use crate::physics::Model;
 use std::path::{Path, PathBuf};
 
@@ -136,6 +138,8 @@ pub struct FractureOverrides {
     pub frames: Option<i64>,
     /// `-fracture_pc_reuse`.
     pub pc_reuse: Option<i64>,
+    /// `-fracture_solver`.
+    pub solver: Option<String>,
     /// `-fracture_full_reassembly`.
     pub full_reassembly: Option<bool>,
     /// Names of the options above that were given (for error messages).

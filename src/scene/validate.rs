@@ -658,6 +658,18 @@ fn fracture_spec(
         .ok()
         .filter(|&n| n >= 1)
         .ok_or_else(|| bad("fracture.pc_reuse", format!("must be >= 1, got {pc_reuse}")))?;
+    let solver = pick(
+        bad,
+        "fracture.solver",
+        ov.solver
+            .as_deref()
+            .or(rf.solver.as_deref())
+            .unwrap_or("iterative"),
+        &[
+            (&["iterative"], FractureSolver::Iterative),
+            (&["direct"], FractureSolver::Direct),
+        ],
+    )?;
     let load_part = rf.load_part.clone().unwrap_or_else(|| "top".into());
     if let Some(names) = part_names {
         if !names.contains(&load_part) {
@@ -679,6 +691,7 @@ fn fracture_spec(
         frames,
         load_part,
         pc_reuse,
+        solver,
         full_reassembly: ov.full_reassembly.unwrap_or(false),
     })
 }
