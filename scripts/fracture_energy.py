@@ -99,9 +99,10 @@ for fem_h in [0.01, 0.005, 0.0025]:
     print(f"LEFM fem_h {fem_h}: G {lefm[fem_h]['G']:.5g} at u0, F_c {lefm[fem_h]['Fc']:.4f} MN")
 fem_best = lefm[0.0025]["Fc"]
 # The same for notches narrower than the scene's (the narrow-notch runs below
-# cut a notch one lattice spacing wide), at the finest fem_h.
+# cut a notch one lattice spacing wide), at the finest fem_h (--fine: the
+# notch 0.0025 wide is one element of fem_h across).
 lefm_width = {0.02: fem_best}
-for w in [0.01, 0.005]:
+for w in [0.01, 0.005] + ([0.0025] if FINE else []):
     lefm_width[w] = critical_load(0.0025, w)["Fc"]
     print(f"LEFM notch width {w}: F_c {lefm_width[w]:.4f} MN")
 al = A / W
