@@ -184,7 +184,9 @@ fn direct_and_iterative_solves_break_the_same_bonds() {
     a.extend_from_slice(&direct);
     a.extend(["-out", dm.to_str().unwrap()]);
     let o = run_ok(3, &a);
-    assert!(!stderr(&o).contains("k_s < 0"), "{}", stderr(&o));
+    // Rank 0's notes go to stdout, warnings and progress to stderr.
+    let said = format!("{}{}", String::from_utf8_lossy(&o.stdout), stderr(&o));
+    assert!(!said.contains("k_s < 0"), "{said}");
     let di = run_case(1, "solver_iterative", "notched_tension", &iterative);
     let f = |d: &Path| summary(d)["fracture"].clone();
     assert_eq!(f(&dd)["solver"], "iterative");
@@ -205,7 +207,8 @@ fn direct_and_iterative_solves_break_the_same_bonds() {
     assert!((p(&dd) / p(&dm) - 1.0).abs() < 1e-6, "{} vs {}", p(&dd), p(&dm));
 }
 
-/// Killed after a checkpoint and continued: the same rows and breaks.
+/// Killed after a checkpoint and continued (with the direct solver where
+/// the first part ran iterative): the same rows and breaks.
 #[test]
 fn killed_event_run_restarts_to_the_same_result() {
     let base: Vec<&str> = [
@@ -225,9 +228,12 @@ fn killed_event_run_restarts_to_the_same_result() {
     run_ok(1, &args);
     let part = out_dir("events_restart_part");
     let killed_at = kill_after_checkpoint(&base, &part, 20, 300);
+    // Continued with the other solver: it breaks the same bonds, so the
+    // checkpoint's fingerprint leaves the solver out.
     let mut args = base.clone();
-    args.extend(["-restart", part.to_str().unwrap()]);
+    args.extend(["-restart", part.to_str().unwrap(), "-fracture_solver", "direct"]);
     run_ok(1, &args);
+    assert_eq!(summary(&part)["fracture"]["solver_used"], "direct");
     let (a, b) = (load(&full, "event"), load(&part, "event"));
     assert_eq!(a.len(), b.len());
     // Displacements and reactions to 1e-6 of their largest (the last

@@ -60,6 +60,8 @@ fn fingerprint(setup: &Setup, spec: &FractureSpec) -> String {
         f.frames = 0;
         f.pc_reuse = 0;
         f.full_reassembly = false;
+        // Direct and iterative solves break the same bonds (tested).
+        f.solver = FractureSolver::Iterative;
         if f.control == Control::Events {
             // Events do not read the step count.
             f.steps = 0;

@@ -60,10 +60,10 @@ pub enum Criterion {
 
 /// How each solve of a fracture run is done (`fracture.solver`,
 /// `-fracture_solver`). Both give the same breaks in the same order. On 2
-/// ranks the iterative one was faster at 2.6e3 particles, the two were even
-/// at 4e4 and the direct one 1.3x faster at 1.6e5 (one run each at the
+/// ranks, time per solve iterative over direct was 0.58, 1.20, 1.03 and
+/// 1.32 at 2.6e3, 1e4, 4e4 and 1.6e5 particles (one run each at the two
 /// finer sizes: docs/FRACTURE_ENERGY.md, "Direct against iterative
-/// re-solves"); the default is the elastic solve's.
+/// re-solves"): no clear crossover, so the default is the elastic solve's.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FractureSolver {
     /// The elastic solve's choice: CG + GAMG from the last solution, the
