@@ -140,7 +140,7 @@ pub const OPTIONS: &[OptionSpec] = &[
     spec("-checkpoint_every", Integer, "0", Fracture, "write a checkpoint every N steps or events (0: never)"),
     spec("-fracture_frames", Integer, "50", Fracture, "at most N ParaView frames, spread over the run (0: none)"),
     spec("-fracture_pc_reuse", Integer, "5", Fracture, "reuse the preconditioner for at most N solves (iterative solver)"),
-    spec("-fracture_solver", Text, "scene's (iterative)", Fracture, "iterative (CG + GAMG from the last solution; MUMPS where k_s < 0) | direct (MUMPS LDL^T after every break, its analysis kept; about 1.3x faster at 1.6e5 particles)"),
+    spec("-fracture_solver", Text, "scene's (iterative)", Fracture, "iterative (CG + GAMG from the last solution; MUMPS where k_s < 0) | direct (MUMPS LDL^T after every break, its analysis kept; as fast or faster from 1e4 particles)"),
     spec("-fracture_full_reassembly", Flag, "false", Fracture, "re-assemble everything after each break (for comparison)"),
     spec("-restart", Directory, "none", Fracture, "continue from the checkpoint in this output directory"),
     spec("-plot_load", Text, "none", Utility, "A/load.csv:label,B/load.csv:label: draw load curves of finished fracture runs (with -plot_out), and run nothing"),

@@ -60,10 +60,11 @@ pub enum Criterion {
 
 /// How each solve of a fracture run is done (`fracture.solver`,
 /// `-fracture_solver`). Both give the same breaks in the same order. On 2
-/// ranks, time per solve iterative over direct was 0.58, 1.20, 1.03 and
-/// 1.32 at 2.6e3, 1e4, 4e4 and 1.6e5 particles (one run each at the two
-/// finer sizes: docs/FRACTURE_ENERGY.md, "Direct against iterative
-/// re-solves"): no clear crossover, so the default is the elastic solve's.
+/// ranks, time per solve iterative over direct was 0.54-0.58 at 2.6e3
+/// particles, 1.03-1.30 from 1e4 to 4e4 and 1.32 at 1.6e5
+/// (scripts/fracture_solver_bench.py; docs/FRACTURE_ENERGY.md, "Direct
+/// against iterative re-solves"). The default stays the elastic solve's
+/// until the direct solver's memory is measured.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FractureSolver {
     /// The elastic solve's choice: CG + GAMG from the last solution, the
