@@ -263,62 +263,32 @@ fn killed_event_run_restarts_to_the_same_result() {
 #[test]
 fn bad_controls_are_refused() {
     let d = out_dir("events_bad");
-    let o = run(
-        1,
-        &[
-            "-case",
-            "notched_tension",
-            "-fracture_control",
-            "arc_length",
-            "-out",
-            d.to_str().unwrap(),
-        ],
-    );
-    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(
-        stderr(&o).contains("fracture.control") && stderr(&o).contains("arc_length"),
-        "{}",
-        stderr(&o)
-    );
-    assert!(!d.exists());
-    let o = run(
-        1,
-        &[
-            "-case",
-            "notched_tension",
-            "-fracture_energy",
-            "0.002",
-            "-fracture_policy",
-            "all",
-            "-out",
-            d.to_str().unwrap(),
-        ],
-    );
-    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(
-        stderr(&o).contains("fracture.policy") && stderr(&o).contains("events"),
-        "{}",
-        stderr(&o)
-    );
-    assert!(!d.exists());
-    let o = run(
-        1,
-        &[
-            "-case",
-            "notched_tension",
-            "-fracture_solver",
-            "lu",
-            "-out",
-            d.to_str().unwrap(),
-        ],
-    );
-    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(
-        stderr(&o).contains("fracture.solver") && stderr(&o).contains("lu"),
-        "{}",
-        stderr(&o)
-    );
-    assert!(!d.exists());
+    // Options, then what the message must name: the key and the value or
+    // the control it conflicts with.
+    let cases: [(&[&str], [&str; 2]); 3] = [
+        (
+            &["-fracture_control", "arc_length"],
+            ["fracture.control", "arc_length"],
+        ),
+        (
+            &["-fracture_energy", "0.002", "-fracture_policy", "all"],
+            ["fracture.policy", "events"],
+        ),
+        (&["-fracture_solver", "lu"], ["fracture.solver", "lu"]),
+    ];
+    for (extra, words) in cases {
+        let mut args = vec!["-case", "notched_tension"];
+        args.extend_from_slice(extra);
+        args.extend(["-out", d.to_str().unwrap()]);
+        let o = run(1, &args);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {}", stderr(&o));
+        assert!(
+            words.iter().all(|w| stderr(&o).contains(w)),
+            "{extra:?}: {}",
+            stderr(&o)
+        );
+        assert!(!d.exists(), "{extra:?}");
+    }
     // The load part under a traction: the event rows need a displacement.
     let scene = std::fs::read_to_string(concat!(
         env!("CARGO_MANIFEST_DIR"),

@@ -180,8 +180,9 @@ impl Engine {
         let t_assembly = t.elapsed().as_secs_f64();
         // `-fracture_solver direct` factors the matrix after every break
         // instead of following it with CG (FractureSolver).
-        let negative_shear = setup.weakest_springs().k_s < 0.0;
-        let strategy = match Strategy::for_springs(setup.weakest_springs()) {
+        let natural = Strategy::for_springs(setup.weakest_springs());
+        let negative_shear = natural == Strategy::MumpsCholesky;
+        let strategy = match natural {
             Strategy::CgGamg if spec.solver == FractureSolver::Direct => Strategy::MumpsCholesky,
             s => s,
         };
