@@ -139,6 +139,11 @@ pub struct Calibration {
     pub windows: Vec<[f64; 4]>,
     /// Particles in all windows.
     pub window_particles: usize,
+    /// The solver of each window's last solve (each window is solved by
+    /// one rank alone): `mumps`, `petsc` (PETSc's own LDL^T, in a job Open
+    /// MPI runs oversubscribed), `cg + gamg` (a failed factorization's
+    /// replacement) or `other` (chosen with `-calibration_*` options).
+    pub window_solvers: Vec<&'static str>,
     /// Whether the windows are of the solved lattice (else of a generated
     /// patch: no window fits in the scene's material).
     pub windows_of_solved_lattice: bool,
@@ -388,14 +393,39 @@ struct WindowResponse {
     w: [[f64; 3]; 3],
     strains: [[f64; 3]; 3],
     volume: f64,
+    /// Which solver solved it (an index into [`WINDOW_SOLVERS`]).
+    solver: usize,
+}
+
+/// The solvers a window's states can be solved with, as summary.json names
+/// them (`springs.calibration.window_solvers`).
+const WINDOW_SOLVERS: [&str; 4] = ["mumps", "petsc", "cg + gamg", "other"];
+
+/// The [`WINDOW_SOLVERS`] entry of a solve.
+fn window_solver(info: &solver::SolveInfo) -> usize {
+    match (
+        info.ksp_type.as_str(),
+        info.pc_type.as_str(),
+        info.factor_solver.as_deref(),
+    ) {
+        ("preonly", "cholesky", Some("mumps")) => 0,
+        ("preonly", "cholesky", Some("petsc")) => 1,
+        ("cg", "gamg", _) => 2,
+        _ => 3,
+    }
 }
 
 /// Applied strain states (Voigt, engineering shear).
 const STATES: [[f64; 3]; 3] = [[1e-3, 0.0, 0.0], [0.0, 1e-3, 0.0], [0.0, 0.0, 1e-3]];
 
-/// One window of the solved lattice, ready to solve.
+/// One window of the solved lattice, ready to solve on the rank that owns
+/// it.
 struct Window {
     setup: Setup,
+    /// alpha_b of the window's bonds (set once the window is kept).
+    alphas: Vec<f64>,
+    /// The window's system and solver, kept between evaluations.
+    held: Option<Held>,
     rect: Rect,
     /// Bonds measured (on a measured triangle), and the part of their energy
     /// that falls in the measured triangles.
@@ -407,21 +437,24 @@ struct Window {
     triangle_volume: f64,
 }
 
+/// A window's constrained matrix, its vectors and its solver (on this
+/// rank alone), and the stiffness's nonzeros they were made for.
+struct Held {
+    a: crate::petsc::Mat,
+    b: crate::petsc::PVec,
+    x: crate::petsc::PVec,
+    coords: crate::petsc::PVec,
+    solver: Option<solver::LinearSolver>,
+    /// CG + GAMG replaced the factorization (it failed on this window).
+    iterative: bool,
+    nonzeros: f64,
+}
+
 impl Window {
-    fn new(
-        world: &mpi::topology::SimpleCommunicator,
-        scene: &Scene,
-        lattice: &Lattice,
-        owns: Option<&dyn Fn(u32) -> bool>,
-        r: Rect,
-        rank: usize,
-        ranks: usize,
-    ) -> Result<Window> {
+    /// The window `r`, cut from the solved lattice as `sub`, set up to be
+    /// solved on this rank alone.
+    fn new(scene: &Scene, sub: Lattice, r: Rect) -> Result<Window> {
         let h = scene.h;
-        let sub = match owns {
-            Some(owns) => window_lattice(world, lattice, owns, &r)?,
-            None => sub_lattice(lattice, &r)?.0,
-        };
         let frame = FRAME * h;
         let near_edge = |p: [f64; 2]| {
             p[0] - r.x0 < frame || r.x1 - p[0] < frame || p[1] - r.y0 < frame || r.y1 - p[1] < frame
@@ -478,8 +511,10 @@ impl Window {
                 "calibration window {r:?} has no interior"
             )));
         }
-        let setup = window_setup(world, scene, sub, constraints, rank, ranks)?;
+        let setup = window_setup(scene, sub, constraints)?;
         Ok(Window {
+            alphas: Vec::new(),
+            held: None,
             setup,
             rect: r,
             inner_bonds,
@@ -491,25 +526,44 @@ impl Window {
     }
 
     /// Solves the three strain states with `springs` and the bulk modulus
-    /// `kappa` (one solver set-up).
+    /// `kappa` (one solver set-up), on this rank alone.
     fn respond(&mut self, springs: Vec<Springs>, kappa: f64) -> Result<WindowResponse> {
+        crate::petsc::on_this_rank(|| self.respond_here(springs, kappa))
+    }
+
+    fn respond_here(&mut self, springs: Vec<Springs>, kappa: f64) -> Result<WindowResponse> {
         let setup = &mut self.setup;
         setup.springs = springs;
         setup.bulk = bulk_terms(&setup.lattice, kappa, setup.scene.thickness);
         let k = setup.stiffness(None)?;
-        let a = k.duplicate()?;
-        let b = setup.vector()?;
-        let x = setup.vector()?;
-        let coords = setup.coordinates()?;
-        let diag = mean_diagonal(&k, &b)?;
+        // The matrix, vectors and solver persist over the calibration's
+        // evaluations: the springs change the stiffness's values, not its
+        // pattern, so the factorization's ordering and symbolic analysis
+        // are done once per window (a new pattern starts afresh).
+        let nonzeros = k.assembly_info()?.1;
+        if self.held.as_ref().map(|h| h.nonzeros) != Some(nonzeros) {
+            self.held = Some(Held {
+                a: k.duplicate()?,
+                b: setup.vector()?,
+                x: setup.vector()?,
+                coords: setup.coordinates()?,
+                solver: None,
+                iterative: false,
+                nonzeros,
+            });
+        }
+        let Some(held) = self.held.as_mut() else {
+            return Err(Error::Internal("calibration window without its solver".into()));
+        };
+        let (a, b, x, coords) = (&held.a, &held.b, &held.x, &held.coords);
+        let diag = mean_diagonal(&k, b)?;
         let c = [
             0.5 * (self.rect.x0 + self.rect.x1),
             0.5 * (self.rect.y0 + self.rect.y1),
         ];
         let mut fields: Vec<Vec<[f64; 2]>> = Vec::new();
-        let mut solver: Option<solver::LinearSolver> = None;
-        let mut iterative = false;
-        for e in STATES {
+        let mut used = WINDOW_SOLVERS.len() - 1;
+        for (state, e) in STATES.iter().enumerate() {
             let pts = &setup.lattice.points;
             for con in setup.loading.constraints.iter_mut() {
                 let p = pts[con.particle as usize];
@@ -520,49 +574,52 @@ impl Window {
                     0.5 * e[2] * dx + e[1] * dy
                 };
             }
-            setup.system(&k, &a, &b, 1.0, &[], diag)?;
-            // A window is small (at most a few thousand particles): one
-            // LDL^T factorization serves its three right-hand sides, and
-            // reports the inertia. Should MUMPS fail on it (seen on 2 ranks
-            // for some windows of the regular lattices), CG + GAMG solves
-            // it instead, from then on for this window's states.
+            setup.system(&k, a, b, 1.0, &[], diag)?;
+            // A window is small (at most a few thousand particles) and
+            // solved on its rank alone: one LDL^T factorization (MUMPS, or
+            // PETSc's own in an oversubscribed job) serves its three
+            // right-hand sides, and reports the inertia; the first state of each
+            // evaluation refactors (new springs). Should the factorization
+            // fail (MUMPS did over 2 ranks for some windows of the regular
+            // lattices, when windows were solved over all ranks), CG + GAMG
+            // solves it instead, from then on for this window.
             let mut fresh = false;
-            let mut s = match solver.take() {
+            let mut s = match held.solver.take() {
                 Some(s) => {
-                    s.reuse_preconditioner(true)?;
+                    s.reuse_preconditioner(state > 0)?;
                     s
                 }
                 None => {
                     fresh = true;
-                    let strategy = if iterative {
+                    let strategy = if held.iterative {
                         Strategy::CgGamg
                     } else {
-                        Strategy::MumpsCholesky
+                        Strategy::direct_on_one_rank()
                     };
-                    solver::LinearSolver::with_prefix(&a, &coords, strategy, 1e-10, "calibration_")?
+                    solver::LinearSolver::with_prefix(a, coords, strategy, 1e-10, "calibration_")?
                 }
             };
-            let info = match s.solve(&a, &b, &x) {
+            let info = match s.solve(a, b, x) {
                 Ok(i) => i,
                 // Ours to replace only if the user did not choose the
                 // calibration's solver (-calibration_ksp_type, _pc_type).
                 Err(Error::Numerical(_))
                     if fresh
-                        && !iterative
+                        && !held.iterative
                         && setup.weakest_springs().k_s >= 0.0
                         && !crate::petsc::Options::has("-calibration_ksp_type")?
                         && !crate::petsc::Options::has("-calibration_pc_type")? =>
                 {
-                    iterative = true;
+                    held.iterative = true;
                     x.set(0.0)?;
                     s = solver::LinearSolver::with_prefix(
-                        &a,
-                        &coords,
+                        a,
+                        coords,
                         Strategy::CgGamg,
                         1e-10,
                         "calibration_",
                     )?;
-                    s.solve(&a, &b, &x)?
+                    s.solve(a, b, x)?
                 }
                 Err(e) => return Err(e),
             };
@@ -574,7 +631,8 @@ impl Window {
                     )));
                 }
             }
-            solver = Some(s);
+            used = window_solver(&info);
+            held.solver = Some(s);
             fields.push(setup.to_particles(&x.gather_to_all()?));
         }
         // Interior energy as a bilinear form, and the interior's strains.
@@ -622,27 +680,23 @@ impl Window {
             w,
             strains,
             volume: self.volume,
+            solver: used,
         })
     }
 }
 
-/// The set-up of a small auxiliary problem on `sub` (a calibration
-/// window): its own partition over all ranks, no loads but `constraints`,
-/// the scene's material and model without its lines or effects; springs
-/// are set by the caller.
-pub(crate) fn window_setup(
-    world: &mpi::topology::SimpleCommunicator,
-    scene: &Scene,
-    sub: Lattice,
-    constraints: Vec<bc::Constraint>,
-    rank: usize,
-    ranks: usize,
-) -> Result<Setup> {
+/// The set-up of a small auxiliary problem on `sub` (a calibration window,
+/// the toughness patch) that one rank solves alone: all of it on this
+/// rank, no loads but `constraints`, the scene's material and model
+/// without its lines or effects; springs are set by the caller. Its PETSc
+/// objects must be created inside [`crate::petsc::on_this_rank`].
+pub(crate) fn window_setup(scene: &Scene, sub: Lattice, constraints: Vec<bc::Constraint>) -> Result<Setup> {
+    let (rank, ranks) = (0, 1);
     let loading = bc::Loading {
         forces: vec![[0.0; 2]; sub.points.len()],
         constraints,
     };
-    let map = crate::problem::distribute(world, &sub, rank, ranks)?;
+    let map = crate::problem::distribute(&mpi::topology::SimpleCommunicator::self_comm(), &sub, rank, ranks)?;
     let own = map.owned(rank);
     let owned_old: Vec<u32> = own.clone().map(|p| map.old_of_new[p as usize]).collect();
     let stats = sub.stats();
@@ -787,19 +841,58 @@ fn material(s: &Scene) -> String {
     )
 }
 
-/// The area-weighted effective stiffness over the windows, and the spread
-/// of E among them.
+/// What [`measure`] finds: the effective stiffness, the spread of E over
+/// the windows, and each window's solver.
+type Measured = ([[f64; 3]; 3], f64, Vec<&'static str>);
+
+/// Numbers per window in the exchange of [`measure`]: its index, then
+/// W, the strains, the volume and the solver.
+const RESPONSE_LEN: usize = 1 + 9 + 9 + 1 + 1;
+
+/// The area-weighted effective stiffness over the `n` windows, the spread
+/// of E among them, and the solver of each (collective). Each rank solves the windows it
+/// owns (`mine`, with their indices) on its own; a failure anywhere is
+/// every rank's error, and the responses are then combined in window
+/// order on every rank, so the result does not depend on the number of
+/// ranks.
 fn measure(
-    wins: &mut [Window],
-    alphas: &[Vec<f64>],
+    world: &mpi::topology::SimpleCommunicator,
+    mine: &mut [(usize, Window)],
+    n: usize,
     (kn, ks, kappa): (f64, f64, f64),
     plane: crate::physics::Plane,
-) -> Result<([[f64; 3]; 3], f64)> {
+) -> Result<Measured> {
+    let solved = mine
+        .iter_mut()
+        .map(|(i, w)| {
+            let r = w.respond(table(&w.alphas, kn, ks), kappa)?;
+            let mut v = vec![*i as f64];
+            v.extend(r.w.iter().flatten());
+            v.extend(r.strains.iter().flatten());
+            v.push(r.volume);
+            v.push(r.solver as f64);
+            Ok(v)
+        })
+        .collect::<Result<Vec<Vec<f64>>>>()
+        .map(|v| v.concat());
+    let flat = crate::comm::agree(world, solved)?;
+    let mut responses: Vec<Option<WindowResponse>> = (0..n).map(|_| None).collect();
+    for v in crate::comm::all_gather(world, &flat).chunks_exact(RESPONSE_LEN) {
+        let at = |k: usize| [v[k], v[k + 1], v[k + 2]];
+        responses[v[0] as usize] = Some(WindowResponse {
+            w: [at(1), at(4), at(7)],
+            strains: [at(10), at(13), at(16)],
+            volume: v[19],
+            solver: v[20] as usize,
+        });
+    }
     let mut c = [[0.0; 3]; 3];
     let mut vol = 0.0;
     let mut es = Vec::new();
-    for (w, al) in wins.iter_mut().zip(alphas) {
-        let r = w.respond(table(al, kn, ks), kappa)?;
+    let mut solvers = Vec::new();
+    for r in responses {
+        let r = r.ok_or_else(|| Error::Internal("calibration: a window's response is missing".into()))?;
+        solvers.push(WINDOW_SOLVERS[r.solver.min(WINDOW_SOLVERS.len() - 1)]);
         let cw = stiffness(&r);
         let (l, m, _) = isotropic_part(&cw);
         es.push(e_nu(l, m, plane).0);
@@ -819,7 +912,7 @@ fn measure(
     let spread = (es.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
         - es.iter().cloned().fold(f64::INFINITY, f64::min))
         / mean;
-    Ok((c, spread))
+    Ok((c, spread, solvers))
 }
 
 /// The springs a run uses and how they were chosen.
@@ -982,48 +1075,84 @@ pub(crate) fn calibrate(
         lattice
     };
     let own_lattice = std::ptr::eq(source, lattice);
+    let owns = if own_lattice { owns } else { None };
+    // Window i belongs to rank i mod ranks, which solves it alone (no
+    // message between ranks inside a window's solve: a small problem over
+    // every rank spends its time waiting on messages, the more so on a
+    // loaded machine). The cut is collective in the distributed layout.
     // A window whose cut leaves a lattice that is not sound (a hinge at its
-    // edge, say) is skipped; the choice is the same on every rank.
-    let mut wins = Vec::new();
-    let mut kept = Vec::new();
-    for r in &rects {
-        let owns = if own_lattice { owns } else { None };
-        if let Ok(w) = Window::new(world, scene, source, owns, *r, rank, ranks) {
-            wins.push(w);
-            kept.push(*r);
+    // edge, say) is skipped; every rank learns which were kept.
+    let mut mine: Vec<(usize, Window)> = Vec::new();
+    let mut kept_particles = vec![0u64; rects.len()];
+    for (i, r) in rects.iter().enumerate() {
+        let sub = match owns {
+            Some(owns) => window_lattice(world, source, owns, r),
+            None if i % ranks == rank => sub_lattice(source, r).map(|s| s.0),
+            None => continue,
+        };
+        if i % ranks != rank {
+            continue;
+        }
+        if let Ok(w) = sub.and_then(|sub| Window::new(scene, sub, *r)) {
+            kept_particles[i] = w.setup.lattice.points.len() as u64;
+            mine.push((i, w));
         }
     }
-    if wins.is_empty() {
+    let mut kept = vec![0u64; rects.len()];
+    world.all_reduce_into(
+        &kept_particles[..],
+        &mut kept[..],
+        mpi::collective::SystemOperation::sum(),
+    );
+    if kept.iter().all(|&k| k == 0) {
         return Err(Error::Numerical(format!(
             "{}: calibration: no window of the lattice could be cut out soundly",
             scene.source.display()
         )));
     }
-    let rects = kept;
-    let source_sum_l2 = sum_l2_over(world, source, if own_lattice { owns } else { None });
-    let alphas: Vec<Vec<f64>> = wins
+    // Windows renumbered over those kept, in their order.
+    let index: Vec<usize> = kept
         .iter()
-        .map(|w| {
-            // Paper springs keep the solved lattice's own alpha.
-            match rule {
-                SpringRule::Paper => {
-                    vec![
-                        crate::physics::springs::alpha(source_sum_l2, source.area, scene.thickness);
-                        w.setup.lattice.bonds.len()
-                    ]
-                }
-                SpringRule::Local => bond_alphas(&w.setup.lattice, rule, scene.thickness),
-            }
+        .scan(0, |n, &k| {
+            let i = *n;
+            *n += usize::from(k > 0);
+            Some(i)
         })
         .collect();
-    let window_particles = wins.iter().map(|w| w.setup.lattice.points.len()).sum();
+    for (i, _) in mine.iter_mut() {
+        *i = index[*i];
+    }
+    let rects: Vec<Rect> = rects
+        .iter()
+        .zip(&kept)
+        .filter(|(_, &k)| k > 0)
+        .map(|(r, _)| *r)
+        .collect();
+    let n_windows = rects.len();
+    let window_particles = kept.iter().sum::<u64>() as usize;
+    let source_sum_l2 = sum_l2_over(world, source, owns);
+    for (_, w) in mine.iter_mut() {
+        // Paper springs keep the solved lattice's own alpha.
+        w.alphas = match rule {
+            SpringRule::Paper => {
+                vec![
+                    crate::physics::springs::alpha(source_sum_l2, source.area, scene.thickness);
+                    w.setup.lattice.bonds.len()
+                ]
+            }
+            SpringRule::Local => bond_alphas(&w.setup.lattice, rule, scene.thickness),
+        };
+    }
     let (lambda_t, mu_t) = lame(scene);
     let target = lambda_t / mu_t;
     let bulk = scene.bulk;
     let mut solves = 0;
-    let mut eval = |wins: &mut [Window], t: f64, kn: f64| -> Result<([[f64; 3]; 3], f64)> {
-        solves += wins.len();
-        measure(wins, &alphas, moduli(t, kn, bulk), scene.plane)
+    let mut window_solvers = Vec::new();
+    let mut eval = |wins: &mut [(usize, Window)], t: f64, kn: f64| -> Result<([[f64; 3]; 3], f64)> {
+        solves += n_windows;
+        let (c, spread, used) = measure(world, wins, n_windows, moduli(t, kn, bulk), scene.plane)?;
+        window_solvers = used;
+        Ok((c, spread))
     };
     let ratio = |c: &[[f64; 3]; 3]| {
         let (l, m, _) = isotropic_part(c);
@@ -1036,13 +1165,13 @@ pub(crate) fn calibrate(
     } else {
         ks0 / kn
     };
-    let (c0, _) = eval(&mut wins, t_start, kn)?;
+    let (c0, _) = eval(&mut mine, t_start, kn)?;
     let (l0, m0, _) = isotropic_part(&c0);
     let (e0, nu0) = e_nu(l0, m0, scene.plane);
     // Secant on the shape parameter t for lambda / mu.
     let (mut r0, mut f0) = (t_start, ratio(&c0) - target);
     let mut r1 = r0 + if f0 > 0.0 { 0.05 } else { -0.05 };
-    let (mut c1, _) = eval(&mut wins, r1, kn)?;
+    let (mut c1, _) = eval(&mut mine, r1, kn)?;
     let mut f1 = ratio(&c1) - target;
     for _ in 0..12 {
         if f1.abs() < 2e-4 * target.max(0.05) || (f1 - f0).abs() < 1e-14 {
@@ -1052,7 +1181,7 @@ pub(crate) fn calibrate(
         r0 = r1;
         f0 = f1;
         r1 = r2;
-        c1 = eval(&mut wins, r1, kn)?.0;
+        c1 = eval(&mut mine, r1, kn)?.0;
         f1 = ratio(&c1) - target;
     }
     let (l1, m1, _) = isotropic_part(&c1);
@@ -1065,7 +1194,7 @@ pub(crate) fn calibrate(
     }
     // The response is linear in the moduli: scale for mu.
     let kn = mu_t / m1 * kn;
-    let (c, spread) = eval(&mut wins, r1, kn)?;
+    let (c, spread) = eval(&mut mine, r1, kn)?;
     let (kn, ks, kappa) = moduli(r1, kn, bulk);
     let (l, m, aniso) = isotropic_part(&c);
     let (e_after, nu_after) = e_nu(l, m, scene.plane);
@@ -1083,6 +1212,7 @@ pub(crate) fn calibrate(
         solves,
         windows: rects.iter().map(|r| [r.x0, r.y0, r.x1, r.y1]).collect(),
         window_particles,
+        window_solvers,
         windows_of_solved_lattice: own_lattice,
         seconds: t0.elapsed().as_secs_f64(),
     })

@@ -56,14 +56,20 @@ fn tagged(rank: i32, msg: &str) -> String {
 
 /// Collective: rank `root`'s `(code, msg)` on every rank.
 fn broadcast_error(world: &SimpleCommunicator, root: i32, mut code: i32, msg: String) -> (i32, String) {
-    let mut bytes = msg.into_bytes();
+    world.process_at_rank(root).broadcast_into(&mut code);
+    let bytes = broadcast_bytes(world, root, msg.into_bytes());
+    (code, String::from_utf8_lossy(&bytes).into_owned())
+}
+
+/// Collective: rank `root`'s `bytes` on every rank (the others' are
+/// ignored).
+pub fn broadcast_bytes(world: &SimpleCommunicator, root: i32, mut bytes: Vec<u8>) -> Vec<u8> {
     let root = world.process_at_rank(root);
     let mut len = bytes.len() as u64;
-    root.broadcast_into(&mut code);
     root.broadcast_into(&mut len);
     bytes.resize(len as usize, 0);
     root.broadcast_into(&mut bytes[..]);
-    (code, String::from_utf8_lossy(&bytes).into_owned())
+    bytes
 }
 
 /// The end of a run on every rank (see the module's documentation).

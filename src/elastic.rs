@@ -53,6 +53,7 @@ pub(crate) fn run(
         match strategy {
             Strategy::CgGamg => "CG + GAMG",
             Strategy::MumpsCholesky => "MUMPS LDL^T",
+            Strategy::SerialCholesky => "PETSc LDL^T",
         }
     ));
     let info = solver::solve(&a, &b, &x, &coords, strategy, setup.scene.rtol)?;

@@ -16,9 +16,30 @@ pub enum Strategy {
     CgGamg,
     /// Direct sparse LDL^T (MUMPS), for indefinite-capable solves.
     MumpsCholesky,
+    /// PETSc's own sparse LDL^T, for a small problem one rank solves alone
+    /// in an oversubscribed job (see [`Strategy::direct_on_one_rank`]). Its
+    /// factor gives the inertia as MUMPS's does.
+    SerialCholesky,
 }
 
 impl Strategy {
+    /// The direct solver of a small problem one rank solves alone (a
+    /// calibration window, the toughness patch): MUMPS, which factors such
+    /// a problem about 3x faster than PETSc's own LDL^T, unless Open MPI
+    /// runs this job oversubscribed (more ranks than cores, which it tells
+    /// its ranks by `OMPI_MCA_mpi_oversubscribe=1`). Then every MPI poll
+    /// yields the core, and MUMPS polls for messages all through its
+    /// factorization even on one process: beside another busy job that
+    /// made the calibration of a 3-rank run on 2 cores take 15 s against
+    /// 0.7 s with PETSc's own factorization, which makes no MPI call.
+    pub fn direct_on_one_rank() -> Strategy {
+        if std::env::var("OMPI_MCA_mpi_oversubscribe").as_deref() == Ok("1") {
+            Strategy::SerialCholesky
+        } else {
+            Strategy::MumpsCholesky
+        }
+    }
+
     /// CG + GAMG needs a positive definite matrix, which k_s < 0 can break.
     pub fn for_springs(s: Springs) -> Strategy {
         if s.k_s < 0.0 {
@@ -122,6 +143,11 @@ impl LinearSolver {
                 ksp.set_pc_type("cholesky")?;
                 ksp.set_factor_solver("mumps")?;
             }
+            Strategy::SerialCholesky => {
+                ksp.set_type("preonly")?;
+                ksp.set_pc_type("cholesky")?;
+                ksp.set_factor_solver("petsc")?;
+            }
         }
         // The unpreconditioned norm makes rtol bound the true residual (CG's
         // default preconditioned norm left 1e-5 true residual at rtol 1e-8).
@@ -219,7 +245,8 @@ impl LinearSolver {
         } else {
             None
         };
-        let inertia = if pc_type == "cholesky" && factor_solver.as_deref() == Some("mumps") {
+        let inertia = if pc_type == "cholesky" && matches!(factor_solver.as_deref(), Some("mumps" | "petsc"))
+        {
             Some(self.ksp.factor_inertia()?)
         } else {
             None

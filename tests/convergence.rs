@@ -40,8 +40,9 @@ fn cantilever_error_falls_with_h_on_every_structure() {
 }
 
 /// On 2 ranks MUMPS failed to factor some calibration windows of the
-/// regular lattices (b, d at D/64, DIVERGED_PC_FAILED); those windows are
-/// solved with CG + GAMG instead and the run gives the 1-rank accuracy.
+/// regular lattices (b, d at D/64, DIVERGED_PC_FAILED) when every window was
+/// solved over all ranks; each is now solved by one rank alone, and the run
+/// on 2 ranks keeps the 1-rank accuracy.
 #[test]
 fn calibration_windows_solve_on_two_ranks() {
     for st in ["b", "d"] {
@@ -54,4 +55,71 @@ fn calibration_windows_solve_on_two_ranks() {
         let err = summary(&dir)["err_vs_reference"].as_f64().unwrap();
         assert!(err <= 5e-3, "structure {st} on 2 ranks: Err {err}");
     }
+}
+
+/// Each calibration window is solved by one rank alone and the responses
+/// are combined in window order, and rank 0 alone measures the toughness
+/// patch, so neither depends on the number of ranks. Runs whose windows
+/// were solved by the same package (summary.json `window_solvers`) give
+/// the same springs bit for bit: over all ranks, as windows were solved
+/// before, k_n and k_s moved by 7e-15 and 1.3e-14 between 1 and 2 ranks.
+/// MUMPS against PETSc's own LDL^T (Open MPI's oversubscribed jobs, here
+/// the 3-rank run on 2 cores) agree to 1e-12: two exact factorizations of
+/// the same matrices differ by round-off (measured 3e-15).
+#[test]
+fn calibrated_springs_do_not_depend_on_the_rank_count() {
+    let cases: [(&str, &[&str]); 2] = [
+        ("square_hole", &["-h", "1", "-lattice_layout", "distributed"]),
+        ("cantilever_exact", &["-structure", "b", "-h", "0.1875"]),
+    ];
+    for (case, extra) in cases {
+        let runs: Vec<(usize, f64, f64, serde_json::Value)> = (1..=3)
+            .map(|np| {
+                let s = summary(&run_case(np, &format!("calib_ranks_{case}_{np}"), case, extra));
+                let c = &s["springs"]["calibration"];
+                (
+                    np,
+                    c["kn"].as_f64().unwrap(),
+                    c["ks"].as_f64().unwrap(),
+                    c["window_solvers"].clone(),
+                )
+            })
+            .collect();
+        let (_, kn1, ks1, solvers1) = &runs[0];
+        assert!(
+            solvers1.as_array().is_some_and(|a| !a.is_empty()),
+            "{case}: no window solvers in summary.json: {solvers1}"
+        );
+        for (np, kn, ks, solvers) in &runs[1..] {
+            if solvers == solvers1 {
+                assert_eq!(
+                    (kn.to_bits(), ks.to_bits()),
+                    (kn1.to_bits(), ks1.to_bits()),
+                    "{case}: np {np} (windows by {solvers}): k_n {kn}, k_s {ks} against {kn1}, {ks1} on 1 rank"
+                );
+            }
+            for (a, b) in [(kn, kn1), (ks, ks1)] {
+                assert!(
+                    ((a - b) / b).abs() <= 1e-12,
+                    "{case}: np {np} (windows by {solvers} against {solvers1}): {a} against {b} on 1 rank"
+                );
+            }
+        }
+    }
+    // The toughness patch: rank 0's measurement on every rank count.
+    let factors: Vec<f64> = (1..=3)
+        .map(|np| {
+            let d = run_case(
+                np,
+                &format!("calib_ranks_toughness_{np}"),
+                "notched_tension",
+                &["-fracture_energy", "0.002"],
+            );
+            summary(&d)["fracture"]["toughness"]["factor"].as_f64().unwrap()
+        })
+        .collect();
+    assert!(
+        factors.iter().all(|f| (f / factors[0] - 1.0).abs() <= 1e-12),
+        "toughness factor on 1, 2, 3 ranks: {factors:?}"
+    );
 }

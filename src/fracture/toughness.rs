@@ -27,7 +27,7 @@ use crate::physics::Plane;
 use crate::problem::{mean_diagonal, Setup};
 use crate::scene::{Criterion, FractureSpec};
 use crate::solver::{LinearSolver, Strategy};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
 /// Side of the patch, width of its frame, in units of h; bonds broken.
@@ -36,7 +36,7 @@ const FRAME: f64 = 2.5;
 const BREAKS: usize = 12;
 
 /// What the toughness measurement found.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Toughness {
     /// K_Ic = sqrt(G_f E') that the run is scaled to, MPa sqrt(m).
     pub k_ic: f64,
@@ -55,12 +55,29 @@ pub struct Toughness {
 }
 
 /// Measures the toughness of `setup`'s lattice under `spec`'s energy
-/// criterion (every rank takes part; the result is the same on all).
+/// criterion (collective; the result is the same on all ranks). The patch
+/// is small: rank 0 solves it alone and broadcasts what it found (or its
+/// error), so that the measurement neither waits on messages between ranks
+/// nor depends on their number.
 pub(crate) fn measure(
     world: &mpi::topology::SimpleCommunicator,
     setup: &Setup,
     spec: &FractureSpec,
 ) -> Result<Toughness> {
+    use mpi::traits::Communicator;
+    let found = if world.rank() == 0 {
+        crate::petsc::on_this_rank(|| measure_alone(setup, spec))
+            .and_then(|t| serde_json::to_vec(&t).map_err(|e| Error::Internal(format!("toughness: {e}"))))
+    } else {
+        Ok(Vec::new())
+    };
+    let bytes = crate::comm::broadcast_bytes(world, 0, crate::comm::agree(world, found)?);
+    serde_json::from_slice(&bytes).map_err(|e| Error::Internal(format!("toughness: {e}")))
+}
+
+/// [`measure`] on this rank alone (its PETSc objects created inside
+/// [`crate::petsc::on_this_rank`]).
+fn measure_alone(setup: &Setup, spec: &FractureSpec) -> Result<Toughness> {
     let t0 = Instant::now();
     let Criterion::Energy(g_f) = spec.criterion else {
         return Err(Error::Internal("toughness needs the energy criterion".into()));
@@ -134,7 +151,7 @@ pub(crate) fn measure(
         })
         .collect();
     let particles = patch.points.len();
-    let mut ws = crate::calibrate::window_setup(world, scene, patch, constraints, setup.rank, setup.ranks)?;
+    let mut ws = crate::calibrate::window_setup(scene, patch, constraints)?;
     ws.springs = springs;
     let (_, mu) = crate::calibrate::lame(scene);
     let (kappa, e_prime) = match scene.plane {
@@ -156,7 +173,11 @@ pub(crate) fn measure(
         let coords = ws.coordinates()?;
         let diag = mean_diagonal(&k, &b)?;
         ws.system(&k, &a, &b, 1.0, &[], diag)?;
-        let strategy = Strategy::for_springs(ws.weakest_springs());
+        // On this rank alone, a direct solve as the calibration windows'.
+        let strategy = match Strategy::for_springs(ws.weakest_springs()) {
+            Strategy::MumpsCholesky => Strategy::direct_on_one_rank(),
+            s => s,
+        };
         let solver = LinearSolver::with_prefix(&a, &coords, strategy, 1e-10, "toughness_")?;
         solver.solve(&a, &b, &x)?;
         let u = ws.to_particles(&x.gather_to_all()?);

@@ -1,5 +1,5 @@
 //! Krylov solvers and preconditioners (`KSP`, `PC`).
-use super::{check, cstring, from_cstr, sys, world, Mat, PVec, Result};
+use super::{check, comm, cstring, from_cstr, sys, Mat, PVec, Result};
 
 /// A PETSc `KSP` with its `PC`.
 pub struct Ksp {
@@ -24,7 +24,7 @@ impl Ksp {
     pub fn new(a: &Mat) -> Result<Ksp> {
         let mut raw: sys::KSP = std::ptr::null_mut();
         // SAFETY: out-pointer to a local; valid Mat.
-        check(unsafe { sys::KSPCreate(world(), &mut raw) }, "KSPCreate")?;
+        check(unsafe { sys::KSPCreate(comm(), &mut raw) }, "KSPCreate")?;
         let k = Ksp { raw };
         check(
             unsafe { sys::KSPSetOperators(k.raw, a.raw, a.raw) },

@@ -1,5 +1,5 @@
 //! Distributed sparse matrices (`Mat`) and near-null spaces.
-use super::{check, sys, to_petsc_int, world, PVec, Result};
+use super::{check, comm, sys, to_petsc_int, PVec, Result};
 
 /// A PETSc `Mat` on `PETSC_COMM_WORLD`.
 pub struct Mat {
@@ -12,7 +12,7 @@ impl Mat {
     fn aij_shell(local_rows: usize, bs: usize) -> Result<Mat> {
         let mut raw: sys::Mat = std::ptr::null_mut();
         // SAFETY: out-pointer to a local.
-        check(unsafe { sys::MatCreate(world(), &mut raw) }, "MatCreate")?;
+        check(unsafe { sys::MatCreate(comm(), &mut raw) }, "MatCreate")?;
         let m = Mat { raw };
         let n = to_petsc_int(local_rows)?;
         // SAFETY: m.raw is a valid Mat for all calls below.
@@ -98,7 +98,7 @@ impl Mat {
         );
         let mut size: std::os::raw::c_int = 0;
         // SAFETY: valid communicator, out-pointer to a local.
-        unsafe { mpi::ffi::MPI_Comm_size(world(), &mut size) };
+        unsafe { mpi::ffi::MPI_Comm_size(comm(), &mut size) };
         let mut arrays = Box::new(Adopted {
             diag_ptr,
             off_ptr,
@@ -117,10 +117,10 @@ impl Mat {
         let created = unsafe {
             if size == 1 {
                 assert!(no == 0, "aij_adopting: off-diagonal entries on one rank");
-                sys::MatCreateSeqAIJWithArrays(world(), n, n, a.diag_ptr.as_mut_ptr(), dc, dv, &mut raw)
+                sys::MatCreateSeqAIJWithArrays(comm(), n, n, a.diag_ptr.as_mut_ptr(), dc, dv, &mut raw)
             } else {
                 sys::MatCreateMPIAIJWithSplitArrays(
-                    world(),
+                    comm(),
                     n,
                     n,
                     sys::PETSC_DETERMINE,
@@ -147,7 +147,7 @@ impl Mat {
         // reference to the matrix is destroyed.
         unsafe {
             check(
-                sys::PetscContainerCreate(world(), &mut container),
+                sys::PetscContainerCreate(comm(), &mut container),
                 "PetscContainerCreate",
             )?;
             check(

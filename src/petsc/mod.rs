@@ -3,9 +3,11 @@
 //!
 //! One type per PETSc object ([`PVec`], [`Mat`], [`Ksp`], [`NullSpace`],
 //! [`Scatter`]); `Drop` calls the matching `XxxDestroy`. Every C call's error
-//! code becomes a [`PetscError`] that names the function. All objects live on
+//! code becomes a [`PetscError`] that names the function. Objects live on
 //! `PETSC_COMM_WORLD`, which PETSc takes from `MPI_COMM_WORLD` of the rsmpi
-//! universe initialised before [`Petsc::init`].
+//! universe initialised before [`Petsc::init`], except those created inside
+//! [`on_this_rank`], which live on `PETSC_COMM_SELF` (a small problem one
+//! rank solves alone).
 #![allow(unsafe_code)]
 
 pub mod sys {
@@ -242,9 +244,38 @@ pub fn to_petsc_int(n: usize) -> Result<sys::PetscInt> {
     })
 }
 
-pub(crate) fn world() -> sys::MPI_Comm {
-    // SAFETY: PETSC_COMM_WORLD is set once by PetscInitialize and only read.
-    unsafe { sys::PETSC_COMM_WORLD }
+thread_local! {
+    /// Whether objects created now belong to this rank alone.
+    static THIS_RANK_ONLY: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// The communicator of every object created now: `PETSC_COMM_WORLD`, or
+/// `PETSC_COMM_SELF` inside [`on_this_rank`].
+pub(crate) fn comm() -> sys::MPI_Comm {
+    if THIS_RANK_ONLY.with(|c| c.get()) {
+        // SAFETY: MPI_COMM_SELF is a constant handle of the initialised MPI.
+        unsafe { mpi::ffi::RSMPI_COMM_SELF }
+    } else {
+        // SAFETY: PETSC_COMM_WORLD is set once by PetscInitialize and only read.
+        unsafe { sys::PETSC_COMM_WORLD }
+    }
+}
+
+/// Runs `f` with every PETSc object it creates (matrices, vectors,
+/// solvers, scatters) on this rank alone (`PETSC_COMM_SELF`): a problem
+/// small enough for one rank is then solved without a message to the
+/// others, so no other rank waits on it and its result does not depend on
+/// the number of ranks. Such objects keep their communicator after `f`
+/// returns; they must not be mixed with objects of the whole run.
+pub fn on_this_rank<T>(f: impl FnOnce() -> T) -> T {
+    struct Restore(bool);
+    impl Drop for Restore {
+        fn drop(&mut self) {
+            THIS_RANK_ONLY.with(|c| c.set(self.0));
+        }
+    }
+    let _restore = Restore(THIS_RANK_ONLY.with(|c| c.replace(true)));
+    f()
 }
 
 /// Checks that rank 0 can open every `-options_file` (and

@@ -4,7 +4,7 @@
 //! 241-289 at 1.7e4 particles on 2 ranks; seeding and resetting Scotch's
 //! generator with SCOTCH_randomSeed / SCOTCH_randomReset did not change
 //! that), so results with it agree to solver tolerance, not bit for bit.
-use super::{check, sys, world, Mat, Result};
+use super::{check, comm, sys, Mat, Result};
 
 /// Partitions the graph whose rows `first .. first + rows` this rank holds
 /// (`xadj`, `adjncy`: their adjacency in CSR, global vertex ids, no self
@@ -33,9 +33,9 @@ pub fn ptscotch(first: usize, xadj: &[i32], adjncy: &[i32], nparts: usize) -> Re
     }
     adj.assemble()?;
     let mut part: sys::MatPartitioning = std::ptr::null_mut();
-    // SAFETY: out-pointer to a local; world() is a valid communicator.
+    // SAFETY: out-pointer to a local; comm() is a valid communicator.
     check(
-        unsafe { sys::MatPartitioningCreate(world(), &mut part) },
+        unsafe { sys::MatPartitioningCreate(comm(), &mut part) },
         "MatPartitioningCreate",
     )?;
     let mut is: sys::IS = std::ptr::null_mut();

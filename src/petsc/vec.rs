@@ -1,5 +1,5 @@
 //! Distributed vectors (`Vec`) and scatters (`VecScatter`).
-use super::{check, sys, to_petsc_int, world, Result};
+use super::{check, comm, sys, to_petsc_int, Result};
 
 /// A PETSc `Vec` on `PETSC_COMM_WORLD`.
 pub struct PVec {
@@ -10,8 +10,8 @@ impl PVec {
     /// A distributed vector with `local` entries on this rank.
     pub fn mpi(local: usize, block_size: usize) -> Result<PVec> {
         let mut raw: sys::Vec = std::ptr::null_mut();
-        // SAFETY: out-pointer to a local; world() is a valid communicator.
-        let rc = unsafe { sys::VecCreateMPI(world(), to_petsc_int(local)?, sys::PETSC_DETERMINE, &mut raw) };
+        // SAFETY: out-pointer to a local; comm() is a valid communicator.
+        let rc = unsafe { sys::VecCreateMPI(comm(), to_petsc_int(local)?, sys::PETSC_DETERMINE, &mut raw) };
         check(rc, "VecCreateMPI")?;
         let v = PVec { raw };
         // SAFETY: raw is a valid Vec.
@@ -235,7 +235,7 @@ impl Scatter {
             // SAFETY: PETSc copies `ids` (PETSC_COPY_VALUES); out-pointer
             // to a local.
             check(
-                unsafe { sys::ISCreateGeneral(world(), n, ids.as_ptr(), sys::PETSC_COPY_VALUES, &mut is) },
+                unsafe { sys::ISCreateGeneral(comm(), n, ids.as_ptr(), sys::PETSC_COPY_VALUES, &mut is) },
                 "ISCreateGeneral",
             )?;
             Ok(is)

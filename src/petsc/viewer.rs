@@ -1,7 +1,7 @@
 //! PETSc's HDF5 viewer: distributed vectors and integer arrays written
 //! collectively into one HDF5 file (parallel HDF5 underneath), each rank
 //! its own rows, in the global order of the vector.
-use super::{check, cstring, sys, to_petsc_int, world, PVec, Result};
+use super::{check, comm, cstring, sys, to_petsc_int, PVec, Result};
 use std::path::Path;
 
 /// An HDF5 file open for writing on `PETSC_COMM_WORLD`.
@@ -14,9 +14,9 @@ impl Hdf5 {
     pub fn create(path: &Path) -> Result<Hdf5> {
         let name = cstring(&path.to_string_lossy(), "PetscViewerFileSetName")?;
         let mut raw: sys::PetscViewer = std::ptr::null_mut();
-        // SAFETY: out-pointer to a local; world() is a valid communicator.
+        // SAFETY: out-pointer to a local; comm() is a valid communicator.
         check(
-            unsafe { sys::PetscViewerCreate(world(), &mut raw) },
+            unsafe { sys::PetscViewerCreate(comm(), &mut raw) },
             "PetscViewerCreate",
         )?;
         let v = Hdf5 { raw };
@@ -59,7 +59,7 @@ impl Hdf5 {
         // SAFETY: PETSc copies `local` (PETSC_COPY_VALUES); out-pointer to a
         // local.
         check(
-            unsafe { sys::ISCreateGeneral(world(), len, local.as_ptr(), sys::PETSC_COPY_VALUES, &mut is) },
+            unsafe { sys::ISCreateGeneral(comm(), len, local.as_ptr(), sys::PETSC_COPY_VALUES, &mut is) },
             "ISCreateGeneral",
         )?;
         // SAFETY: `is` is valid until ISDestroy below.
