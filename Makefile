@@ -4,6 +4,7 @@
 #   make check  rustfmt, clippy (warnings denied), cargo doc (warnings denied)
 #   make study  accuracy studies (minutes): docs/ACCURACY.md; make study-full for the large sizes
 #   make bench  stage times, memory, bandwidth for 1e4..1e6 particles: docs/PERFORMANCE.md
+#   make scaling  weak and strong scaling of the distributed layout on 1-8 ranks
 SHELL := /bin/bash
 .DEFAULT_GOAL := run
 
@@ -22,7 +23,7 @@ SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
 export OMPI_ALLOW_RUN_AS_ROOT := 1
 export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM := 1
 
-.PHONY: deps build run test verify check study study-full bench bench-full clean
+.PHONY: deps build run test verify check study study-full bench bench-full scaling clean
 
 deps:
 	@missing=""; for p in $(APT_PACKAGES); do \
@@ -65,6 +66,12 @@ bench: deps build
 
 bench-full: deps build
 	python3 scripts/bench.py full
+
+# Weak (5e4 particles per rank) and strong (4e5) scaling of the distributed
+# layout on 1, 2, 4 and 8 ranks (oversubscribed here), through the batch
+# scripts; a table of times and the largest rank's memory, CSVs in docs/results.
+scaling: deps build
+	python3 scripts/scaling.py
 
 clean:
 	cargo clean
