@@ -540,6 +540,8 @@ impl Window {
         // evaluations: the springs change the stiffness's values, not its
         // pattern, so the factorization's ordering and symbolic analysis
         // are done once per window (a new pattern starts afresh).
+        // A window's lattice never changes (no bond breaks in it), so its
+        // pattern is fixed; the count is a guard, should that change.
         let nonzeros = k.assembly_info()?.1;
         if self.held.as_ref().map(|h| h.nonzeros) != Some(nonzeros) {
             self.held = Some(Held {
@@ -583,14 +585,15 @@ impl Window {
             // fail (MUMPS did over 2 ranks for some windows of the regular
             // lattices, when windows were solved over all ranks), CG + GAMG
             // solves it instead, from then on for this window.
-            let mut fresh = false;
+            // The first state of an evaluation factors anew (a fresh
+            // solver, or the kept one refactoring the new springs).
+            let fresh = state == 0;
             let mut s = match held.solver.take() {
                 Some(s) => {
                     s.reuse_preconditioner(state > 0)?;
                     s
                 }
                 None => {
-                    fresh = true;
                     let strategy = if held.iterative {
                         Strategy::CgGamg
                     } else {
@@ -876,6 +879,7 @@ fn measure(
         .collect::<Result<Vec<Vec<f64>>>>()
         .map(|v| v.concat());
     let flat = crate::comm::agree(world, solved)?;
+    debug_assert_eq!(flat.len() % RESPONSE_LEN, 0);
     let mut responses: Vec<Option<WindowResponse>> = (0..n).map(|_| None).collect();
     for v in crate::comm::all_gather(world, &flat).chunks_exact(RESPONSE_LEN) {
         let at = |k: usize| [v[k], v[k + 1], v[k + 2]];
@@ -1093,7 +1097,7 @@ pub(crate) fn calibrate(
         if i % ranks != rank {
             continue;
         }
-        if let Ok(w) = sub.and_then(|sub| Window::new(scene, sub, *r)) {
+        if let Ok(w) = sub.and_then(|sub| crate::petsc::on_this_rank(|| Window::new(scene, sub, *r))) {
             kept_particles[i] = w.setup.lattice.points.len() as u64;
             mine.push((i, w));
         }

@@ -17,8 +17,13 @@ pub enum Strategy {
     /// Direct sparse LDL^T (MUMPS), for indefinite-capable solves.
     MumpsCholesky,
     /// PETSc's own sparse LDL^T, for a small problem one rank solves alone
-    /// in an oversubscribed job (see [`Strategy::direct_on_one_rank`]). Its
-    /// factor gives the inertia as MUMPS's does.
+    /// in an oversubscribed job (see [`Strategy::direct_on_one_rank`]). It
+    /// does not pivot: the inertia is the signs of its pivots (exact when
+    /// the factorization exists, by Sylvester's law; the same counts as
+    /// MUMPS's on the indefinite cases tried), and a pivot below 2.2e-14 of
+    /// its row's absolute sum (PETSc's zero-pivot test) fails the
+    /// factorization, which is an error, where MUMPS would count a zero
+    /// eigenvalue.
     SerialCholesky,
 }
 

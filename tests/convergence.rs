@@ -59,9 +59,11 @@ fn calibration_windows_solve_on_two_ranks() {
 
 /// Each calibration window is solved by one rank alone and the responses
 /// are combined in window order, and rank 0 alone measures the toughness
-/// patch, so neither depends on the number of ranks. Runs whose windows
-/// were solved by the same package (summary.json `window_solvers`) give
-/// the same springs bit for bit: over all ranks, as windows were solved
+/// patch, so neither depends on the number of ranks. With the default
+/// local springs (the paper's take sum(l^2) from an all-reduce in the
+/// distributed layout, whose round-off depends on the rank count), runs
+/// whose windows were solved by the same package (summary.json
+/// `window_solvers`) give the same springs bit for bit: over all ranks, as windows were solved
 /// before, k_n and k_s moved by 7e-15 and 1.3e-14 between 1 and 2 ranks.
 /// MUMPS against PETSc's own LDL^T (Open MPI's oversubscribed jobs, here
 /// the 3-rank run on 2 cores) agree to 1e-12: two exact factorizations of
@@ -106,7 +108,9 @@ fn calibrated_springs_do_not_depend_on_the_rank_count() {
             }
         }
     }
-    // The toughness patch: rank 0's measurement on every rank count.
+    // The toughness patch: rank 0's measurement on every rank count (CG +
+    // GAMG on one process each time: measured equal bit for bit; before,
+    // solved over all ranks, it moved by 2e-9 between 1 and 2 ranks).
     let factors: Vec<f64> = (1..=3)
         .map(|np| {
             let d = run_case(
@@ -122,4 +126,46 @@ fn calibrated_springs_do_not_depend_on_the_rank_count() {
         factors.iter().all(|f| (f / factors[0] - 1.0).abs() <= 1e-12),
         "toughness factor on 1, 2, 3 ranks: {factors:?}"
     );
+}
+
+/// A calibration window whose factorization fails is solved by CG + GAMG
+/// instead, on the rank that owns it, and the run goes on: forced here by
+/// PETSc's own LDL^T with a zero-pivot tolerance no pivot passes, on 1 and
+/// 3 ranks. Every window then reports `cg + gamg`, and the springs equal
+/// the direct solve's to 1e-8: CG solves each window to a relative
+/// residual of 1e-10, and the springs are ratios of the windows' energies
+/// (measured 6e-11 on 1 rank).
+#[test]
+fn a_failed_window_factorization_falls_back_to_cg() {
+    let direct = summary(&run_case(1, "calib_fallback_direct", "square_hole", &["-h", "1"]));
+    let spring = |s: &serde_json::Value, k: &str| s["springs"]["calibration"][k].as_f64().unwrap();
+    for np in [1, 3] {
+        let s = summary(&run_case(
+            np,
+            &format!("calib_fallback_np{np}"),
+            "square_hole",
+            &[
+                "-h",
+                "1",
+                "-calibration_pc_factor_mat_solver_type",
+                "petsc",
+                "-calibration_pc_factor_zeropivot",
+                "1e10",
+            ],
+        ));
+        let solvers = &s["springs"]["calibration"]["window_solvers"];
+        assert!(
+            solvers
+                .as_array()
+                .is_some_and(|a| !a.is_empty() && a.iter().all(|v| v == "cg + gamg")),
+            "np {np}: windows solved by {solvers}"
+        );
+        for k in ["kn", "ks"] {
+            let (a, b) = (spring(&s, k), spring(&direct, k));
+            assert!(
+                ((a - b) / b).abs() <= 1e-8,
+                "np {np}: {k} {a} against {b} by the direct solve"
+            );
+        }
+    }
 }

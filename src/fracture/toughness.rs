@@ -173,7 +173,8 @@ fn measure_alone(setup: &Setup, spec: &FractureSpec) -> Result<Toughness> {
         let coords = ws.coordinates()?;
         let diag = mean_diagonal(&k, &b)?;
         ws.system(&k, &a, &b, 1.0, &[], diag)?;
-        // On this rank alone, a direct solve as the calibration windows'.
+        // On this rank alone; where k_s < 0, the calibration windows' direct
+        // solver.
         let strategy = match Strategy::for_springs(ws.weakest_springs()) {
             Strategy::MumpsCholesky => Strategy::direct_on_one_rank(),
             s => s,
@@ -209,6 +210,11 @@ fn measure_alone(setup: &Setup, spec: &FractureSpec) -> Result<Toughness> {
     let mut sorted = k_needed.clone();
     sorted.sort_by(|a, b| a.total_cmp(b));
     let median = sorted[sorted.len() / 2];
+    if !(median.is_finite() && median > 0.0) {
+        return Err(Error::Numerical(format!(
+            "fracture toughness patch: the stress intensity that breaks a bond is {median}"
+        )));
+    }
     Ok(Toughness {
         k_ic,
         k_needed,

@@ -1,7 +1,8 @@
 //! Distributed sparse matrices (`Mat`) and near-null spaces.
 use super::{check, comm, sys, to_petsc_int, PVec, Result};
 
-/// A PETSc `Mat` on `PETSC_COMM_WORLD`.
+/// A PETSc `Mat` on `PETSC_COMM_WORLD` (or `PETSC_COMM_SELF`, made inside
+/// [`super::on_this_rank`]).
 pub struct Mat {
     pub(crate) raw: sys::Mat,
 }

@@ -1,7 +1,8 @@
 //! Distributed vectors (`Vec`) and scatters (`VecScatter`).
 use super::{check, comm, sys, to_petsc_int, Result};
 
-/// A PETSc `Vec` on `PETSC_COMM_WORLD`.
+/// A PETSc `Vec` on `PETSC_COMM_WORLD` (or `PETSC_COMM_SELF`, made inside
+/// [`super::on_this_rank`]).
 pub struct PVec {
     pub(crate) raw: sys::Vec,
 }

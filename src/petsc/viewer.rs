@@ -4,7 +4,8 @@
 use super::{check, comm, cstring, sys, to_petsc_int, PVec, Result};
 use std::path::Path;
 
-/// An HDF5 file open for writing on `PETSC_COMM_WORLD`.
+/// An HDF5 file open for writing on `PETSC_COMM_WORLD` (or `PETSC_COMM_SELF`,
+/// made inside [`super::on_this_rank`]).
 pub struct Hdf5 {
     raw: sys::PetscViewer,
 }
