@@ -543,8 +543,9 @@ impl Window {
         // A window's lattice never changes (no bond breaks in it), so its
         // pattern is fixed; the count is a guard, should that change.
         let nonzeros = k.assembly_info()?.1;
-        if self.held.as_ref().map(|h| h.nonzeros) != Some(nonzeros) {
-            self.held = Some(Held {
+        let held = match self.held.take() {
+            Some(h) if h.nonzeros == nonzeros => self.held.insert(h),
+            _ => self.held.insert(Held {
                 a: k.duplicate()?,
                 b: setup.vector()?,
                 x: setup.vector()?,
@@ -552,10 +553,7 @@ impl Window {
                 solver: None,
                 iterative: false,
                 nonzeros,
-            });
-        }
-        let Some(held) = self.held.as_mut() else {
-            return Err(Error::Internal("calibration window without its solver".into()));
+            }),
         };
         let (a, b, x, coords) = (&held.a, &held.b, &held.x, &held.coords);
         let diag = mean_diagonal(&k, b)?;
@@ -580,13 +578,11 @@ impl Window {
             // A window is small (at most a few thousand particles) and
             // solved on its rank alone: one LDL^T factorization (MUMPS, or
             // PETSc's own in an oversubscribed job) serves its three
-            // right-hand sides, and reports the inertia; the first state of each
-            // evaluation refactors (new springs). Should the factorization
-            // fail (MUMPS did over 2 ranks for some windows of the regular
+            // right-hand sides and reports the inertia. The first state of
+            // each evaluation factors anew (new springs); should that fail
+            // (MUMPS did over 2 ranks for some windows of the regular
             // lattices, when windows were solved over all ranks), CG + GAMG
-            // solves it instead, from then on for this window.
-            // The first state of an evaluation factors anew (a fresh
-            // solver, or the kept one refactoring the new springs).
+            // solves the window instead, from then on.
             let fresh = state == 0;
             let mut s = match held.solver.take() {
                 Some(s) => {
@@ -1089,12 +1085,14 @@ pub(crate) fn calibrate(
     let mut mine: Vec<(usize, Window)> = Vec::new();
     let mut kept_particles = vec![0u64; rects.len()];
     for (i, r) in rects.iter().enumerate() {
+        let owner = i % ranks == rank;
         let sub = match owns {
+            // Collective: every rank takes part in every window's cut.
             Some(owns) => window_lattice(world, source, owns, r),
-            None if i % ranks == rank => sub_lattice(source, r).map(|s| s.0),
+            None if owner => sub_lattice(source, r).map(|s| s.0),
             None => continue,
         };
-        if i % ranks != rank {
+        if !owner {
             continue;
         }
         if let Ok(w) = sub.and_then(|sub| crate::petsc::on_this_rank(|| Window::new(scene, sub, *r))) {

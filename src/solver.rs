@@ -143,15 +143,14 @@ impl LinearSolver {
                 ksp.set_type("cg")?;
                 ksp.set_pc_type("gamg")?;
             }
-            Strategy::MumpsCholesky => {
+            Strategy::MumpsCholesky | Strategy::SerialCholesky => {
                 ksp.set_type("preonly")?;
                 ksp.set_pc_type("cholesky")?;
-                ksp.set_factor_solver("mumps")?;
-            }
-            Strategy::SerialCholesky => {
-                ksp.set_type("preonly")?;
-                ksp.set_pc_type("cholesky")?;
-                ksp.set_factor_solver("petsc")?;
+                ksp.set_factor_solver(if strategy == Strategy::MumpsCholesky {
+                    "mumps"
+                } else {
+                    "petsc"
+                })?;
             }
         }
         // The unpreconditioned norm makes rtol bound the true residual (CG's
