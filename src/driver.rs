@@ -169,9 +169,10 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
                 m.display()
             )));
         }
-        if scene.effects.contains(&Effect::Fracture) {
+        let checkpoints = scene.fracture.as_ref().is_some_and(|f| f.checkpoint_every > 0);
+        if scene.effects.contains(&Effect::Fracture) && (checkpoints || settings.restart.is_some()) {
             return Err(Error::Input(format!(
-                "{}: -lattice_layout distributed: fracture still needs the whole lattice on every rank (docs/DISTRIBUTED_PLAN.md, stage 7): use -lattice_layout replicated",
+                "{}: -lattice_layout distributed: fracture checkpoints (-checkpoint_every) and -restart still need the whole lattice on every rank (docs/DISTRIBUTED_PLAN.md, stage 7): use -lattice_layout replicated",
                 scene.source.display()
             )));
         }

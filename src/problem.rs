@@ -368,7 +368,7 @@ pub(crate) fn in_file(scene: &Scene, e: Error) -> Error {
 }
 
 /// The ranks of the run as a lattice-generation team.
-pub(crate) struct MpiTeam<'a>(&'a mpi::topology::SimpleCommunicator);
+pub(crate) struct MpiTeam<'a>(pub(crate) &'a mpi::topology::SimpleCommunicator);
 
 impl generate::Team for MpiTeam<'_> {
     fn rank(&self) -> usize {

@@ -34,8 +34,9 @@ pub struct Crack {
     pub strength: Vec<f64>,
     /// Per triangle: none of its edges is broken.
     pub triangle_intact: Vec<bool>,
-    tri_bonds: Vec<[u32; 3]>,
-    /// Bonds in the order they broke, with the load step.
+    pub(crate) tri_bonds: Vec<[u32; 3]>,
+    /// Bonds in the order they broke, with the load step (their ids in the
+    /// whole lattice).
     pub order: Vec<(usize, u32)>,
     /// Bonds detached because no intact triangle was left around them.
     pub detached: Vec<(usize, u32)>,
@@ -43,8 +44,8 @@ pub struct Crack {
     /// fragments that lost every support, and single dofs pinning a rigid
     /// mode a crack set free.
     pub held: BTreeMap<(u32, usize), f64>,
-    mode: StencilUpdate,
-    model: Model,
+    pub(crate) mode: StencilUpdate,
+    pub(crate) model: Model,
 }
 
 /// Every bond's limit normal deformation under `criterion`: gamma_t for
@@ -126,6 +127,30 @@ impl Crack {
         }
     }
 
+    /// Draws Weibull strengths as [`Crack::new`] does, for the bonds of a
+    /// rank's part whose id in the whole lattice `ids` gives ([`NONE`]:
+    /// not this rank's, left as they are): one draw per bond of the whole
+    /// lattice in id order, so the same as on the whole lattice.
+    pub fn weibull_by_id(&mut self, ids: &[u32], w: crate::fracture::spec::Weibull) {
+        let mut own: Vec<(u32, usize)> = ids
+            .iter()
+            .enumerate()
+            .filter(|&(_, &id)| id != NONE)
+            .map(|(b, &id)| (id, b))
+            .collect();
+        own.sort_unstable();
+        let mut r = Rng::new(w.seed ^ 0xB0_4D5);
+        let mut at = 0u32;
+        for (id, b) in own {
+            while at < id {
+                r.uniform();
+                at += 1;
+            }
+            self.strength[b] = weibull_strength(self.strength[b], w.modulus, r.uniform());
+            at += 1;
+        }
+    }
+
     /// Number of broken bonds.
     pub fn n_broken(&self) -> usize {
         self.order.len()
@@ -146,7 +171,12 @@ impl Crack {
     /// The bonds to break now under `policy`: those with u_n above their
     /// strength; the most overloaded one only (ties: lowest bond id) or all.
     pub fn select(&self, u_n: &[f64], policy: BreakPolicy) -> Vec<usize> {
-        let over = (0..u_n.len()).filter(|&b| !self.broken[b] && breaks(u_n[b], self.strength[b]));
+        self.select_among(u_n, policy, &|_| true)
+    }
+
+    /// [`Crack::select`] among the bonds `keep` accepts (a rank's own).
+    pub fn select_among(&self, u_n: &[f64], policy: BreakPolicy, keep: &dyn Fn(usize) -> bool) -> Vec<usize> {
+        let over = (0..u_n.len()).filter(|&b| keep(b) && !self.broken[b] && breaks(u_n[b], self.strength[b]));
         match policy {
             BreakPolicy::All => over.collect(),
             BreakPolicy::MostOverloaded => {
@@ -169,9 +199,19 @@ impl Crack {
     /// carry no load and are left out: their deformation is frozen, not
     /// proportional to the load. None if no other intact bond is stretched.
     pub fn critical(&self, lattice: &Lattice, u_n: &[f64]) -> Option<(usize, f64)> {
+        self.critical_among(lattice, u_n, &|_| true)
+    }
+
+    /// [`Crack::critical`] among the bonds `keep` accepts (a rank's own).
+    pub fn critical_among(
+        &self,
+        lattice: &Lattice,
+        u_n: &[f64],
+        keep: &dyn Fn(usize) -> bool,
+    ) -> Option<(usize, f64)> {
         let mut best: Option<(usize, f64)> = None;
         for (b, &d) in u_n.iter().enumerate() {
-            if self.broken[b] || !(d > 0.0) {
+            if !keep(b) || self.broken[b] || !(d > 0.0) {
                 continue;
             }
             let bond = &lattice.bonds[b];
@@ -202,14 +242,32 @@ impl Crack {
     }
 
     fn remove(&mut self, lattice: &mut Lattice, b: usize, step: usize) -> Vec<Change> {
-        assert!(!self.broken[b], "bond {b} broken twice");
-        let mut changes = vec![Change {
-            bond: b,
-            old: bond_kernel(lattice, b, self.model),
-            new: None,
-        }];
-        self.broken[b] = true;
-        for &t in &lattice.bonds[b].triangles {
+        let tris = lattice.bonds[b].triangles;
+        self.remove_at(lattice, Some(b), tris, step)
+    }
+
+    /// Removes the edge on triangles `tris` ([`NONE`] where there is none),
+    /// which is bond `b` where this lattice holds it: what [`Crack::remove`]
+    /// does, also for a rank's part of the lattice, which may hold the
+    /// triangles of an edge (and bonds on them) but not the edge's bond.
+    pub(crate) fn remove_at(
+        &mut self,
+        lattice: &mut Lattice,
+        b: Option<usize>,
+        tris: [u32; 2],
+        step: usize,
+    ) -> Vec<Change> {
+        let mut changes = Vec::new();
+        if let Some(b) = b {
+            assert!(!self.broken[b], "bond {b} broken twice");
+            changes.push(Change {
+                bond: b,
+                old: bond_kernel(lattice, b, self.model),
+                new: None,
+            });
+            self.broken[b] = true;
+        }
+        for t in tris {
             if t == NONE || !self.triangle_intact[t as usize] {
                 continue;
             }
@@ -218,8 +276,12 @@ impl Crack {
                 continue;
             }
             for &e in &self.tri_bonds[t as usize] {
+                // A part's triangle may lack some of its edges' bonds.
+                if e == NONE {
+                    continue;
+                }
                 let e = e as usize;
-                if e == b || self.broken[e] {
+                if Some(e) == b || self.broken[e] {
                     continue;
                 }
                 let bond = lattice.bonds[e];
@@ -481,11 +543,11 @@ impl Crack {
         }
     }
 
-    fn is_held(&self, p: u32) -> bool {
+    pub(crate) fn is_held(&self, p: u32) -> bool {
         self.held.contains_key(&(p, 0)) && self.held.contains_key(&(p, 1))
     }
 
-    fn hold_particle(&mut self, p: u32, u: &[[f64; 2]]) {
+    pub(crate) fn hold_particle(&mut self, p: u32, u: &[[f64; 2]]) {
         for c in 0..2 {
             self.held.entry((p, c)).or_insert(u[p as usize][c]);
         }
@@ -505,7 +567,7 @@ impl Crack {
     }
 }
 
-fn find(p: &mut [u32], mut x: u32) -> u32 {
+pub(crate) fn find(p: &mut [u32], mut x: u32) -> u32 {
     while p[x as usize] != x {
         p[x as usize] = p[p[x as usize] as usize];
         x = p[x as usize];

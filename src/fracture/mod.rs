@@ -2,6 +2,7 @@
 //! `crack` holds the state and rules (no PETSc); `run` drives the solves.
 
 pub mod crack;
+pub mod part;
 pub mod run;
 pub mod spec;
 pub mod toughness;

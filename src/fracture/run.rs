@@ -10,12 +10,14 @@
 //!   snap back. Ends when the next break needs more than the full load.
 
 use super::crack::{Change, Checkpoint, Crack, EventKind};
+use super::part::Part;
 use crate::assembly::{self, add_kernel};
 use crate::comm::agree;
 use crate::error::{Error, Result};
 use crate::io::plot::{crack_picture, damage, line_plot, ColourBy, CrackPicture, Format, Series};
 use crate::io::vtk::{write_grid, write_pvd, Compression};
 use crate::io::{fnv1a, Staged, FNV1A_START};
+use crate::lattice::NONE;
 use crate::petsc::Mat;
 use crate::problem::{mean_diagonal, PetscSink, Setup};
 use crate::report::{material_text, solve_line, summary_json, BondCells, LatticeArrays};
@@ -159,13 +161,21 @@ struct Engine {
     costs: Costs,
     /// The load part's particles.
     part: Vec<u32>,
+    /// A rank's part of the lattice (distributed layout, several ranks):
+    /// the scatter of its particles' dofs from the solution.
+    scatter: Option<crate::petsc::Scatter>,
     mallocs: f64,
     nonzeros: f64,
     t_assembly: f64,
 }
 
 impl Engine {
-    fn new(setup: &Setup, crack: &Crack, spec: &FractureSpec) -> Result<Engine> {
+    fn new(
+        world: &mpi::topology::SimpleCommunicator,
+        setup: &Setup,
+        crack: &Crack,
+        spec: &FractureSpec,
+    ) -> Result<Engine> {
         let t = Instant::now();
         let log = crate::petsc::LogStage::push("assembly")?;
         let k = setup.stiffness(Some(&crack.broken))?;
@@ -180,7 +190,7 @@ impl Engine {
         let t_assembly = t.elapsed().as_secs_f64();
         // `-fracture_solver direct` factors the matrix after every break
         // instead of following it with CG (FractureSolver).
-        let natural = Strategy::for_springs(setup.weakest_springs());
+        let natural = Strategy::for_springs(setup.weakest_springs_over(world));
         let negative_shear = natural == Strategy::MumpsCholesky;
         let strategy = match natural {
             Strategy::CgGamg if spec.solver == FractureSolver::Direct => Strategy::MumpsCholesky,
@@ -195,6 +205,17 @@ impl Engine {
         if iterative {
             solver.initial_guess_nonzero(true)?;
         }
+        let scatter = if setup.distributed && setup.ranks > 1 {
+            let dofs: Vec<i32> = setup
+                .map
+                .new_of_old
+                .iter()
+                .flat_map(|&n| [2 * n as i32, 2 * n as i32 + 1])
+                .collect();
+            Some(crate::petsc::Scatter::to_local(&x, &dofs)?)
+        } else {
+            None
+        };
         Ok(Engine {
             k,
             a,
@@ -212,6 +233,7 @@ impl Engine {
             last: None,
             costs: Costs::default(),
             part: setup.lattice.parts[&spec.load_part].nodes.clone(),
+            scatter,
             mallocs,
             nonzeros,
             t_assembly,
@@ -257,19 +279,51 @@ impl Engine {
         self.costs.solves += 1;
         self.costs.iterations += info.iterations.max(0) as usize;
         self.last = Some(info);
-        Ok(setup.to_particles(&self.x.gather_to_all()?))
+        match &self.scatter {
+            Some(s) => {
+                s.run(&self.x)?;
+                Ok(s.target
+                    .read(|v| v.chunks_exact(2).map(|c| [c[0], c[1]]).collect())?)
+            }
+            None => Ok(setup.to_particles(&self.x.gather_to_all()?)),
+        }
     }
 
     /// Reaction on the load part, (K u) summed over its particles, and the
     /// part's mean displacement, for the last solution `u`.
-    fn reaction(&self, setup: &Setup, u: &[[f64; 2]]) -> Result<(f64, f64)> {
+    fn reaction(
+        &self,
+        world: &mpi::topology::SimpleCommunicator,
+        setup: &Setup,
+        u: &[[f64; 2]],
+    ) -> Result<(f64, f64)> {
         self.k.mult(&self.x, &self.ky)?;
-        let kys = self.ky.gather_to_all()?;
-        let react: f64 = self
-            .part
-            .iter()
-            .map(|&p| kys[2 * setup.map.new_of_old[p as usize] as usize + 1])
-            .sum();
+        let react: f64 = if setup.distributed {
+            // The owners' sums of their part particles, added.
+            let (own, map) = (&setup.own, &setup.map);
+            let mine: f64 = self.ky.read(|v| {
+                self.part
+                    .iter()
+                    .map(|&p| map.new_of_old[p as usize])
+                    .filter(|n| own.contains(n))
+                    .map(|n| v[2 * (n - own.start) as usize + 1])
+                    .sum()
+            })?;
+            let mut all = 0.0;
+            mpi::traits::CommunicatorCollectives::all_reduce_into(
+                world,
+                &mine,
+                &mut all,
+                mpi::collective::SystemOperation::sum(),
+            );
+            all
+        } else {
+            let kys = self.ky.gather_to_all()?;
+            self.part
+                .iter()
+                .map(|&p| kys[2 * setup.map.new_of_old[p as usize] as usize + 1])
+                .sum()
+        };
         let top = self.part.iter().map(|&p| u[p as usize][1]).sum::<f64>() / self.part.len() as f64;
         Ok((top, react))
     }
@@ -283,22 +337,54 @@ impl Engine {
         setup: &mut Setup,
         crack: &mut Crack,
         spec: &FractureSpec,
-        chosen: &[usize],
+        chosen: &[Pick],
         u: &[[f64; 2]],
         step: usize,
         unit: &str,
+        mut dist: Option<&mut Dist>,
     ) -> Result<()> {
         let t = Instant::now();
         let mut changes: Vec<Change> = Vec::new();
-        for &bnd in chosen {
-            // An earlier break in this round may have detached it.
-            if !crack.broken[bnd] {
-                changes.extend(crack.break_bond(&mut setup.lattice, bnd, step));
+        for (k, pick) in chosen.iter().enumerate() {
+            match dist.as_deref_mut() {
+                None => {
+                    // An earlier break in this round may have detached it.
+                    let bnd = pick.id as usize;
+                    if !crack.broken[bnd] {
+                        changes.extend(crack.break_bond(&mut setup.lattice, bnd, step));
+                    }
+                }
+                Some(d) => {
+                    // The same, known to the part that holds the bond.
+                    if k > 0
+                        && !d
+                            .part
+                            .all(!Part::broken_here(crack, &setup.lattice, pick.gi, pick.gj))
+                    {
+                        continue;
+                    }
+                    let l = &setup.lattice;
+                    if let Some(b) = Part::local(l, pick.gi)
+                        .zip(Part::local(l, pick.gj))
+                        .and_then(|(a, b)| Part::bond(l, a, b))
+                    {
+                        d.broken_at[b] = crack.order.len() as u32;
+                    }
+                    changes.extend(
+                        d.part
+                            .replay(crack, &mut setup.lattice, pick.gi, pick.gj, pick.id, step),
+                    );
+                }
             }
         }
         // Keep the system solvable (floating or dangling bodies, free
         // modes); its detachments join the breaks in one matrix update.
-        let (events, more) = crack.stabilise(&mut setup.lattice, &setup.loading.constraints, u, step);
+        let (events, more) = match dist {
+            None => crack.stabilise(&mut setup.lattice, &setup.loading.constraints, u, step),
+            Some(d) => d
+                .part
+                .stabilise(crack, &mut setup.lattice, &setup.loading.constraints, u, step),
+        };
         changes.extend(more);
         if spec.full_reassembly {
             // The comparison baseline: build K, the system matrix and the
@@ -332,6 +418,124 @@ impl Engine {
             ));
         }
         Ok(())
+    }
+}
+
+/// A bond chosen to break: the whole lattice's ids of its ends and its own.
+#[derive(Debug, Clone, Copy)]
+struct Pick {
+    gi: u32,
+    gj: u32,
+    id: u32,
+}
+
+/// A rank's part of the lattice in the distributed layout: how it stands
+/// among the others', the whole lattice's id of each own bond ([`NONE`]
+/// for the others), and for each of its bonds the place in the break
+/// order at which the criterion broke it ([`NONE`]: not broken so).
+struct Dist<'a> {
+    part: Part<'a>,
+    ids: Vec<u32>,
+    broken_at: Vec<u32>,
+}
+
+fn pick_of(setup: &Setup, dist: Option<&Dist>, b: usize) -> Pick {
+    let bond = setup.lattice.bonds[b];
+    Pick {
+        gi: setup.lattice.global_id(bond.i),
+        gj: setup.lattice.global_id(bond.j),
+        id: dist.map_or(b as u32, |d| d.ids[b]),
+    }
+}
+
+/// [`Crack::critical`] over the ranks' own bonds in the distributed layout
+/// (the smallest factor, ties: the smallest bond id, as on the whole
+/// lattice). Collective there.
+fn critical(
+    world: &mpi::topology::SimpleCommunicator,
+    setup: &Setup,
+    crack: &Crack,
+    dist: Option<&Dist>,
+    un: &[f64],
+) -> Option<(Pick, f64)> {
+    let Some(d) = dist else {
+        return crack
+            .critical(&setup.lattice, un)
+            .map(|(b, l)| (pick_of(setup, None, b), l));
+    };
+    let mine: Vec<f64> = crack
+        .critical_among(&setup.lattice, un, &|b| d.ids[b] != NONE)
+        .map_or_else(Vec::new, |(b, l)| {
+            let p = pick_of(setup, dist, b);
+            vec![l, f64::from(p.id), f64::from(p.gi), f64::from(p.gj)]
+        });
+    crate::comm::all_gather(world, &mine)
+        .chunks_exact(4)
+        .min_by(|a, b| (a[0], a[1]).partial_cmp(&(b[0], b[1])).expect("finite factors"))
+        .map(|c| {
+            (
+                Pick {
+                    gi: c[2] as u32,
+                    gj: c[3] as u32,
+                    id: c[1] as u32,
+                },
+                c[0],
+            )
+        })
+}
+
+/// [`Crack::select`] over the ranks' own bonds in the distributed layout
+/// (in bond id order; the most overloaded: ties to the smallest id).
+/// Collective there.
+fn select(
+    world: &mpi::topology::SimpleCommunicator,
+    setup: &Setup,
+    crack: &Crack,
+    dist: Option<&Dist>,
+    un: &[f64],
+    policy: BreakPolicy,
+) -> Vec<Pick> {
+    let Some(d) = dist else {
+        return crack
+            .select(un, policy)
+            .into_iter()
+            .map(|b| pick_of(setup, None, b))
+            .collect();
+    };
+    let mine: Vec<f64> = crack
+        .select_among(un, BreakPolicy::All, &|b| d.ids[b] != NONE)
+        .into_iter()
+        .flat_map(|b| {
+            let p = pick_of(setup, dist, b);
+            [
+                crate::physics::fracture::overload(un[b], crack.strength[b]),
+                f64::from(p.id),
+                f64::from(p.gi),
+                f64::from(p.gj),
+            ]
+        })
+        .collect();
+    let mut all: Vec<[f64; 4]> = crate::comm::all_gather(world, &mine)
+        .chunks_exact(4)
+        .map(|c| [c[0], c[1], c[2], c[3]])
+        .collect();
+    all.sort_by(|a, b| a[1].total_cmp(&b[1]));
+    let picks = all.iter().map(|c| Pick {
+        gi: c[2] as u32,
+        gj: c[3] as u32,
+        id: c[1] as u32,
+    });
+    match policy {
+        BreakPolicy::All => picks.collect(),
+        BreakPolicy::MostOverloaded => {
+            let mut best: Option<(f64, Pick)> = None;
+            for (c, p) in all.iter().zip(picks) {
+                if best.is_none_or(|(r, _)| c[0] > r) {
+                    best = Some((c[0], p));
+                }
+            }
+            best.map(|(_, p)| vec![p]).unwrap_or_default()
+        }
     }
 }
 
@@ -415,20 +619,53 @@ pub(crate) fn run(
     mut setup: Setup,
     mut staged: Staged,
 ) -> Result<()> {
-    let spec = setup
+    let mut spec = setup
         .scene
         .fracture
         .clone()
         .expect("the plan runs fracture only when the scene lists it");
     let model = setup.scene.model;
     let fp = fingerprint(&setup, &spec);
+    // A rank's part of the lattice: the crack on it, Weibull strengths
+    // drawn by the whole lattice's bond ids.
+    let team = crate::problem::MpiTeam(world);
+    let mut plain = spec.clone();
+    if setup.distributed {
+        plain.weibull = None;
+    }
     let mut crack = Crack::new(
         &setup.lattice,
-        &spec,
+        &plain,
         model,
         &setup.springs,
         setup.scene.thickness,
     );
+    let mut dist = if setup.distributed {
+        let owner: Vec<u32> = setup
+            .map
+            .new_of_old
+            .iter()
+            .map(|&n| setup.map.owner(n) as u32)
+            .collect();
+        let part = Part::new(&team, &setup.lattice, owner);
+        let ids = part.bond_ids(&setup.lattice);
+        if let Some(w) = spec.weibull {
+            crack.weibull_by_id(&ids, w);
+        }
+        if spec.frames > 0 && setup.ranks > 1 {
+            setup.say(
+                "dlsm-petsc: -lattice_layout distributed writes no ParaView frames of a fracture run yet (docs/DISTRIBUTED_PLAN.md, stage 7); result.pvtu holds the last state",
+            );
+            spec.frames = 0;
+        }
+        Some(Dist {
+            part,
+            broken_at: vec![NONE; setup.lattice.bonds.len()],
+            ids,
+        })
+    } else {
+        None
+    };
     let toughness = match spec.criterion {
         Criterion::Energy(_) if spec.calibrate => {
             let t = crate::stages::Stage::start("toughness")?;
@@ -447,7 +684,7 @@ pub(crate) fn run(
     // Events are at most one per bond; steps are the scene's.
     let last_index = match spec.control {
         Control::Steps => spec.steps,
-        Control::Events => setup.lattice.bonds.len(),
+        Control::Events => setup.stats.n_bonds,
     };
     let stage_at = match spec.control {
         Control::Steps => stage_steps(spec.steps),
@@ -511,7 +748,7 @@ pub(crate) fn run(
         ));
     }
 
-    let mut engine = Engine::new(&setup, &crack, &spec)?;
+    let mut engine = Engine::new(world, &setup, &crack, &spec)?;
     setup.times.push_quiet(("assembly", engine.t_assembly));
     if setup.rank == 0 {
         // Frames after the checkpoint that a stopped run wrote are its, not ours.
@@ -544,6 +781,7 @@ pub(crate) fn run(
         &mut engine,
         &mut history,
         &fp,
+        &mut dist,
     )?;
     drop(log);
     let mut costs = std::mem::take(&mut engine.costs);
@@ -571,6 +809,26 @@ pub(crate) fn run(
             .collect();
     }
 
+    // The whole lattice's totals: this rank's where it holds it all, the
+    // own items' added over the ranks in the distributed layout.
+    let totals = Totals::of(world, &setup, &crack, &u, dist.as_ref());
+    let t = Instant::now();
+    let gathered = match &dist {
+        Some(d) if setup.ranks > 1 => {
+            let fields = frame_fields(spec.control, history.load_rows.last(), &crack);
+            part_outputs(
+                world,
+                &mut staged,
+                &setup,
+                &crack,
+                &u,
+                &history.stages,
+                d,
+                &fields,
+            )?
+        }
+        _ => None,
+    };
     if setup.rank != 0 {
         staged.release();
         return Ok(());
@@ -581,7 +839,6 @@ pub(crate) fn run(
         first,
         frames,
     } = history;
-    let t = Instant::now();
     let pvd_time = write_results(
         &mut staged,
         &setup,
@@ -592,12 +849,26 @@ pub(crate) fn run(
         &stages,
         &frames,
         done,
+        gathered.as_ref(),
     )?;
     setup.times.push(("output", t.elapsed().as_secs_f64()));
     setup.times.push(("total", setup.t_total.elapsed().as_secs_f64()));
-    let energy = crack_energy(&setup, &crack, &u);
-    let stats = setup.lattice.stats();
-    let mut summary = summary_json(&setup, &info, energy, &u, engine.mallocs, engine.nonzeros, &stats);
+    let energy = totals.energy;
+    let stats = if setup.distributed {
+        setup.stats
+    } else {
+        setup.lattice.stats()
+    };
+    let umax = [[totals.umax, 0.0]];
+    let mut summary = summary_json(
+        &setup,
+        &info,
+        energy,
+        if setup.distributed { &umax[..] } else { &u[..] },
+        engine.mallocs,
+        engine.nonzeros,
+        &stats,
+    );
     let (peak_i, peak) = load_rows
         .iter()
         .enumerate()
@@ -614,17 +885,7 @@ pub(crate) fn run(
         Criterion::Energy(g) => ("energy", None, Some(g)),
     };
     let (work, dissipated) = super::crack::energy_balance(&load_rows);
-    let broken_energy: f64 = crack
-        .order
-        .iter()
-        .map(|&(_, b)| 0.5 * setup.springs[b as usize].k_n * crack.strength[b as usize].powi(2))
-        .sum();
-    let (lim_min, lim_max) = crack
-        .strength
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |m, &g| {
-            (m.0.min(g), m.1.max(g))
-        });
+    let (broken_energy, lim_min, lim_max) = (totals.broken_energy, totals.lim_min, totals.lim_max);
     let stage_rows: Vec<serde_json::Value> = stages
         .iter()
         .map(|(p, bonds)| {
@@ -657,10 +918,10 @@ pub(crate) fn run(
         "frames_cap": spec.frames,
         "pvd_time": pvd_time,
         "broken_bonds": crack.n_broken(),
-        "detached_bonds": crack.detached.len(),
+        "detached_bonds": totals.detached,
         "broken_order": crack.order.iter().map(|&(s, b)| [s as u64, b as u64]).collect::<Vec<_>>(),
-        "frozen_particles": crack.frozen_particles(),
-        "held_dofs": crack.held.len(),
+        "frozen_particles": totals.frozen,
+        "held_dofs": totals.held,
         "peak_reaction": peak,
         "displacement_at_peak": load_rows.get(peak_i).map(|r| r.1),
         "final_reaction": load_rows.last().map(|r| r.2),
@@ -817,6 +1078,7 @@ fn step_loop(
     engine: &mut Engine,
     history: &mut History,
     fp: &str,
+    dist: &mut Option<Dist>,
 ) -> Result<(Vec<[f64; 2]>, usize)> {
     let stage_at = stage_steps(spec.steps);
     let progress = Progress::new(setup.rank == 0, spec.steps, history.first);
@@ -830,13 +1092,13 @@ fn step_loop(
         loop {
             u = engine.solve(setup, crack, lambda, spec.pc_reuse)?;
             let un = crack.normal_deformations(&setup.lattice, &u);
-            let chosen = crack.select(&un, spec.policy);
+            let chosen = select(world, setup, crack, dist.as_ref(), &un, spec.policy);
             if chosen.is_empty() {
                 break;
             }
-            engine.break_bonds(setup, crack, spec, &chosen, &u, step, "step")?;
+            engine.break_bonds(setup, crack, spec, &chosen, &u, step, "step", dist.as_mut())?;
         }
-        let (top, react) = engine.reaction(setup, &u)?;
+        let (top, react) = engine.reaction(world, setup, &u)?;
         history.load_rows.push((step, top, react, crack.n_broken()));
         for &(pct, at) in &stage_at {
             if at == step {
@@ -878,8 +1140,13 @@ fn event_loop(
     engine: &mut Engine,
     history: &mut History,
     fp: &str,
+    dist: &mut Option<Dist>,
 ) -> Result<(Vec<[f64; 2]>, usize)> {
-    let most = setup.lattice.bonds.len();
+    let most = if setup.distributed {
+        setup.stats.n_bonds
+    } else {
+        setup.lattice.bonds.len()
+    };
     let progress = EventProgress::new(setup.rank == 0, history.first);
     let mut event = history.first;
     let mut pending: Option<f64> = None;
@@ -889,7 +1156,7 @@ fn event_loop(
     let mut resumed = history.first > 1 && history.load_rows.last().is_some();
     loop {
         let u1 = engine.solve(setup, crack, 1.0, spec.pc_reuse)?;
-        let (top1, react1) = engine.reaction(setup, &u1)?;
+        let (top1, react1) = engine.reaction(world, setup, &u1)?;
         if std::mem::take(&mut resumed) {
             let r = history.load_rows[history.load_rows.len() - 1];
             pending = Some(if top1 != 0.0 { r.1 / top1 } else { 1.0 });
@@ -901,7 +1168,7 @@ fn event_loop(
                 .push((event - 1, l * top1, l * react1, crack.n_broken()));
         }
         let un = crack.normal_deformations(&setup.lattice, &u1);
-        let next = crack.critical(&setup.lattice, &un).filter(|&(_, l)| l <= 1.0);
+        let next = critical(world, setup, crack, dist.as_ref(), &un).filter(|&(_, l)| l <= 1.0);
         let Some((bond, l)) = next.filter(|_| event <= most) else {
             // Nothing breaks up to the full load: the last point is there,
             // numbered as the event that does not happen (N + 1 after N
@@ -915,7 +1182,7 @@ fn event_loop(
         history
             .load_rows
             .push((event, l * top1, l * react1, crack.n_broken()));
-        engine.break_bonds(setup, crack, spec, &[bond], &u1, event, "event")?;
+        engine.break_bonds(setup, crack, spec, &[bond], &u1, event, "event", dist.as_mut())?;
         pending = Some(l);
         let u: Vec<[f64; 2]> = u1.iter().map(|v| [l * v[0], l * v[1]]).collect();
         let frame = history.frames.take(event);
@@ -1084,6 +1351,278 @@ fn update_in_place(setup: &Setup, k: &Mat, changes: &[Change]) -> Result<()> {
     Ok(())
 }
 
+/// What the crack pictures of a distributed run are drawn from, gathered
+/// to rank 0 (none above -csv_max_particles): every particle in id order
+/// with its damage at each stage, and the broken bonds in break order.
+struct Gathered {
+    pictures: Option<Pictures>,
+}
+
+struct Pictures {
+    points: Vec<[f64; 2]>,
+    damage: Vec<Vec<f64>>,
+    segments: Vec<([f64; 2], [f64; 2])>,
+}
+
+/// The run's totals over the whole lattice for summary.json.
+struct Totals {
+    energy: f64,
+    umax: f64,
+    broken_energy: f64,
+    lim_min: f64,
+    lim_max: f64,
+    detached: usize,
+    frozen: usize,
+    held: usize,
+}
+
+impl Totals {
+    /// From the whole lattice (replicated layout: rank 0's; the others'
+    /// are not used), or each rank's own bonds and particles added over
+    /// the ranks (distributed layout; collective there).
+    fn of(
+        world: &mpi::topology::SimpleCommunicator,
+        setup: &Setup,
+        crack: &Crack,
+        u: &[[f64; 2]],
+        dist: Option<&Dist>,
+    ) -> Totals {
+        use mpi::collective::SystemOperation;
+        use mpi::traits::*;
+        let strain =
+            |b: usize| assembly::bond_state(&setup.lattice, b, setup.scene.model, setup.springs[b], u).energy;
+        let at_limit = |b: usize| 0.5 * setup.springs[b].k_n * crack.strength[b].powi(2);
+        let Some(d) = dist else {
+            if setup.rank != 0 {
+                return Totals {
+                    energy: 0.0,
+                    umax: 0.0,
+                    broken_energy: 0.0,
+                    lim_min: 0.0,
+                    lim_max: 0.0,
+                    detached: 0,
+                    frozen: 0,
+                    held: 0,
+                };
+            }
+            let (lim_min, lim_max) = crack
+                .strength
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |m, &g| {
+                    (m.0.min(g), m.1.max(g))
+                });
+            return Totals {
+                energy: crack_energy(setup, crack, u),
+                umax: 0.0,
+                broken_energy: crack.order.iter().map(|&(_, b)| at_limit(b as usize)).sum(),
+                lim_min,
+                lim_max,
+                detached: crack.detached.len(),
+                frozen: crack.frozen_particles(),
+                held: crack.held.len(),
+            };
+        };
+        let own: Vec<usize> = (0..setup.lattice.bonds.len())
+            .filter(|&b| d.ids[b] != NONE)
+            .collect();
+        let sums = [
+            own.iter()
+                .filter(|&&b| !crack.broken[b])
+                .map(|&b| strain(b))
+                .sum::<f64>(),
+            own.iter()
+                .filter(|&&b| d.broken_at[b] != NONE)
+                .map(|&b| at_limit(b))
+                .sum(),
+            crack
+                .detached
+                .iter()
+                .filter(|&&(_, b)| d.ids[b as usize] != NONE)
+                .count() as f64,
+            crack
+                .held
+                .keys()
+                .filter(|&&(p, c)| c == 0 && d.part.owns(p) && crack.held.contains_key(&(p, 1)))
+                .count() as f64,
+            crack.held.keys().filter(|&&(p, _)| d.part.owns(p)).count() as f64,
+        ];
+        let mut all = [0.0; 5];
+        world.all_reduce_into(&sums[..], &mut all[..], SystemOperation::sum());
+        let lim = own.iter().fold([f64::INFINITY, f64::INFINITY], |m, &b| {
+            [m[0].min(crack.strength[b]), m[1].min(-crack.strength[b])]
+        });
+        let mut lim_all = [0.0; 2];
+        world.all_reduce_into(&lim[..], &mut lim_all[..], SystemOperation::min());
+        let umax = setup
+            .owned_old
+            .iter()
+            .map(|&p| u[p as usize][0].hypot(u[p as usize][1]))
+            .fold(0.0, f64::max);
+        let mut umax_all = 0.0;
+        world.all_reduce_into(&umax, &mut umax_all, SystemOperation::max());
+        Totals {
+            energy: all[0],
+            umax: umax_all,
+            broken_energy: all[1],
+            lim_min: lim_all[0],
+            lim_max: -lim_all[1],
+            detached: all[2] as usize,
+            frozen: all[3] as usize,
+            held: all[4] as usize,
+        }
+    }
+}
+
+/// The outputs every rank of a distributed run writes or sends: its piece
+/// of result.pvtu (its own bonds, broken ones marked, and particles), its
+/// rows of particles.csv (streamed to rank 0), and, up to
+/// -csv_max_particles, its particles' damage and its broken bonds for
+/// rank 0's crack pictures. Returns what rank 0 draws them from.
+/// Collective.
+#[allow(clippy::too_many_arguments)]
+fn part_outputs(
+    world: &mpi::topology::SimpleCommunicator,
+    staged: &mut Staged,
+    setup: &Setup,
+    crack: &Crack,
+    u: &[[f64; 2]],
+    stages: &[(u32, Vec<u32>)],
+    d: &Dist,
+    fields: &[(&'static str, f64)],
+) -> Result<Option<Gathered>> {
+    agree(world, write_fracture_piece(staged, setup, crack, u, fields, d))?;
+    if let Some(s) = &setup.row_stream {
+        let (written, _) = crate::report::stream_rows(world, setup, u, staged, s);
+        agree(world, written)?;
+    }
+    let n = setup.n_particles;
+    let (csv, _) = crate::io::Formats::get().for_particles(n);
+    if !csv {
+        setup.say(&format!(
+            "dlsm-petsc: {n} particles: more than -csv_max_particles {}, so no crack pictures (rank 0 would hold every particle for them)",
+            crate::io::Formats::get().csv_max_particles
+        ));
+        return Ok((setup.rank == 0).then_some(Gathered { pictures: None }));
+    }
+    let l = &setup.lattice;
+    let counts: Vec<u32> = stages.iter().map(|(_, b)| b.len() as u32).collect();
+    let np = l.points.len();
+    let mut all = vec![0u32; np];
+    let mut cut = vec![vec![0u32; np]; counts.len()];
+    for (b, bond) in l.bonds.iter().enumerate() {
+        for p in [bond.i as usize, bond.j as usize] {
+            all[p] += 1;
+            for (k, &c) in counts.iter().enumerate() {
+                if d.broken_at[b] < c {
+                    cut[k][p] += 1;
+                }
+            }
+        }
+    }
+    let width = 3 + counts.len();
+    let mut mine: Vec<f64> = Vec::with_capacity(width * setup.owned_old.len());
+    for &p in &setup.owned_old {
+        let q = l.points[p as usize];
+        mine.extend([f64::from(l.global_id(p)), q[0], q[1]]);
+        for c in &cut {
+            let a = all[p as usize];
+            mine.push(if a == 0 {
+                0.0
+            } else {
+                f64::from(c[p as usize]) / f64::from(a)
+            });
+        }
+    }
+    let mut broken: Vec<f64> = Vec::new();
+    for (b, bond) in l.bonds.iter().enumerate() {
+        if d.ids[b] != NONE && d.broken_at[b] != NONE {
+            let (p, q) = (l.points[bond.i as usize], l.points[bond.j as usize]);
+            broken.extend([f64::from(d.broken_at[b]), p[0], p[1], q[0], q[1]]);
+        }
+    }
+    let rows = crate::comm::gather_to_zero(world, &mine);
+    let segs = crate::comm::gather_to_zero(world, &broken);
+    let (Some(rows), Some(segs)) = (rows, segs) else {
+        return Ok(None);
+    };
+    let mut rows: Vec<&[f64]> = rows.chunks_exact(width).collect();
+    rows.sort_by(|a, b| a[0].total_cmp(&b[0]));
+    let mut segs: Vec<&[f64]> = segs.chunks_exact(5).collect();
+    segs.sort_by(|a, b| a[0].total_cmp(&b[0]));
+    Ok(Some(Gathered {
+        pictures: Some(Pictures {
+            points: rows.iter().map(|r| [r[1], r[2]]).collect(),
+            damage: (0..counts.len())
+                .map(|k| rows.iter().map(|r| r[3 + k]).collect())
+                .collect(),
+            segments: segs.iter().map(|s| ([s[1], s[2]], [s[3], s[4]])).collect(),
+        }),
+    }))
+}
+
+/// This rank's piece of result.pvtu in a distributed fracture run: its own
+/// bonds (broken ones marked, with no force) and their particles, with the
+/// last load point as field data; rank 0 writes result.pvtu.
+fn write_fracture_piece(
+    staged: &mut Staged,
+    setup: &Setup,
+    crack: &Crack,
+    u: &[[f64; 2]],
+    fields: &[(&'static str, f64)],
+    d: &Dist,
+) -> Result<()> {
+    let l = &setup.lattice;
+    let mut local = vec![u32::MAX; l.points.len()];
+    let mut ids: Vec<u32> = setup.owned_old.clone();
+    for (k, &p) in ids.iter().enumerate() {
+        local[p as usize] = k as u32;
+    }
+    let n_owned = ids.len();
+    let mut cells = BondCells {
+        pairs: Vec::new(),
+        bond_type: Vec::new(),
+        normal_force: Vec::new(),
+        shear_force: Vec::new(),
+        broken: Some(Vec::new()),
+    };
+    for b in (0..l.bonds.len()).filter(|&b| d.ids[b] != NONE) {
+        let (nf, sf) = if crack.broken[b] {
+            (0.0, 0.0)
+        } else {
+            let s = assembly::bond_state(l, b, setup.scene.model, setup.springs[b], u);
+            (s.normal_force, s.shear_force)
+        };
+        cells.normal_force.push(nf);
+        cells.shear_force.push(sf);
+        if let Some(v) = cells.broken.as_mut() {
+            v.push(crack.broken[b]);
+        }
+        let bond = &l.bonds[b];
+        let mut end = |p: u32| {
+            if local[p as usize] == u32::MAX {
+                local[p as usize] = ids.len() as u32;
+                ids.push(p);
+            }
+            local[p as usize]
+        };
+        cells.pairs.push([end(bond.i), end(bond.j)]);
+        cells.bond_type.push(if bond.is_type2() { 2u8 } else { 1 });
+    }
+    let ghosts = ids.len() - n_owned;
+    let mut arrays = LatticeArrays::new(setup, u, ids, ghosts, cells, Some(&crack.triangle_intact));
+    arrays.field_data = fields.to_vec();
+    let grid = arrays.grid();
+    let z = Compression::default();
+    staged.write(&crate::report::piece_name(setup.rank), |w| {
+        write_grid(w, &grid, z)
+    })?;
+    if setup.rank == 0 {
+        let names: Vec<String> = (0..setup.ranks).map(crate::report::piece_name).collect();
+        staged.write("result.pvtu", |w| crate::io::vtk::write_pvtu(w, &names, &grid, z))?;
+    }
+    Ok(())
+}
+
 /// Strain energy of the intact bonds.
 fn crack_energy(setup: &Setup, crack: &Crack, u: &[[f64; 2]]) -> f64 {
     (0..setup.lattice.bonds.len())
@@ -1140,6 +1679,7 @@ fn write_results(
     stages: &[(u32, Vec<u32>)],
     frames: &Frames,
     done: usize,
+    part: Option<&Gathered>,
 ) -> Result<&'static str> {
     staged.write("load.csv", |w| {
         writeln!(
@@ -1170,21 +1710,29 @@ fn write_results(
         )
     })?;
     let l = &setup.lattice;
-    let pairs: Vec<[u32; 2]> = l.bonds.iter().map(|b| [b.i, b.j]).collect();
+    let pairs: Vec<[u32; 2]> = if part.is_some() {
+        Vec::new()
+    } else {
+        l.bonds.iter().map(|b| [b.i, b.j]).collect()
+    };
     let outline = match &setup.scene.geometry {
         crate::scene::Geometry::Generated(d) => Some(d.outline()),
         crate::scene::Geometry::Mesh(_) => None,
     };
-    for (pct, bonds) in stages {
-        let segs: Vec<([f64; 2], [f64; 2])> = bonds
-            .iter()
-            .map(|&b| {
-                (
-                    l.points[l.bonds[b as usize].i as usize],
-                    l.points[l.bonds[b as usize].j as usize],
-                )
-            })
-            .collect();
+    let pictures = part.map_or(Some(()), |g| g.pictures.as_ref().map(|_| ()));
+    for (k, (pct, bonds)) in stages.iter().enumerate().filter(|_| pictures.is_some()) {
+        let segs: Vec<([f64; 2], [f64; 2])> = match part.and_then(|g| g.pictures.as_ref()) {
+            Some(g) => g.segments[..bonds.len()].to_vec(),
+            None => bonds
+                .iter()
+                .map(|&b| {
+                    (
+                        l.points[l.bonds[b as usize].i as usize],
+                        l.points[l.bonds[b as usize].j as usize],
+                    )
+                })
+                .collect(),
+        };
         // The load row of the stage: its step, or the event of its last break.
         let at = match spec.control {
             Control::Steps => (*pct as usize * spec.steps).div_ceil(100).max(1),
@@ -1203,10 +1751,13 @@ fn write_results(
                 bonds.len()
             ),
         };
-        let dmg = damage(l.points.len(), &pairs, bonds);
+        let (points, dmg) = match part.and_then(|g| g.pictures.as_ref()) {
+            Some(g) => (&g.points[..], g.damage[k].clone()),
+            None => (&l.points[..], damage(l.points.len(), &pairs, bonds)),
+        };
         let picture = CrackPicture {
             title: &title,
-            points: &l.points,
+            points,
             colour: ColourBy::Damage(&dmg),
             broken: &segs,
             outline: outline.as_ref(),
@@ -1214,6 +1765,11 @@ fn write_results(
         staged.write(&format!("crack_{pct:03}.png"), |w| {
             crack_picture(w, Format::Png, &picture)
         })?;
+    }
+    if part.is_some() {
+        // A rank's part: result.pvtu and particles.csv are written by
+        // every rank (part_outputs), and there are no frames.
+        return Ok("none");
     }
     // The ParaView series lists the frames kept (written by this run or,
     // after a restart, by the run that was stopped); a frame the thinning
