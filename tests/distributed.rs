@@ -163,6 +163,127 @@ fn distributed_layout_gives_the_replicated_result() {
     }
 }
 
+/// Fracture on distributed data (stage 7): on 1, 2 and 3 ranks the
+/// distributed layout breaks the same bonds in the same order as the
+/// replicated layout on the same (Hilbert) parts, with the same
+/// detachments, held dofs and messages about floating, dangling and
+/// pinned bodies; the load path to 1e-6 of its largest reaction and
+/// particles.csv to 1e-6 of each column's largest (the solves differ in
+/// their sums' order: `-ksp_rtol 1e-10`); the crack pictures byte for
+/// byte (they depend on the breaks only). Three runs: the energy criterion
+/// event by event (with the toughness patch), a bar whose pieces float
+/// and dangle in load steps breaking every bond over its limit, and
+/// Weibull strengths (drawn per bond id).
+#[test]
+fn fracture_on_distributed_data_breaks_the_same_bonds() {
+    let cases: [(&str, &[&str]); 3] = [
+        (
+            "notched_tension",
+            &["-structure", "c", "-fracture_energy", "0.002"],
+        ),
+        ("tests/scenes/bar_fracture.toml", &[]),
+        (
+            "notched_tension",
+            &["-weibull_modulus", "6", "-fracture_steps", "40"],
+        ),
+    ];
+    for (case, extra) in cases {
+        let tag = if case.contains('/') { "bar" } else { case };
+        let mut one: Option<(serde_json::Value, String)> = None;
+        for np in [1, 2, 3] {
+            let at = format!("{case} {extra:?} np {np}");
+            let mut out = Vec::new();
+            for layout in ["replicated", "distributed"] {
+                let dir = out_dir(&format!("fracture_layout_{tag}_{}_{layout}_np{np}", extra.len()));
+                let _ = std::fs::remove_dir_all(&dir);
+                let mut args = vec![
+                    "-case",
+                    case,
+                    "-out",
+                    dir.to_str().unwrap(),
+                    "-ksp_rtol",
+                    "1e-10",
+                    "-partitioner",
+                    "hilbert",
+                    "-lattice_layout",
+                    layout,
+                ];
+                args.extend_from_slice(extra);
+                let o = run_ok(np, &args);
+                let said: String = String::from_utf8_lossy(&o.stdout)
+                    .lines()
+                    .filter(|l| l.contains("particle(s)"))
+                    .map(|l| format!("{l}\n"))
+                    .collect();
+                out.push((dir, said));
+            }
+            let ((r, said_r), (d, said_d)) = (&out[0], &out[1]);
+            let (fr, fd) = (&summary(r)["fracture"], &summary(d)["fracture"]);
+            assert!(
+                fr["broken_bonds"].as_u64().unwrap() > 20,
+                "{at}: {}",
+                fr["broken_bonds"]
+            );
+            for key in [
+                "broken_order",
+                "detached_bonds",
+                "frozen_particles",
+                "held_dofs",
+                "events",
+                "steps",
+            ] {
+                assert_eq!(fd[key], fr[key], "{at}: {key}");
+            }
+            assert_eq!(said_d, said_r, "{at}: messages");
+            let peak = fr["peak_reaction"].as_f64().unwrap();
+            assert!(
+                (fd["peak_reaction"].as_f64().unwrap() - peak).abs() <= 1e-6 * peak,
+                "{at}: peak {} vs {peak}",
+                fd["peak_reaction"]
+            );
+            for name in ["load.csv", "particles.csv"] {
+                let ((ha, a), (hb, b)) = (read_csv(&r.join(name)), read_csv(&d.join(name)));
+                assert_eq!(ha, hb, "{at}: {name}");
+                assert_eq!(a.len(), b.len(), "{at}: {name}");
+                for c in 0..ha.len() {
+                    let top = a.iter().map(|row| row[c].abs()).fold(0.0, f64::max);
+                    for (x, y) in a.iter().zip(&b) {
+                        assert!(
+                            (x[c] - y[c]).abs() <= 1e-6 * top,
+                            "{at}: {name}, {}: {} vs {}",
+                            ha[c],
+                            x[c],
+                            y[c]
+                        );
+                    }
+                }
+            }
+            for pct in ["025", "100"] {
+                let name = format!("crack_{pct}.png");
+                assert!(
+                    std::fs::read(r.join(&name)).unwrap() == std::fs::read(d.join(&name)).unwrap(),
+                    "{at}: {name} differs"
+                );
+            }
+            assert_eq!(summary(d)["lattice_layout"], "distributed", "{at}");
+            if np > 1 {
+                assert!(
+                    d.join("result.pvtu").is_file() && d.join("result_1.vtu").is_file(),
+                    "{at}: pieces"
+                );
+            }
+            // The same breaks on any number of ranks.
+            match &one {
+                None => one = Some((fd.clone(), said_d.clone())),
+                Some((f1, s1)) => {
+                    assert_eq!(fd["broken_order"], f1["broken_order"], "{at}: against 1 rank");
+                    assert_eq!(said_d, s1, "{at}: messages against 1 rank");
+                }
+            }
+        }
+    }
+}
+
 /// Each rank holds its part of the lattice: the counted bytes of the
 /// largest rank at the end of the set-up fall with the ranks, where in the
 /// replicated layout they stay (the bound leaves room for the band of
@@ -193,8 +314,8 @@ fn distributed_layout_refusals_are_clear() {
     for np in [2, 3] {
         let cases: [(&[&str], &str); 4] = [
             (
-                &["-case", "notched_tension"],
-                "fracture still needs the whole lattice",
+                &["-case", "notched_tension", "-checkpoint_every", "10"],
+                "fracture checkpoints (-checkpoint_every) and -restart still need the whole lattice",
             ),
             (&["-case", "plate_tension"], "generated lattices only"),
             (

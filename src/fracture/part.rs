@@ -711,3 +711,208 @@ struct Body {
     /// Particles also in other bodies, sorted.
     shared: Vec<u32>,
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bc::Constraint;
+    use crate::fracture::spec::{BreakPolicy, Criterion, FractureSolver, FractureSpec};
+    use crate::lattice::generate::{self, Structure, PERTURBATION};
+    use crate::lattice::geometry::{Domain, Rect};
+    use crate::lattice::test_support::Threads;
+    use crate::partition::{hilbert_parts, DofMap};
+    use crate::physics::Springs;
+
+    fn spec() -> FractureSpec {
+        FractureSpec {
+            criterion: Criterion::Stretch(1e-3),
+            calibrate: false,
+            control: crate::scene::Control::Steps,
+            steps: 10,
+            policy: BreakPolicy::All,
+            stencils: StencilUpdate::Crack,
+            weibull: None,
+            checkpoint_every: 0,
+            frames: 0,
+            load_part: "top".into(),
+            pc_reuse: 5,
+            solver: FractureSolver::Iterative,
+            full_reassembly: false,
+        }
+    }
+
+    fn plate() -> Domain {
+        Domain {
+            outer: Rect::from_array([0.0, 0.0, 40.0, 20.0]),
+            holes: vec![],
+            notches: vec![],
+        }
+    }
+
+    /// Bottom row held in x and y, top row in y only.
+    fn constraints(l: &Lattice) -> Vec<Constraint> {
+        let top = l.points.iter().map(|p| p[1]).fold(f64::MIN, f64::max);
+        let mut cs = Vec::new();
+        for (k, p) in l.points.iter().enumerate() {
+            let comps: &[usize] = if p[1] < 0.5 {
+                &[0, 1]
+            } else if p[1] > top - 0.5 {
+                &[1]
+            } else {
+                &[]
+            };
+            for &component in comps {
+                cs.push(Constraint {
+                    particle: k as u32,
+                    component,
+                    value: 0.0,
+                });
+            }
+        }
+        cs
+    }
+
+    /// The bonds to break: every bond across y = 10.3 (the top half then
+    /// hangs on y-constraints only: pinned), every bond of the particle
+    /// nearest (30, 15) (alone: floating), and every bond across the
+    /// circle of radius 2.5 about (10, 5) except those of one particle
+    /// just outside it (the disc hangs from it: dangling).
+    fn cuts(l: &Lattice) -> Vec<usize> {
+        let p = |k: u32| l.points[k as usize];
+        let near = |c: [f64; 2]| {
+            (0..l.points.len() as u32)
+                .min_by(|&a, &b| {
+                    let d = |k: u32| (p(k)[0] - c[0]).hypot(p(k)[1] - c[1]);
+                    d(a).total_cmp(&d(b))
+                })
+                .unwrap()
+        };
+        let lone = near([30.0, 15.0]);
+        let inside = |k: u32| (p(k)[0] - 10.0).hypot(p(k)[1] - 5.0) < 2.5;
+        let hinge = (0..l.points.len() as u32)
+            .filter(|&k| !inside(k))
+            .min_by(|&a, &b| {
+                let d = |k: u32| (p(k)[0] - 12.6).hypot(p(k)[1] - 5.0);
+                d(a).total_cmp(&d(b))
+            })
+            .unwrap();
+        (0..l.bonds.len())
+            .filter(|&b| {
+                let (i, j) = (l.bonds[b].i, l.bonds[b].j);
+                let across = (p(i)[1] - 10.3) * (p(j)[1] - 10.3) < 0.0;
+                let circle = inside(i) != inside(j) && i != hinge && j != hinge;
+                across || circle || i == lone || j == lone
+            })
+            .collect()
+    }
+
+    /// On teams of 2 and 3 threads, each member's part of a cut plate
+    /// (structure c) gives what the whole lattice gives:
+    /// - its own bonds' ids are their indices in the whole lattice;
+    /// - after the same breaks, replayed by their ends' ids, and
+    ///   [`Part::stabilise`], the same events as [`Crack::stabilise`] on
+    ///   the whole lattice (a floating particle, a dangling disc, a pinned
+    ///   half: each kind at least once), the same held dofs and values on
+    ///   every particle the part holds, and for every bond and triangle
+    ///   of the part the whole lattice's broken and intact flags and
+    ///   stencils.
+    #[test]
+    fn parts_stabilise_as_the_whole_lattice() {
+        let d = plate();
+        let whole = Lattice::generate_with(&d, 1.0, Structure::C, 3, PERTURBATION).unwrap();
+        let springs = vec![Springs { k_n: 1.0, k_s: 0.5 }; whole.bonds.len()];
+        let u: Vec<[f64; 2]> = whole
+            .points
+            .iter()
+            .map(|p| [0.01 * p[0], 0.02 * p[1] - 0.001 * p[0]])
+            .collect();
+        let mut serial_l = whole.clone();
+        let mut serial = Crack::new(&whole, &spec(), Model::Dlsm, &springs, 1.0);
+        for b in cuts(&whole) {
+            if !serial.broken[b] {
+                serial.break_bond(&mut serial_l, b, 1);
+            }
+        }
+        let (events, _) = serial.stabilise(&mut serial_l, &constraints(&whole), &u, 1);
+        for kind in [EventKind::Floating, EventKind::Dangling, EventKind::Pinned] {
+            assert!(events.iter().any(|e| e.what == kind), "no {kind:?} in {events:?}");
+        }
+        for size in [2, 3] {
+            let parts = hilbert_parts(&whole.points, size).unwrap();
+            let map = DofMap::from_parts(&parts, size);
+            let handles: Vec<_> = Threads::team(size)
+                .into_iter()
+                .map(|t| {
+                    let (d, map, order) = (d.clone(), map.clone(), serial.order.clone());
+                    let whole = whole.clone();
+                    let u = u.clone();
+                    std::thread::spawn(move || {
+                        let own = map.owned(t.rank());
+                        let mine = |p: u32| own.contains(&map.new_of_old[p as usize]);
+                        let g = generate::generate_with(&d, 1.0, Structure::C, 3, PERTURBATION);
+                        let nb = g.n_boundary;
+                        let (l, _) = Lattice::from_particles_local(&d, g, 1.0, &mine, &t).unwrap();
+                        let mut l = l.localize(nb);
+                        let owner: Vec<u32> = l
+                            .gid
+                            .iter()
+                            .map(|&g| map.owner(map.new_of_old[g as usize]) as u32)
+                            .collect();
+                        let part = Part::new(&t, &l, owner);
+                        let ids = part.bond_ids(&l);
+                        let springs = vec![Springs { k_n: 1.0, k_s: 0.5 }; l.bonds.len()];
+                        let mut crack = Crack::new(&l, &spec(), Model::Dlsm, &springs, 1.0);
+                        for &(step, b) in &order {
+                            let wb = whole.bonds[b as usize];
+                            part.replay(&mut crack, &mut l, wb.i, wb.j, b, step);
+                        }
+                        let ul: Vec<[f64; 2]> = l.gid.iter().map(|&g| u[g as usize]).collect();
+                        let cs = constraints(&l);
+                        let (events, _) = part.stabilise(&mut crack, &mut l, &cs, &ul, 1);
+                        (l, ids, crack, events, t.rank())
+                    })
+                })
+                .collect();
+            for h in handles {
+                let (l, ids, crack, found, r) = h.join().unwrap();
+                let at = format!("member {r} of {size}");
+                let whole_bond = |b: &crate::lattice::Bond| {
+                    Part::bond(&whole, l.gid[b.i as usize], l.gid[b.j as usize]).unwrap()
+                };
+                for (b, bond) in l.bonds.iter().enumerate() {
+                    let w = whole_bond(bond);
+                    if ids[b] != NONE {
+                        assert_eq!(ids[b] as usize, w, "{at}: id of bond {b}");
+                    }
+                    assert_eq!(crack.broken[b], serial.broken[w], "{at}: bond {b} broken");
+                    if !crack.broken[b] {
+                        let s = l.stencils[b];
+                        let back: Vec<u32> = s.ids().iter().map(|&k| l.gid[k as usize]).collect();
+                        assert_eq!(back, serial_l.stencils[w].ids(), "{at}: stencil of bond {b}");
+                        assert_eq!(s.kind, serial_l.stencils[w].kind, "{at}: stencil of bond {b}");
+                    }
+                }
+                let owned = (0..l.bonds.len()).filter(|&b| ids[b] != NONE).count();
+                assert!(owned > 0 && owned < whole.bonds.len(), "{at}: {owned} own bonds");
+                for (t, tri) in l.triangles.iter().enumerate() {
+                    let g = tri.map(|k| l.gid[k as usize]);
+                    let w = whole.triangles.binary_search(&g).unwrap();
+                    assert_eq!(
+                        crack.triangle_intact[t], serial.triangle_intact[w],
+                        "{at}: triangle {t}"
+                    );
+                }
+                assert_eq!(found, events, "{at}: events");
+                for (k, &g) in l.gid.iter().enumerate() {
+                    for c in 0..2 {
+                        assert_eq!(
+                            crack.held.get(&(k as u32, c)),
+                            serial.held.get(&(g, c)),
+                            "{at}: particle {g} dof {c}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
