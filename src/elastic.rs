@@ -479,7 +479,10 @@ fn finish_elastic(
 /// `{when: {"max_rank": bytes, "total": bytes}}` of the counted heap bytes
 /// of the project's own data ([`Setup::heap_bytes`]) at each point of the
 /// run: the largest rank's and the sum over ranks. Collective.
-fn project_bytes(world: &mpi::topology::SimpleCommunicator, at: &[(&str, u64)]) -> serde_json::Value {
+pub(crate) fn project_bytes(
+    world: &mpi::topology::SimpleCommunicator,
+    at: &[(&str, u64)],
+) -> serde_json::Value {
     let mine: Vec<u64> = at.iter().map(|a| a.1).collect();
     let (mut total, mut max) = (vec![0u64; mine.len()], vec![0u64; mine.len()]);
     world.all_reduce_into(&mine[..], &mut total[..], mpi::collective::SystemOperation::sum());

@@ -121,9 +121,9 @@ pub const OPTIONS: &[OptionSpec] = &[
     spec("-supports", Text, "scene's", Run, "support variant of the scene, one of its support_variants (e.g. clamped | paper for beam_bending)"),
     spec("-out", Directory, "out/NAME", Run, "output directory (not ., .. or /), replaced whole by the run's result"),
     spec("-partitioner", Text, "metis", Run, "metis (k-way on rank 0, broadcast), ptscotch (PT-Scotch through PETSc's MatPartitioning, in parallel) or hilbert (equal counts along a Hilbert curve, on every rank: near-free, a larger edge cut)"),
-    spec("-lattice_layout", Text, "replicated", Run, "replicated (every rank builds the whole lattice), distributed (each rank places only its own particles and builds only the triangles, bonds, stencils and springs around them; generated elastic lattices, Hilbert parts) or auto (distributed on several ranks for generated elastic lattices of about 1e6 particles or more whose point selectors are boundary corners, without -partitioner other than hilbert; replicated otherwise)"),
+    spec("-lattice_layout", Text, "replicated", Run, "replicated (every rank builds the whole lattice), distributed (each rank places only its own particles and builds only the triangles, bonds, stencils and springs around them; generated lattices, Hilbert parts; fracture without checkpoints or frames) or auto (distributed on several ranks for generated elastic lattices of about 1e6 particles or more whose point selectors are boundary corners, without -partitioner other than hilbert; replicated otherwise)"),
     spec("-hdf5", Flag, "false", Run, "elastic runs: also write result.h5 (parallel HDF5: coordinates, displacement, ids, bonds) and result.xmf for ParaView"),
-    spec("-csv_max_particles", Integer, "10000000", Run, "elastic runs: particles.csv only up to N particles; above, result.h5 + result.xmf instead"),
+    spec("-csv_max_particles", Integer, "10000000", Run, "elastic runs: particles.csv only up to N particles; above, result.h5 + result.xmf instead; distributed fracture runs: particles.csv and the crack pictures only up to N particles (result.pvtu always)"),
     spec("-vtk_compression", Integer, "1", Run, "zlib level of the ParaView files, 1 (fastest) to 9 (smallest); 0: uncompressed"),
     spec("-solver_fallback", Flag, "true, false if -ksp_type or -pc_type is given", Run, "retry a failed iterative solve with MUMPS LDL^T (summary.json fallback says why)"),
     spec("-stability_check", Text, "auto", Run, "elastic runs with k_s < 0: certificate (LOBPCG + GAMG bounds the smallest eigenvalue; definite: CG + GAMG solves, inconclusive: MUMPS), inertia (MUMPS LDL^T's inertia) or auto (inertia below 500000 particles, certificate from there: faster from about 1e6, and half the memory or less)"),
@@ -301,8 +301,13 @@ impl Settings {
                 let exception = match *n {
                     "-reference_cache" | "-memory_check" | "-lattice_layout" if fem => Some("lattice runs"),
                     "-solver_fallback" if fracture => Some("elastic and FEM runs"),
-                    "-hdf5" | "-csv_max_particles" | "-stability_check" if fracture || fem => {
-                        Some("elastic runs")
+                    "-hdf5" | "-stability_check" if fracture || fem => Some("elastic runs"),
+                    "-csv_max_particles" if fem => Some("lattice runs"),
+                    "-csv_max_particles"
+                        if fracture
+                            && crate::partition::Layout::get() != crate::partition::Layout::Distributed =>
+                    {
+                        Some("elastic runs and distributed fracture runs")
                     }
                     _ => None,
                 };

@@ -498,7 +498,7 @@ pub(crate) struct LatticeArrays {
     ids: Vec<u32>,
     ghost: Vec<u8>,
     fields: crate::post::ParticleFields,
-    particle_damage: Option<Vec<f64>>,
+    pub(crate) particle_damage: Option<Vec<f64>>,
     connectivity: Vec<u32>,
     bond_type: Vec<u8>,
     normal_force: Vec<f64>,

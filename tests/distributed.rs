@@ -267,10 +267,78 @@ fn fracture_on_distributed_data_breaks_the_same_bonds() {
             }
             assert_eq!(summary(d)["lattice_layout"], "distributed", "{at}");
             if np > 1 {
-                assert!(
-                    d.join("result.pvtu").is_file() && d.join("result_1.vtu").is_file(),
-                    "{at}: pieces"
+                // result.pvtu's pieces hold every particle once as its own,
+                // with the replicated result.vtu's displacement and damage,
+                // and every bond once. (The reader keeps the point array of
+                // the two named damage.)
+                let whole = read_binary_vtu(&r.join("result.vtu"));
+                let wid = &whole.arrays["particle_id"];
+                let wu = &whole.arrays["displacement"];
+                let wd = &whole.arrays["damage"];
+                assert_eq!(wd.len(), wid.len(), "{at}: damage per particle");
+                let umax = wu.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                let mut at_id = vec![usize::MAX; wid.len()];
+                for (k, &id) in wid.iter().enumerate() {
+                    at_id[id as usize] = k;
+                }
+                let (mut own, mut bonds) = (0, 0);
+                for k in 0..np {
+                    let piece = read_binary_vtu(&d.join(format!("result_{k}.vtu")));
+                    for (key, v) in &whole.field_data {
+                        let got = piece.field_data[key];
+                        assert!(
+                            (got - v).abs() <= 1e-6 * v.abs().max(peak),
+                            "{at}: piece {k}, {key} {got} vs {v}"
+                        );
+                    }
+                    let (ids, ghost, u) = (
+                        &piece.arrays["particle_id"],
+                        &piece.arrays["vtkGhostType"],
+                        &piece.arrays["displacement"],
+                    );
+                    let dmg = &piece.arrays["damage"];
+                    for (j, &id) in ids.iter().enumerate() {
+                        own += usize::from(ghost[j] == 0.0);
+                        let w = at_id[id as usize];
+                        if ghost[j] == 0.0 {
+                            assert_eq!(dmg[j], wd[w], "{at}: piece {k}, damage of particle {id}");
+                        }
+                        for c in 0..3 {
+                            assert!(
+                                (u[3 * j + c] - wu[3 * w + c]).abs() <= 1e-6 * umax,
+                                "{at}: piece {k}, particle {id}"
+                            );
+                        }
+                    }
+                    bonds += piece.arrays["bond_type"].len();
+                }
+                assert_eq!(own, wid.len(), "{at}: own particles over the pieces");
+                assert_eq!(
+                    bonds,
+                    whole.arrays["bond_type"].len(),
+                    "{at}: bonds over the pieces"
                 );
+
+                // The frames: one .pvtu per frame of the replicated run, with
+                // its ranks' pieces beside it.
+                let list = |dir: &std::path::Path| -> Vec<String> {
+                    let mut v: Vec<String> = std::fs::read_dir(dir.join("frames"))
+                        .unwrap()
+                        .map(|e| e.unwrap().file_name().into_string().unwrap())
+                        .collect();
+                    v.sort();
+                    v
+                };
+                let mut expect: Vec<String> = list(r)
+                    .iter()
+                    .flat_map(|f| {
+                        let stem = f.trim_end_matches(".vtu").to_string();
+                        std::iter::once(format!("{stem}.pvtu"))
+                            .chain((0..np).map(move |k| format!("{stem}_{k}.vtu")))
+                    })
+                    .collect();
+                expect.sort();
+                assert_eq!(list(d), expect, "{at}: frames");
             }
             // The same breaks on any number of ranks.
             match &one {

@@ -151,6 +151,18 @@ impl Crack {
         }
     }
 
+    /// Bytes of the crack's state on the heap (capacities times element
+    /// sizes; the held dofs at 40 bytes each, a B-tree's entry and share
+    /// of its nodes).
+    pub fn heap_bytes(&self) -> u64 {
+        (self.broken.capacity()
+            + 8 * self.strength.capacity()
+            + self.triangle_intact.capacity()
+            + 12 * self.tri_bonds.capacity()
+            + 16 * (self.order.capacity() + self.detached.capacity())
+            + 40 * self.held.len()) as u64
+    }
+
     /// Number of broken bonds.
     pub fn n_broken(&self) -> usize {
         self.order.len()

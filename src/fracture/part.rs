@@ -139,6 +139,16 @@ impl<'a> Part<'a> {
         part
     }
 
+    /// Bytes of the part's tables on the heap.
+    pub fn heap_bytes(&self) -> u64 {
+        let lists = |v: &[Vec<u32>]| v.iter().map(|l| 4 * l.capacity()).sum::<usize>();
+        (4 * (self.owner.capacity() + self.vt_start.capacity() + self.vt.capacity())
+            + lists(&self.tri_out)
+            + lists(&self.tri_in)
+            + lists(&self.ghost_out)
+            + lists(&self.ghost_in)) as u64
+    }
+
     /// Whether `ok` holds on every rank. Collective.
     pub fn all(&self, ok: bool) -> bool {
         self.team.all(ok)

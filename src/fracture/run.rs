@@ -421,6 +421,14 @@ impl Engine {
     }
 }
 
+/// What [`write_step_files`] writes after step (or event) `step`.
+#[derive(Debug, Clone, Copy)]
+struct Due {
+    step: usize,
+    frame: bool,
+    checkpoint: bool,
+}
+
 /// A bond chosen to break: the whole lattice's ids of its ends and its own.
 #[derive(Debug, Clone, Copy)]
 struct Pick {
@@ -437,6 +445,23 @@ struct Dist<'a> {
     part: Part<'a>,
     ids: Vec<u32>,
     broken_at: Vec<u32>,
+}
+
+/// Bonds detached over the ranks' parts (each counts its own). Collective.
+fn detached_over(world: &mpi::topology::SimpleCommunicator, crack: &Crack, d: &Dist) -> usize {
+    let mine = crack
+        .detached
+        .iter()
+        .filter(|&&(_, b)| d.ids[b as usize] != NONE)
+        .count() as u64;
+    let mut all = 0u64;
+    mpi::traits::CommunicatorCollectives::all_reduce_into(
+        world,
+        &mine,
+        &mut all,
+        mpi::collective::SystemOperation::sum(),
+    );
+    all as usize
 }
 
 fn pick_of(setup: &Setup, dist: Option<&Dist>, b: usize) -> Pick {
@@ -564,10 +589,14 @@ fn write_step_files(
     u: &[[f64; 2]],
     history: &mut History,
     fp: &str,
-    step: usize,
-    frame: bool,
-    checkpoint: bool,
+    due: Due,
+    dist: Option<&Dist>,
 ) -> Result<()> {
+    let Due {
+        step,
+        frame,
+        checkpoint,
+    } = due;
     let control = setup
         .scene
         .fracture
@@ -577,17 +606,51 @@ fn write_step_files(
     if !(frame || checkpoint || !dropped.is_empty()) {
         return Ok(());
     }
+    if let Some(d) = dist.filter(|_| setup.ranks > 1) {
+        // A rank's part: each rank writes (and thins out) its piece of a
+        // frame, rank 0 the frame's .pvtu. (No checkpoints in this layout.)
+        let mut r = Ok(());
+        for &i in &dropped {
+            r = r.and_then(|()| staged.remove(&frame_piece(control, i, setup.rank)));
+            if setup.rank == 0 {
+                r = r.and_then(|()| staged.remove(&frame_name(control, i, true)));
+            }
+        }
+        if frame {
+            let fields = frame_fields(control, history.load_rows.last(), detached_over(world, crack, d));
+            let pieces: Vec<String> = (0..setup.ranks)
+                .map(|k| {
+                    frame_piece(control, step, k)
+                        .trim_start_matches("frames/")
+                        .to_string()
+                })
+                .collect();
+            r = r.and_then(|()| {
+                write_fracture_piece(
+                    staged,
+                    setup,
+                    crack,
+                    u,
+                    &fields,
+                    d,
+                    &frame_piece(control, step, setup.rank),
+                    (&frame_name(control, step, true), &pieces),
+                )
+            });
+        }
+        return agree(world, r);
+    }
     let written = if setup.rank != 0 {
         Ok(())
     } else {
         let mut r = Ok(());
         for &i in &dropped {
-            r = r.and_then(|()| staged.remove(&frame_name(control, i)));
+            r = r.and_then(|()| staged.remove(&frame_name(control, i, false)));
         }
         if frame {
-            let fields = frame_fields(control, history.load_rows.last(), crack);
+            let fields = frame_fields(control, history.load_rows.last(), crack.detached.len());
             r = r.and_then(|()| {
-                staged.write(&frame_name(control, step), |w| {
+                staged.write(&frame_name(control, step, false), |w| {
                     write_frame(w, setup, crack, u, &fields)
                 })
             });
@@ -619,13 +682,14 @@ pub(crate) fn run(
     mut setup: Setup,
     mut staged: Staged,
 ) -> Result<()> {
-    let mut spec = setup
+    let spec = setup
         .scene
         .fracture
         .clone()
         .expect("the plan runs fracture only when the scene lists it");
     let model = setup.scene.model;
     let fp = fingerprint(&setup, &spec);
+    let bytes_setup = setup.heap_bytes();
     // A rank's part of the lattice: the crack on it, Weibull strengths
     // drawn by the whole lattice's bond ids.
     let team = crate::problem::MpiTeam(world);
@@ -651,12 +715,6 @@ pub(crate) fn run(
         let ids = part.bond_ids(&setup.lattice);
         if let Some(w) = spec.weibull {
             crack.weibull_by_id(&ids, w);
-        }
-        if spec.frames > 0 && setup.ranks > 1 {
-            setup.say(
-                "dlsm-petsc: -lattice_layout distributed writes no ParaView frames of a fracture run yet (docs/DISTRIBUTED_PLAN.md, stage 7); result.pvtu holds the last state",
-            );
-            spec.frames = 0;
         }
         Some(Dist {
             part,
@@ -812,10 +870,20 @@ pub(crate) fn run(
     // The whole lattice's totals: this rank's where it holds it all, the
     // own items' added over the ranks in the distributed layout.
     let totals = Totals::of(world, &setup, &crack, &u, dist.as_ref());
+    // Memory: the resident peak, and the project's own data at the start
+    // and at the end (the lattice and set-up, the crack's state, a part's
+    // tables).
+    let bytes_end = setup.heap_bytes()
+        + crack.heap_bytes()
+        + dist
+            .as_ref()
+            .map_or(0, |d| d.part.heap_bytes() + 8 * d.ids.capacity() as u64);
+    let (rss_total, rss_max) = crate::stages::peak_rss(world);
+    let project = crate::elastic::project_bytes(world, &[("set_up", bytes_setup), ("fracture", bytes_end)]);
     let t = Instant::now();
     let gathered = match &dist {
         Some(d) if setup.ranks > 1 => {
-            let fields = frame_fields(spec.control, history.load_rows.last(), &crack);
+            let fields = frame_fields(spec.control, history.load_rows.last(), totals.detached);
             part_outputs(
                 world,
                 &mut staged,
@@ -950,6 +1018,9 @@ pub(crate) fn run(
             (costs.t_update + costs.t_solve * resolves as f64 / costs.solves.max(1) as f64) / costs.updates as f64
         } else { 0.0 },
     });
+    summary["peak_rss_bytes_total"] = serde_json::json!(rss_total);
+    summary["peak_rss_bytes_max_rank"] = serde_json::json!(rss_max);
+    summary["project_bytes"] = project;
     staged.write_json("summary.json", &summary)?;
     let files = staged.commit()?;
     println!(
@@ -1007,6 +1078,7 @@ fn pvd_frames(
     frames: &Frames,
     load_rows: &[(usize, f64, f64, usize)],
     done: usize,
+    part: bool,
     exists: impl Fn(&str) -> bool,
 ) -> (Vec<(f64, String)>, &'static str) {
     let last = match control {
@@ -1015,12 +1087,12 @@ fn pvd_frames(
         Control::Events => done + 1,
     };
     let kept: Vec<usize> = (1..=last)
-        .filter(|&i| frames.keeps_at_end(i, done) && exists(&frame_name(control, i)))
+        .filter(|&i| frames.keeps_at_end(i, done) && exists(&frame_name(control, i, part)))
         .collect();
     let named = |t: Vec<f64>| {
         kept.iter()
             .zip(t)
-            .map(|(&i, t)| (t, frame_name(control, i)))
+            .map(|(&i, t)| (t, frame_name(control, i, part)))
             .collect()
     };
     match control {
@@ -1045,7 +1117,7 @@ fn pvd_frames(
 fn frame_fields(
     control: Control,
     row: Option<&(usize, f64, f64, usize)>,
-    crack: &Crack,
+    detached: usize,
 ) -> Vec<(&'static str, f64)> {
     row.map_or_else(Vec::new, |&(i, top, react, broken)| {
         vec![
@@ -1053,7 +1125,7 @@ fn frame_fields(
             ("applied_displacement", top),
             ("reaction_force", react),
             ("broken_bonds", broken as f64),
-            ("detached_bonds", crack.detached.len() as f64),
+            ("detached_bonds", detached as f64),
         ]
     })
 }
@@ -1109,9 +1181,12 @@ fn step_loop(
         }
         let frame = history.frames.take(step);
         let checkpoint = spec.checkpoint_every > 0 && step % spec.checkpoint_every == 0;
-        write_step_files(
-            world, staged, setup, crack, &u, history, fp, step, frame, checkpoint,
-        )?;
+        let due = Due {
+            step,
+            frame,
+            checkpoint,
+        };
+        write_step_files(world, staged, setup, crack, &u, history, fp, due, dist.as_ref())?;
         progress.update(step, crack.n_broken());
     }
     progress.finish();
@@ -1175,7 +1250,12 @@ fn event_loop(
             // events), and so is the last frame.
             history.load_rows.push((event, top1, react1, crack.n_broken()));
             let frame = spec.frames > 0;
-            write_step_files(world, staged, setup, crack, &u1, history, fp, event, frame, false)?;
+            let due = Due {
+                step: event,
+                frame,
+                checkpoint: false,
+            };
+            write_step_files(world, staged, setup, crack, &u1, history, fp, due, dist.as_ref())?;
             progress.finish(event - 1, crack.n_broken());
             return Ok((u1, event - 1));
         };
@@ -1187,9 +1267,12 @@ fn event_loop(
         let u: Vec<[f64; 2]> = u1.iter().map(|v| [l * v[0], l * v[1]]).collect();
         let frame = history.frames.take(event);
         let checkpoint = spec.checkpoint_every > 0 && event.is_multiple_of(spec.checkpoint_every);
-        write_step_files(
-            world, staged, setup, crack, &u, history, fp, event, frame, checkpoint,
-        )?;
+        let due = Due {
+            step: event,
+            frame,
+            checkpoint,
+        };
+        write_step_files(world, staged, setup, crack, &u, history, fp, due, dist.as_ref())?;
         progress.update(event, crack.n_broken(), l);
         event += 1;
     }
@@ -1490,7 +1573,21 @@ fn part_outputs(
     d: &Dist,
     fields: &[(&'static str, f64)],
 ) -> Result<Option<Gathered>> {
-    agree(world, write_fracture_piece(staged, setup, crack, u, fields, d))?;
+    let names: Vec<String> = (0..setup.ranks).map(crate::report::piece_name).collect();
+    let piece = crate::report::piece_name(setup.rank);
+    agree(
+        world,
+        write_fracture_piece(
+            staged,
+            setup,
+            crack,
+            u,
+            fields,
+            d,
+            &piece,
+            ("result.pvtu", &names),
+        ),
+    )?;
     if let Some(s) = &setup.row_stream {
         let (written, _) = crate::report::stream_rows(world, setup, u, staged, s);
         agree(world, written)?;
@@ -1560,9 +1657,12 @@ fn part_outputs(
     }))
 }
 
-/// This rank's piece of result.pvtu in a distributed fracture run: its own
-/// bonds (broken ones marked, with no force) and their particles, with the
-/// last load point as field data; rank 0 writes result.pvtu.
+/// This rank's piece `piece` of a distributed fracture run's result or
+/// frame: its own bonds (broken ones marked, with no force) and their
+/// particles (the own ones' damage over all their bonds), with the load
+/// point `fields` as field data; rank 0 writes the .pvtu `pvtu` naming
+/// `pieces`.
+#[allow(clippy::too_many_arguments)]
 fn write_fracture_piece(
     staged: &mut Staged,
     setup: &Setup,
@@ -1570,6 +1670,8 @@ fn write_fracture_piece(
     u: &[[f64; 2]],
     fields: &[(&'static str, f64)],
     d: &Dist,
+    piece: &str,
+    (pvtu, pieces): (&str, &[String]),
 ) -> Result<()> {
     let l = &setup.lattice;
     let mut local = vec![u32::MAX; l.points.len()];
@@ -1609,16 +1711,19 @@ fn write_fracture_piece(
         cells.bond_type.push(if bond.is_type2() { 2u8 } else { 1 });
     }
     let ghosts = ids.len() - n_owned;
+    // A particle's damage over all its bonds (its owner holds them all;
+    // the piece holds only the own ones).
+    let pairs: Vec<[u32; 2]> = l.bonds.iter().map(|b| [b.i, b.j]).collect();
+    let all = crate::post::particle_damage(l.points.len(), &pairs, &crack.broken);
+    let damage: Vec<f64> = ids.iter().map(|&p| all[p as usize]).collect();
     let mut arrays = LatticeArrays::new(setup, u, ids, ghosts, cells, Some(&crack.triangle_intact));
+    arrays.particle_damage = Some(damage);
     arrays.field_data = fields.to_vec();
     let grid = arrays.grid();
     let z = Compression::default();
-    staged.write(&crate::report::piece_name(setup.rank), |w| {
-        write_grid(w, &grid, z)
-    })?;
+    staged.write(piece, |w| write_grid(w, &grid, z))?;
     if setup.rank == 0 {
-        let names: Vec<String> = (0..setup.ranks).map(crate::report::piece_name).collect();
-        staged.write("result.pvtu", |w| crate::io::vtk::write_pvtu(w, &names, &grid, z))?;
+        staged.write(pvtu, |w| crate::io::vtk::write_pvtu(w, pieces, &grid, z))?;
     }
     Ok(())
 }
@@ -1766,27 +1871,35 @@ fn write_results(
             crack_picture(w, Format::Png, &picture)
         })?;
     }
-    if part.is_some() {
-        // A rank's part: result.pvtu and particles.csv are written by
-        // every rank (part_outputs), and there are no frames.
-        return Ok("none");
-    }
     // The ParaView series lists the frames kept (written by this run or,
     // after a restart, by the run that was stopped); a frame the thinning
-    // dropped but a stopped run left behind is removed.
-    let (listed, time_is) = pvd_frames(spec.control, frames, load_rows, done, |name| {
+    // dropped but a stopped run left behind is removed (in the distributed
+    // layout, a frame is a .pvtu with its ranks' pieces beside it).
+    let (listed, time_is) = pvd_frames(spec.control, frames, load_rows, done, part.is_some(), |name| {
         staged.work_dir().join(name).is_file()
     });
     if let Ok(rd) = std::fs::read_dir(staged.work_dir().join("frames")) {
         for e in rd.flatten() {
             let name = format!("frames/{}", e.file_name().to_string_lossy());
-            if !listed.iter().any(|(_, f)| *f == name) {
+            let frame_of_piece = name
+                .rsplit_once('_')
+                .map(|(stem, _)| format!("{stem}.pvtu"))
+                .unwrap_or_default();
+            if !listed
+                .iter()
+                .any(|(_, f)| *f == name || (part.is_some() && *f == frame_of_piece))
+            {
                 staged.remove(&name)?;
             }
         }
     }
     staged.write("fracture.pvd", |w| write_pvd(w, &listed))?;
-    let fields = frame_fields(spec.control, load_rows.last(), crack);
+    if part.is_some() {
+        // A rank's part: result.pvtu and particles.csv are written by
+        // every rank (part_outputs).
+        return Ok(time_is);
+    }
+    let fields = frame_fields(spec.control, load_rows.last(), crack.detached.len());
     staged.write("result.vtu", |w| write_frame(w, setup, crack, u, &fields))?;
     crate::io::write_points_csv(staged, "particles.csv", &l.points, u, None)?;
     Ok(time_is)
@@ -1844,6 +1957,12 @@ impl Progress {
 
 /// The ParaView frame of load step (or event) `i`, relative to the
 /// result directory.
-fn frame_name(control: Control, i: usize) -> String {
-    format!("frames/{}_{i:06}.vtu", control_unit(control))
+fn frame_name(control: Control, i: usize, part: bool) -> String {
+    let ext = if part { "pvtu" } else { "vtu" };
+    format!("frames/{}_{i:06}.{ext}", control_unit(control))
+}
+
+/// Rank `r`'s piece of a frame's .pvtu in the distributed layout.
+fn frame_piece(control: Control, i: usize, r: usize) -> String {
+    format!("frames/{}_{i:06}_{r}.vtu", control_unit(control))
 }
