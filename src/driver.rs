@@ -169,13 +169,6 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
                 m.display()
             )));
         }
-        let checkpoints = scene.fracture.as_ref().is_some_and(|f| f.checkpoint_every > 0);
-        if scene.effects.contains(&Effect::Fracture) && (checkpoints || settings.restart.is_some()) {
-            return Err(Error::Input(format!(
-                "{}: -lattice_layout distributed: fracture checkpoints (-checkpoint_every) and -restart still need the whole lattice on every rank (docs/DISTRIBUTED_PLAN.md, stage 7): use -lattice_layout replicated",
-                scene.source.display()
-            )));
-        }
     }
     // Will it fit? Refused before anything is built or written.
     check_memory(world, &scene, ranks, settings.memory_check)?;

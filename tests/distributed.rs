@@ -176,7 +176,7 @@ fn distributed_layout_gives_the_replicated_result() {
 /// Weibull strengths (drawn per bond id).
 #[test]
 fn fracture_on_distributed_data_breaks_the_same_bonds() {
-    let cases: [(&str, &[&str]); 3] = [
+    let cases: [(&str, &[&str]); 4] = [
         (
             "notched_tension",
             &["-structure", "c", "-fracture_energy", "0.002"],
@@ -186,15 +186,18 @@ fn fracture_on_distributed_data_breaks_the_same_bonds() {
             "notched_tension",
             &["-weibull_modulus", "6", "-fracture_steps", "40"],
         ),
+        (
+            "tests/scenes/bar_fracture.toml",
+            &["-fracture_stencils", "delete"],
+        ),
     ];
-    for (case, extra) in cases {
-        let tag = if case.contains('/') { "bar" } else { case };
+    for (c, (case, extra)) in cases.into_iter().enumerate() {
         let mut one: Option<(serde_json::Value, String)> = None;
         for np in [1, 2, 3] {
             let at = format!("{case} {extra:?} np {np}");
             let mut out = Vec::new();
             for layout in ["replicated", "distributed"] {
-                let dir = out_dir(&format!("fracture_layout_{tag}_{}_{layout}_np{np}", extra.len()));
+                let dir = out_dir(&format!("fracture_layout_{c}_{layout}_np{np}"));
                 let _ = std::fs::remove_dir_all(&dir);
                 let mut args = vec![
                     "-case",
@@ -235,6 +238,21 @@ fn fracture_on_distributed_data_breaks_the_same_bonds() {
                 assert_eq!(fd[key], fr[key], "{at}: {key}");
             }
             assert_eq!(said_d, said_r, "{at}: messages");
+            // Totals over the ranks' own items.
+            let (sr, sd) = (summary(r), summary(d));
+            for (key, tol) in [
+                ("limit_min", 1e-12),
+                ("limit_max", 1e-12),
+                ("broken_bond_energy", 1e-9),
+                ("dissipated_energy", 1e-6),
+            ] {
+                let (a, b) = (fr[key].as_f64().unwrap(), fd[key].as_f64().unwrap());
+                assert!(rel(a, b) <= tol, "{at}: {key} {b} vs {a}");
+            }
+            for key in ["max_displacement", "n_mls_fallback", "n_bonds"] {
+                let (a, b) = (sr[key].as_f64().unwrap(), sd[key].as_f64().unwrap());
+                assert!(rel(a, b) <= 1e-6, "{at}: {key} {b} vs {a}");
+            }
             let peak = fr["peak_reaction"].as_f64().unwrap();
             assert!(
                 (fd["peak_reaction"].as_f64().unwrap() - peak).abs() <= 1e-6 * peak,
@@ -266,7 +284,7 @@ fn fracture_on_distributed_data_breaks_the_same_bonds() {
                 );
             }
             assert_eq!(summary(d)["lattice_layout"], "distributed", "{at}");
-            if np > 1 {
+            {
                 // result.pvtu's pieces hold every particle once as its own,
                 // with the replicated result.vtu's displacement and damage,
                 // and every bond once. (The reader keeps the point array of
@@ -352,6 +370,90 @@ fn fracture_on_distributed_data_breaks_the_same_bonds() {
     }
 }
 
+/// A stopped run's directory as `-restart` finds it: the finished run
+/// `from` copied to `to`.partial (its files and frames, its last
+/// checkpoint), without the mark of a complete result.
+fn as_stopped(from: &std::path::Path, to: &std::path::Path) {
+    let work = std::path::PathBuf::from(format!("{}.partial", to.display()));
+    let _ = std::fs::remove_dir_all(to);
+    let _ = std::fs::remove_dir_all(&work);
+    for sub in ["", "frames"] {
+        std::fs::create_dir_all(work.join(sub)).unwrap();
+        for e in std::fs::read_dir(from.join(sub)).unwrap() {
+            let e = e.unwrap();
+            let name = e.file_name().into_string().unwrap();
+            if e.file_type().unwrap().is_file() && name != ".dlsm-petsc-result" && name != ".lock" {
+                std::fs::copy(e.path(), work.join(sub).join(&name)).unwrap();
+            }
+        }
+    }
+}
+
+/// Checkpoints are the same in both layouts: a run's checkpoint (taken
+/// from its finished directory, at event 40 of 55) continued in the other
+/// layout on another number of ranks breaks the same bonds in the same
+/// order as the uninterrupted run, with its load path to 1e-6 of the
+/// largest reaction; replicated on 1 rank to distributed on 3, and
+/// distributed on 3 to replicated on 2.
+#[test]
+fn a_checkpoint_continues_in_either_layout() {
+    let base = [
+        "-case",
+        "notched_tension",
+        "-structure",
+        "c",
+        "-fracture_energy",
+        "0.002",
+        "-checkpoint_every",
+        "20",
+        "-partitioner",
+        "hilbert",
+        "-ksp_rtol",
+        "1e-10",
+    ];
+    for (first, then) in [
+        (("replicated", 1), ("distributed", 3)),
+        (("distributed", 3), ("replicated", 2)),
+    ] {
+        let at = format!("{first:?} then {then:?}");
+        let full = out_dir(&format!("restart_layout_full_{}", first.0));
+        let mut args = base.to_vec();
+        args.extend(["-lattice_layout", first.0, "-out", full.to_str().unwrap()]);
+        run_ok(first.1, &args);
+        let cp: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(full.join("checkpoint.json")).unwrap()).unwrap();
+        assert_eq!(cp["step"], 40, "{at}");
+        assert_eq!(cp["version"], 5, "{at}");
+        let cont = out_dir(&format!("restart_layout_cont_{}", then.0));
+        as_stopped(&full, &cont);
+        let mut args = base.to_vec();
+        args.extend(["-lattice_layout", then.0, "-restart", cont.to_str().unwrap()]);
+        let o = run_ok(then.1, &args);
+        assert!(
+            String::from_utf8_lossy(&o.stdout).contains("restart from"),
+            "{at}: not a restart"
+        );
+        let (a, b) = (summary(&full), summary(&cont));
+        assert_eq!(b["lattice_layout"], then.0, "{at}");
+        assert_eq!(b["fracture"]["first_step"], 41, "{at}");
+        for key in ["broken_order", "detached_bonds", "held_dofs", "events"] {
+            assert_eq!(b["fracture"][key], a["fracture"][key], "{at}: {key}");
+        }
+        let ((ha, ra), (hb, rb)) = (read_csv(&full.join("load.csv")), read_csv(&cont.join("load.csv")));
+        assert_eq!((ha, ra.len()), (hb, rb.len()), "{at}: load.csv");
+        let top = ra.iter().map(|r| r[2].abs()).fold(0.0, f64::max);
+        for (x, y) in ra.iter().zip(&rb) {
+            assert!(
+                (x[2] - y[2]).abs() <= 1e-6 * top,
+                "{at}: event {}: {} vs {}",
+                x[0],
+                x[2],
+                y[2]
+            );
+        }
+    }
+}
+
 /// Each rank holds its part of the lattice: the counted bytes of the
 /// largest rank at the end of the set-up fall with the ranks, where in the
 /// replicated layout they stay (the bound leaves room for the band of
@@ -380,11 +482,7 @@ fn distributed_layout_holds_a_part_on_each_rank() {
 #[test]
 fn distributed_layout_refusals_are_clear() {
     for np in [2, 3] {
-        let cases: [(&[&str], &str); 4] = [
-            (
-                &["-case", "notched_tension", "-checkpoint_every", "10"],
-                "fracture checkpoints (-checkpoint_every) and -restart still need the whole lattice",
-            ),
+        let cases: [(&[&str], &str); 3] = [
             (&["-case", "plate_tension"], "generated lattices only"),
             (
                 &["-case", "square_hole", "-partitioner", "metis"],

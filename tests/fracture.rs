@@ -295,11 +295,9 @@ fn corrupt_checkpoint_is_refused_naming_the_field() {
             "field `held` entry 0: component 5",
         ),
         (
-            "strength",
-            |v| {
-                v["strength"].as_array_mut().unwrap().pop();
-            },
-            "field `strength`",
+            "version",
+            |v| v["version"] = 4.into(),
+            "checkpoint version 4 (need 5)",
         ),
         (
             "repeat",

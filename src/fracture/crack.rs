@@ -461,7 +461,8 @@ impl Crack {
                         }
                         events.push(Event {
                             what: EventKind::Floating,
-                            particles: parts,
+                            count: parts.len(),
+                            first: parts[0],
                         });
                     } else if shared.len() == 1 {
                         let h = shared[0];
@@ -482,7 +483,8 @@ impl Crack {
                         }
                         events.push(Event {
                             what: EventKind::Dangling,
-                            particles: rest,
+                            count: rest.len(),
+                            first: rest[0],
                         });
                     }
                 } else if shared.is_empty() {
@@ -527,7 +529,8 @@ impl Crack {
                     if !pinned.is_empty() {
                         events.push(Event {
                             what: EventKind::Pinned,
-                            particles: pinned,
+                            count: pinned.len(),
+                            first: pinned[0],
                         });
                     }
                 }
@@ -550,7 +553,8 @@ impl Crack {
             }
             events.push(Event {
                 what: EventKind::Floating,
-                particles: found,
+                count: found.len(),
+                first: found[0],
             });
         }
     }
@@ -603,8 +607,11 @@ pub enum EventKind {
 pub struct Event {
     /// What.
     pub what: EventKind,
-    /// The particles.
-    pub particles: Vec<u32>,
+    /// How many particles.
+    pub count: usize,
+    /// The first of them (the whole lattice's id): the smallest, or for
+    /// a pinned body the first pinned.
+    pub first: u32,
 }
 
 /// What a checkpoint holds: enough to rebuild the state after `step`.
@@ -618,10 +625,10 @@ pub struct Checkpoint {
     pub fingerprint: String,
     /// Last completed load step.
     pub step: usize,
-    /// Bonds in the order they broke, with their step.
+    /// Bonds in the order they broke, with their step (the whole lattice's
+    /// bond ids). The strengths are not kept: a restart draws them again
+    /// from the same inputs (the fingerprint), as the run did.
     pub order: Vec<(usize, u32)>,
-    /// Per-bond strengths.
-    pub strength: Vec<f64>,
     /// Held dofs `(particle, component, value)`.
     pub held: Vec<(u32, usize, f64)>,
     /// Bonds detached (no material left, or cut at a hinge), with their step.
@@ -633,8 +640,11 @@ pub struct Checkpoint {
 }
 
 impl Checkpoint {
-    /// Whether this checkpoint can be replayed onto `crack` (as
-    /// [`Crack::new`] made it for this run: nothing broken) over `lattice`
+    /// Whether this checkpoint can be replayed onto `whole`'s crack (as
+    /// [`Crack::new`] made it for this run: nothing broken) over its
+    /// lattice of `n_particles` and `n_bonds` (where a rank holds only its
+    /// part of the lattice, `whole` is `None`: the ranges are checked here,
+    /// and the replay itself checks that no bond breaks twice)
     /// in a run of `steps` load steps (or events) whose stages are recorded
     /// at `stage_steps` (percent, step), with at most `rows_per_step` load
     /// rows per step (1; 2 for events: before and after the break). Checks every index against the
@@ -644,15 +654,17 @@ impl Checkpoint {
     /// broken twice. The message names the field and entry, e.g. "field
     /// `order` entry 3: bond 999999 is out of range (the lattice has 5432
     /// bonds)".
+    #[allow(clippy::too_many_arguments)]
     pub fn validate(
         &self,
-        crack: &Crack,
-        lattice: &Lattice,
+        whole: Option<(&Crack, &Lattice)>,
+        n_particles: usize,
+        n_bonds: usize,
         steps: usize,
         stage_steps: &[(u32, usize)],
         rows_per_step: usize,
     ) -> Result<(), String> {
-        let (np, nb) = (lattice.points.len(), lattice.bonds.len());
+        let (np, nb) = (n_particles, n_bonds);
         let field = |f: &str, k: usize, m: String| format!("checkpoint field `{f}` entry {k}: {m}");
         if self.step == 0 || self.step > steps {
             return Err(format!(
@@ -682,25 +694,18 @@ impl Checkpoint {
                 Ok(())
             }
         };
-        if self.strength.len() != nb {
-            return Err(format!(
-                "checkpoint field `strength`: {} values for {nb} bonds",
-                self.strength.len()
-            ));
-        }
-        if let Some(k) = self.strength.iter().position(|v| !(v.is_finite() && *v >= 0.0)) {
-            return Err(field(
-                "strength",
-                k,
-                format!("{} is not a finite non-negative strength", self.strength[k]),
-            ));
-        }
         // Replay on the triangles: which bonds each break takes with it.
-        let mut broken = crack.broken.clone();
-        let mut intact = crack.triangle_intact.clone();
-        if broken.len() != nb || intact.len() != lattice.triangles.len() || broken.iter().any(|&b| b) {
-            return Err("checkpoint: the fracture state to replay onto is not a fresh one".into());
-        }
+        let mut dry = match whole {
+            Some((crack, lattice)) => {
+                let (broken, intact) = (crack.broken.clone(), crack.triangle_intact.clone());
+                if broken.len() != nb || intact.len() != lattice.triangles.len() || broken.iter().any(|&b| b)
+                {
+                    return Err("checkpoint: the fracture state to replay onto is not a fresh one".into());
+                }
+                Some((crack, lattice, broken, intact))
+            }
+            None => None,
+        };
         let mut first: Vec<Option<(&str, usize)>> = vec![None; nb];
         for (k, &(s, b)) in self.order.iter().enumerate() {
             let b = bond("order", k, b)?;
@@ -713,14 +718,16 @@ impl Checkpoint {
                 ));
             }
             first[b] = Some(("order", k));
-            if broken[b] {
-                return Err(field(
-                    "order",
-                    k,
-                    format!("bond {b} cannot break: an earlier break already detached it"),
-                ));
+            if let Some((crack, lattice, broken, intact)) = dry.as_mut() {
+                if broken[b] {
+                    return Err(field(
+                        "order",
+                        k,
+                        format!("bond {b} cannot break: an earlier break already detached it"),
+                    ));
+                }
+                crack.remove_on_triangles(lattice, broken, intact, b);
             }
-            crack.remove_on_triangles(lattice, &mut broken, &mut intact, b);
         }
         for (k, &(s, b)) in self.detached.iter().enumerate() {
             let b = bond("detached", k, b)?;
@@ -733,8 +740,10 @@ impl Checkpoint {
                 ));
             }
             first[b] = Some(("detached", k));
-            if !broken[b] {
-                crack.remove_on_triangles(lattice, &mut broken, &mut intact, b);
+            if let Some((crack, lattice, broken, intact)) = dry.as_mut() {
+                if !broken[b] {
+                    crack.remove_on_triangles(lattice, broken, intact, b);
+                }
             }
         }
         let mut seen = BTreeMap::new();
@@ -1000,7 +1009,6 @@ mod tests {
             fingerprint: "f".into(),
             step: 4,
             order: c.order.clone(),
-            strength: c.strength.clone(),
             held: c.held_dofs(),
             detached: c.detached.clone(),
             load: (1..=4).map(|s| (s, 0.1 * s as f64, 1.0, 0)).collect(),
@@ -1014,7 +1022,17 @@ mod tests {
     #[test]
     fn a_real_checkpoint_validates_and_replays_like_the_run() {
         let (l, fresh, cp) = checkpoint();
-        assert_eq!(cp.validate(&fresh, &l, 10, &STAGE_STEPS, 1), Ok(()));
+        assert_eq!(
+            cp.validate(
+                Some((&fresh, &l)),
+                l.points.len(),
+                l.bonds.len(),
+                10,
+                &STAGE_STEPS,
+                1
+            ),
+            Ok(())
+        );
         // The dry replay on the triangles detaches what the real one does.
         let (mut broken, mut intact) = (fresh.broken.clone(), fresh.triangle_intact.clone());
         for &(_, b) in &cp.order {
@@ -1037,7 +1055,16 @@ mod tests {
         let check = |f: &dyn Fn(&mut Checkpoint), words: &[&str]| {
             let mut cp = good.clone();
             f(&mut cp);
-            let e = cp.validate(&fresh, &l, 10, &STAGE_STEPS, 1).unwrap_err();
+            let e = cp
+                .validate(
+                    Some((&fresh, &l)),
+                    l.points.len(),
+                    l.bonds.len(),
+                    10,
+                    &STAGE_STEPS,
+                    1,
+                )
+                .unwrap_err();
             for w in words {
                 assert!(e.contains(w), "'{w}' not in: {e}");
             }
@@ -1056,16 +1083,6 @@ mod tests {
             &["field `step`: 0 is not a load step of this run (1 to 10)"],
         );
         check(&|c| c.step = 11, &["field `step`: 11"]);
-        check(
-            &|c| c.strength.pop().map(|_| ()).unwrap(),
-            &["`strength`", &format!("{} values for {nb} bonds", nb - 1)],
-        );
-        check(
-            &|c| c.strength.push(1.0),
-            &["`strength`", &format!("{} values", nb + 1)],
-        );
-        check(&|c| c.strength[7] = f64::NAN, &["`strength` entry 7", "NaN"]);
-        check(&|c| c.strength[2] = -1.0, &["`strength` entry 2"]);
         check(
             &|c| c.order.push(c.order[0]),
             &["breaks again (already in `order` entry 0)"],
@@ -1152,7 +1169,7 @@ mod tests {
         assert!(
             found
                 .iter()
-                .any(|e| e.what == EventKind::Floating && e.particles.contains(&p)),
+                .any(|e| e.what == EventKind::Floating && e.first <= p),
             "{found:?}"
         );
         assert!(c.held.contains_key(&(p, 0)) && c.held.contains_key(&(p, 1)));

@@ -278,6 +278,32 @@ impl<'a> Part<'a> {
         crack.remove_at(lattice, bond, tris, step)
     }
 
+    /// Detaches the edge `(gi, gj)` at `step` (not a criterion break: a
+    /// checkpoint's detached bond), as [`Part::replay`] removes it, without
+    /// recording a break; the part's bond, if it holds it, is listed as
+    /// detached.
+    pub fn detach(
+        &self,
+        crack: &mut Crack,
+        lattice: &mut Lattice,
+        gi: u32,
+        gj: u32,
+        step: usize,
+    ) -> Vec<Change> {
+        let (Some(a), Some(b)) = (Part::local(lattice, gi), Part::local(lattice, gj)) else {
+            return Vec::new();
+        };
+        let bond = Part::bond(lattice, a, b);
+        let tris = match bond {
+            Some(k) => {
+                crack.detached.push((step, k as u32));
+                lattice.bonds[k].triangles
+            }
+            None => self.edge_triangles(lattice, a, b),
+        };
+        crack.remove_at(lattice, bond, tris, step)
+    }
+
     /// Whether this part holds edge `(gi, gj)`'s bond, broken already (an
     /// earlier break of the round detached it).
     pub fn broken_here(crack: &Crack, lattice: &Lattice, gi: u32, gj: u32) -> bool {
@@ -389,14 +415,21 @@ impl<'a> Part<'a> {
         }
     }
 
-    /// The whole lattice's ids of every rank's `mine` (own particles of
-    /// this part), sorted. Collective.
-    fn gather_ids(&self, lattice: &Lattice, mine: &[u32]) -> Vec<u32> {
-        let mut all = self
-            .team
-            .gather_u32(&mine.iter().map(|&p| lattice.global_id(p)).collect::<Vec<_>>());
-        all.sort_unstable();
-        all
+    /// How many particles every rank's `mine` (own particles of this
+    /// part, in id order) holds, and the smallest's id ([`NONE`] for
+    /// none): what an event reports, without gathering a fragment's
+    /// particles anywhere. Collective.
+    fn count_ids(&self, lattice: &Lattice, mine: &[u32]) -> (usize, u32) {
+        let head = mine.first().map_or(NONE, |&p| lattice.global_id(p));
+        let all = self.team.gather_u32(&[mine.len() as u32, head]);
+        all.chunks_exact(2)
+            .fold((0, NONE), |(n, f), c| (n + c[0] as usize, f.min(c[1])))
+    }
+
+    /// An event of `what` over every rank's `mine`. Collective.
+    fn event(&self, lattice: &Lattice, what: EventKind, mine: &[u32]) -> Event {
+        let (count, first) = self.count_ids(lattice, mine);
+        Event { what, count, first }
     }
 
     /// [`Crack::stabilise`] over the parts, with the same events (particles
@@ -521,10 +554,7 @@ impl<'a> Part<'a> {
                         for &p in parts {
                             crack.hold_particle(p, u);
                         }
-                        events.push(Event {
-                            what: EventKind::Floating,
-                            particles: self.gather_ids(lattice, parts),
-                        });
+                        events.push(self.event(lattice, EventKind::Floating, parts));
                     } else if body.shared.len() == 1 {
                         let h = body.shared[0];
                         let rest: Vec<u32> = parts
@@ -569,17 +599,15 @@ impl<'a> Part<'a> {
                                 }
                             }
                         }
-                        events.push(Event {
-                            what: EventKind::Dangling,
-                            particles: self.gather_ids(lattice, &rest),
-                        });
+                        events.push(self.event(lattice, EventKind::Dangling, &rest));
                     }
                 } else if body.shared.is_empty() {
                     let pinned = self.pin(crack, lattice, parts, body, &fixed, u);
                     if !pinned.is_empty() {
                         events.push(Event {
                             what: EventKind::Pinned,
-                            particles: pinned,
+                            count: pinned.len(),
+                            first: pinned[0],
                         });
                     }
                 }
@@ -700,12 +728,9 @@ impl<'a> Part<'a> {
         for &p in &found {
             crack.hold_particle(p, u);
         }
-        let all = self.gather_ids(lattice, &found);
-        if !all.is_empty() {
-            events.push(Event {
-                what: EventKind::Floating,
-                particles: all,
-            });
+        let e = self.event(lattice, EventKind::Floating, &found);
+        if e.count > 0 {
+            events.push(e);
         }
     }
 }

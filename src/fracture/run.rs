@@ -28,7 +28,7 @@ use std::path::Path;
 use std::time::Instant;
 
 /// Checkpoint format version.
-const CHECKPOINT_VERSION: u32 = 4;
+const CHECKPOINT_VERSION: u32 = 5;
 /// Loading stages with crack pictures: percent of the final displacement
 /// (steps), of the breaks (events).
 const STAGES: [u32; 4] = [25, 50, 75, 100];
@@ -85,8 +85,8 @@ fn fingerprint(setup: &Setup, spec: &FractureSpec) -> String {
         "case={} model={} particles={} bonds={} E={:e} nu={} plane={} h={} structure={} seed={} criterion={:?} control={} steps={} scene-hash={:016x}",
         s.name,
         s.model.name(),
-        setup.lattice.points.len(),
-        setup.lattice.bonds.len(),
+        setup.n_particles,
+        setup.stats.n_bonds,
         s.e,
         s.nu,
         s.plane.name(),
@@ -413,8 +413,7 @@ impl Engine {
             };
             setup.say(&format!(
                 "dlsm-petsc: {unit} {step}: {} particle(s) (e.g. {}) {what}",
-                e.particles.len(),
-                e.particles[0]
+                e.count, e.first
             ));
         }
         Ok(())
@@ -445,6 +444,113 @@ struct Dist<'a> {
     part: Part<'a>,
     ids: Vec<u32>,
     broken_at: Vec<u32>,
+}
+
+/// A checkpoint's held dofs (the whole lattice's particle ids, in id and
+/// component order) and detached bonds (bond ids, in step and id order)
+/// from their owners, on rank 0 (empty elsewhere). Collective.
+#[allow(clippy::type_complexity)]
+fn gather_held_detached(
+    world: &mpi::topology::SimpleCommunicator,
+    setup: &Setup,
+    crack: &Crack,
+    d: &Dist,
+) -> (Vec<(u32, usize, f64)>, Vec<(usize, u32)>) {
+    let l = &setup.lattice;
+    let held: Vec<f64> = crack
+        .held
+        .iter()
+        .filter(|&(&(p, _), _)| d.part.owns(p))
+        .flat_map(|(&(p, c), &v)| [f64::from(l.global_id(p)), c as f64, v])
+        .collect();
+    let detached: Vec<f64> = crack
+        .detached
+        .iter()
+        .filter(|&&(_, b)| d.ids[b as usize] != NONE)
+        .flat_map(|&(s, b)| [s as f64, f64::from(d.ids[b as usize])])
+        .collect();
+    let (Some(h), Some(dt)) = (
+        crate::comm::gather_to_zero(world, &held),
+        crate::comm::gather_to_zero(world, &detached),
+    ) else {
+        return (Vec::new(), Vec::new());
+    };
+    let mut held: Vec<(u32, usize, f64)> = h
+        .chunks_exact(3)
+        .map(|c| (c[0] as u32, c[1] as usize, c[2]))
+        .collect();
+    held.sort_by_key(|&(p, c, _)| (p, c));
+    let mut detached: Vec<(usize, u32)> = dt.chunks_exact(2).map(|c| (c[0] as usize, c[1] as u32)).collect();
+    detached.sort_unstable();
+    (held, detached)
+}
+
+/// Replays checkpoint `cp` on a rank's part (distributed layout): the ends
+/// of each broken and detached bond from its owner, then the breaks in
+/// order and the detachments, by those ends; the held dofs of the
+/// particles the part holds. A bond that an earlier break already took
+/// with it is refused (as the whole lattice's dry replay refuses it).
+/// Collective.
+fn replay_checkpoint(
+    world: &mpi::topology::SimpleCommunicator,
+    setup: &mut Setup,
+    crack: &mut Crack,
+    d: &mut Dist,
+    cp: &Checkpoint,
+) -> std::result::Result<(), String> {
+    let ends = |ids: &mut dyn Iterator<Item = u32>| -> Vec<(u32, u32)> {
+        let l = &setup.lattice;
+        let own: Vec<(u32, usize)> = (0..l.bonds.len())
+            .filter(|&b| d.ids[b] != NONE)
+            .map(|b| (d.ids[b], b))
+            .collect();
+        let mine: Vec<u32> = ids
+            .enumerate()
+            .filter_map(|(k, id)| {
+                let b = own[own.binary_search_by_key(&id, |o| o.0).ok()?].1;
+                let bond = l.bonds[b];
+                Some([k as u32, l.global_id(bond.i), l.global_id(bond.j)])
+            })
+            .flatten()
+            .collect();
+        let all = crate::comm::all_gather(world, &mine);
+        let mut out = vec![(NONE, NONE); all.len() / 3];
+        for c in all.chunks_exact(3) {
+            if let Some(slot) = out.get_mut(c[0] as usize) {
+                *slot = (c[1], c[2]);
+            }
+        }
+        out
+    };
+    let order = ends(&mut cp.order.iter().map(|o| o.1));
+    let detached = ends(&mut cp.detached.iter().map(|o| o.1));
+    for (k, (&(step, id), &(gi, gj))) in cp.order.iter().zip(&order).enumerate() {
+        if !d.part.all(!Part::broken_here(crack, &setup.lattice, gi, gj)) {
+            return Err(format!(
+                "checkpoint field `order` entry {k}: bond {id} cannot break: an earlier break already detached it"
+            ));
+        }
+        let l = &setup.lattice;
+        if let Some(b) = Part::local(l, gi)
+            .zip(Part::local(l, gj))
+            .and_then(|(a, b)| Part::bond(l, a, b))
+        {
+            d.broken_at[b] = k as u32;
+        }
+        d.part.replay(crack, &mut setup.lattice, gi, gj, id, step);
+    }
+    for (&(step, _), &(gi, gj)) in cp.detached.iter().zip(&detached) {
+        if !d.part.all(!Part::broken_here(crack, &setup.lattice, gi, gj)) {
+            continue;
+        }
+        d.part.detach(crack, &mut setup.lattice, gi, gj, step);
+    }
+    for &(p, c, v) in &cp.held {
+        if let Some(k) = Part::local(&setup.lattice, p) {
+            crack.held.insert((k, c), v);
+        }
+    }
+    Ok(())
 }
 
 /// Bonds detached over the ranks' parts (each counts its own). Collective.
@@ -576,10 +682,35 @@ struct History {
     frames: Frames,
 }
 
+/// The checkpoint after `step` with these held dofs and detached bonds.
+fn checkpoint_of(
+    setup: &Setup,
+    fp: &str,
+    step: usize,
+    crack: &Crack,
+    history: &History,
+    held: Vec<(u32, usize, f64)>,
+    detached: Vec<(usize, u32)>,
+) -> Checkpoint {
+    Checkpoint {
+        version: CHECKPOINT_VERSION,
+        case: setup.scene.name.clone(),
+        fingerprint: fp.to_string(),
+        step,
+        order: crack.order.clone(),
+        held,
+        detached,
+        load: history.load_rows.clone(),
+        stages: history.stages.clone(),
+    }
+}
+
 /// Rank 0 writes a frame and/or a checkpoint after `step` and removes the
-/// frames thinned out since the last call; every rank agrees on the
-/// outcome before the next collective. A frame carries its load point
-/// (the last row of load.csv) as field data.
+/// frames thinned out since the last call (in the distributed layout every
+/// rank writes and removes its pieces of the frames, and the checkpoint's
+/// held dofs and detached bonds are gathered to rank 0); every rank agrees
+/// on the outcome before the next collective. A frame carries its load
+/// point (the last row of load.csv) as field data.
 #[allow(clippy::too_many_arguments)]
 fn write_step_files(
     world: &mpi::topology::SimpleCommunicator,
@@ -606,9 +737,11 @@ fn write_step_files(
     if !(frame || checkpoint || !dropped.is_empty()) {
         return Ok(());
     }
-    if let Some(d) = dist.filter(|_| setup.ranks > 1) {
+    if let Some(d) = dist {
         // A rank's part: each rank writes (and thins out) its piece of a
-        // frame, rank 0 the frame's .pvtu. (No checkpoints in this layout.)
+        // frame, rank 0 the frame's .pvtu; the held dofs and detached bonds
+        // of a checkpoint are gathered from their owners.
+        let held_detached = checkpoint.then(|| gather_held_detached(world, setup, crack, d));
         let mut r = Ok(());
         for &i in &dropped {
             r = r.and_then(|()| staged.remove(&frame_piece(control, i, setup.rank)));
@@ -638,6 +771,10 @@ fn write_step_files(
                 )
             });
         }
+        if let Some((held, detached)) = held_detached.filter(|_| setup.rank == 0) {
+            let cp = checkpoint_of(setup, fp, step, crack, history, held, detached);
+            r = r.and_then(|()| staged.write_checkpoint(&cp));
+        }
         return agree(world, r);
     }
     let written = if setup.rank != 0 {
@@ -659,18 +796,16 @@ fn write_step_files(
             if !checkpoint {
                 return Ok(());
             }
-            staged.write_checkpoint(&Checkpoint {
-                version: CHECKPOINT_VERSION,
-                case: setup.scene.name.clone(),
-                fingerprint: fp.to_string(),
+            let cp = checkpoint_of(
+                setup,
+                fp,
                 step,
-                order: crack.order.clone(),
-                strength: crack.strength.clone(),
-                held: crack.held_dofs(),
-                detached: crack.detached.clone(),
-                load: history.load_rows.clone(),
-                stages: history.stages.clone(),
-            })
+                crack,
+                history,
+                crack.held_dofs(),
+                crack.detached.clone(),
+            );
+            staged.write_checkpoint(&cp)
         })
     };
     agree(world, written)
@@ -764,9 +899,11 @@ pub(crate) fn run(
                 cp.fingerprint
             )));
         }
+        let in_file = |m: String| Error::Input(format!("{}: {m}", dir.join("checkpoint.json").display()));
         cp.validate(
-            &crack,
-            &setup.lattice,
+            dist.is_none().then_some((&crack, &setup.lattice)),
+            setup.n_particles,
+            setup.stats.n_bonds,
             last_index,
             &stage_at,
             match spec.control {
@@ -774,20 +911,24 @@ pub(crate) fn run(
                 Control::Events => 2,
             },
         )
-        .map_err(|m| Error::Input(format!("{}: {m}", dir.join("checkpoint.json").display())))?;
-        crack.strength = cp.strength.clone();
-        for &(step, b) in &cp.order {
-            crack.break_bond(&mut setup.lattice, b as usize, step);
-        }
-        // Then the bonds stabilise() cut at hinges, and the held dofs.
-        for &(step, b) in &cp.detached {
-            if !crack.broken[b as usize] {
-                crack.detached.push((step, b));
-                crack.detach_only(&mut setup.lattice, b as usize, step);
+        .map_err(in_file)?;
+        match dist.as_mut() {
+            None => {
+                for &(step, b) in &cp.order {
+                    crack.break_bond(&mut setup.lattice, b as usize, step);
+                }
+                // Then the bonds stabilise() cut at hinges, and the held dofs.
+                for &(step, b) in &cp.detached {
+                    if !crack.broken[b as usize] {
+                        crack.detached.push((step, b));
+                        crack.detach_only(&mut setup.lattice, b as usize, step);
+                    }
+                }
+                for &(p, c, v) in &cp.held {
+                    crack.held.insert((p, c), v);
+                }
             }
-        }
-        for &(p, c, v) in &cp.held {
-            crack.held.insert((p, c), v);
+            Some(d) => replay_checkpoint(world, &mut setup, &mut crack, d, &cp).map_err(in_file)?,
         }
         history.load_rows = cp.load.clone();
         history.stages = cp.stages.clone();
@@ -813,10 +954,13 @@ pub(crate) fn run(
         if let Ok(rd) = std::fs::read_dir(staged.work_dir().join("frames")) {
             for e in rd.flatten() {
                 let name = e.file_name().to_string_lossy().to_string();
+                // step_000012.vtu, or in the distributed layout
+                // step_000012.pvtu and its pieces step_000012_3.vtu.
                 let n = name
                     .strip_prefix("step_")
                     .or_else(|| name.strip_prefix("event_"))
-                    .and_then(|r| r.strip_suffix(".vtu"))
+                    .filter(|r| r.ends_with(".vtu") || r.ends_with(".pvtu"))
+                    .and_then(|r| r.get(..6))
                     .and_then(|r| r.parse::<usize>().ok());
                 if n.is_some_and(|n| n >= history.first) {
                     let _ = std::fs::remove_file(e.path());
@@ -882,7 +1026,7 @@ pub(crate) fn run(
     let project = crate::elastic::project_bytes(world, &[("set_up", bytes_setup), ("fracture", bytes_end)]);
     let t = Instant::now();
     let gathered = match &dist {
-        Some(d) if setup.ranks > 1 => {
+        Some(d) => {
             let fields = frame_fields(spec.control, history.load_rows.last(), totals.detached);
             part_outputs(
                 world,
@@ -922,11 +1066,9 @@ pub(crate) fn run(
     setup.times.push(("output", t.elapsed().as_secs_f64()));
     setup.times.push(("total", setup.t_total.elapsed().as_secs_f64()));
     let energy = totals.energy;
-    let stats = if setup.distributed {
-        setup.stats
-    } else {
-        setup.lattice.stats()
-    };
+    // The lattice as built (counts, quality, MLS fallbacks before any
+    // break), the same in both layouts.
+    let stats = setup.stats;
     let umax = [[totals.umax, 0.0]];
     let mut summary = summary_json(
         &setup,
@@ -1588,12 +1730,15 @@ fn part_outputs(
             ("result.pvtu", &names),
         ),
     )?;
+    let n = setup.n_particles;
+    let (csv, _) = crate::io::Formats::get().for_particles(n);
     if let Some(s) = &setup.row_stream {
         let (written, _) = crate::report::stream_rows(world, setup, u, staged, s);
         agree(world, written)?;
+    } else if csv && setup.ranks == 1 {
+        // One rank's part is the whole lattice.
+        crate::io::write_points_csv(staged, "particles.csv", &setup.lattice.points, u, None)?;
     }
-    let n = setup.n_particles;
-    let (csv, _) = crate::io::Formats::get().for_particles(n);
     if !csv {
         setup.say(&format!(
             "dlsm-petsc: {n} particles: more than -csv_max_particles {}, so no crack pictures (rank 0 would hold every particle for them)",
