@@ -439,6 +439,38 @@ fn a_checkpoint_continues_in_either_layout() {
         for key in ["broken_order", "detached_bonds", "held_dofs", "events"] {
             assert_eq!(b["fracture"][key], a["fracture"][key], "{at}: {key}");
         }
+        // The frames: as many as the uninterrupted run's, those before
+        // the checkpoint in the first layout's form (a .vtu, or a .pvtu
+        // with its pieces), every file listed there.
+        let frames = |dir: &std::path::Path| -> Vec<String> {
+            let pvd = std::fs::read_to_string(dir.join("fracture.pvd")).unwrap();
+            pvd.split("file=\"")
+                .skip(1)
+                .map(|r| r[..r.find('"').unwrap()].to_string())
+                .collect()
+        };
+        let (fa, fb) = (frames(&full), frames(&cont));
+        assert_eq!(fa.len(), fb.len(), "{at}: frames {fa:?} vs {fb:?}");
+        for f in &fb {
+            assert!(cont.join(f).is_file(), "{at}: {f} listed but missing");
+            if f.ends_with(".pvtu") {
+                let text = std::fs::read_to_string(cont.join(f)).unwrap();
+                for piece in text.split("Source=\"").skip(1) {
+                    let piece = &piece[..piece.find('"').unwrap()];
+                    assert!(
+                        cont.join("frames").join(piece).is_file(),
+                        "{at}: {piece} of {f} missing"
+                    );
+                }
+            }
+        }
+        let before: Vec<&String> = fb
+            .iter()
+            .filter(|f| f.contains("_0000") && f.as_str() < "frames/event_000041")
+            .collect();
+        assert!(!before.is_empty(), "{at}: no frame before the checkpoint kept");
+        let ext = if first.0 == "distributed" { ".pvtu" } else { ".vtu" };
+        assert!(before.iter().all(|f| f.ends_with(ext)), "{at}: {before:?}");
         let ((ha, ra), (hb, rb)) = (read_csv(&full.join("load.csv")), read_csv(&cont.join("load.csv")));
         assert_eq!((ha, ra.len()), (hb, rb.len()), "{at}: load.csv");
         let top = ra.iter().map(|r| r[2].abs()).fold(0.0, f64::max);
@@ -451,6 +483,68 @@ fn a_checkpoint_continues_in_either_layout() {
                 y[2]
             );
         }
+    }
+}
+
+/// A distributed run killed after a checkpoint keeps its frames (each a
+/// .pvtu with its pieces) in the work directory, and its restart lists as
+/// many frames as the uninterrupted run, every one of them on disk, after
+/// the same breaks. (One rank: the run is killed as a batch system would,
+/// by a signal to the process.)
+#[test]
+fn a_killed_distributed_run_keeps_its_frames() {
+    let base = [
+        "-case",
+        "notched_tension",
+        "-structure",
+        "c",
+        "-fracture_energy",
+        "0.002",
+        "-h",
+        "0.01",
+        "-checkpoint_every",
+        "10",
+        "-lattice_layout",
+        "distributed",
+    ];
+    let full = out_dir("killed_distributed_full");
+    let mut args = base.to_vec();
+    args.extend(["-out", full.to_str().unwrap()]);
+    run_ok(1, &args);
+    let part = out_dir("killed_distributed_part");
+    let _ = std::fs::remove_dir_all(&part);
+    let _ = std::fs::remove_dir_all(format!("{}.partial", part.display()));
+    let killed_at = kill_after_checkpoint(&base, &part, 20, 300);
+    let work = std::path::PathBuf::from(format!("{}.partial", part.display()));
+    let kept: Vec<String> = std::fs::read_dir(work.join("frames"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    assert!(
+        kept.iter().any(|f| f.ends_with(".pvtu")),
+        "no frame kept: {kept:?}"
+    );
+    let mut args = base.to_vec();
+    args.extend(["-restart", part.to_str().unwrap()]);
+    run_ok(1, &args);
+    assert_eq!(broken_order(&full), broken_order(&part));
+    assert_eq!(
+        summary(&part)["fracture"]["first_step"].as_u64().unwrap(),
+        killed_at + 1
+    );
+    let frames = |dir: &std::path::Path| -> Vec<String> {
+        let pvd = std::fs::read_to_string(dir.join("fracture.pvd")).unwrap();
+        pvd.split("file=\"")
+            .skip(1)
+            .map(|r| r[..r.find('"').unwrap()].to_string())
+            .collect()
+    };
+    let (a, b) = (frames(&full), frames(&part));
+    assert_eq!(a, b, "frames listed");
+    for f in &b {
+        assert!(part.join(f).is_file(), "{f} listed but missing");
+        let piece = f.replace(".pvtu", "_0.vtu");
+        assert!(part.join(&piece).is_file(), "{piece} missing");
     }
 }
 

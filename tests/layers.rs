@@ -25,7 +25,7 @@ const LAYERS: &[(&str, &[&str])] = &[
         "discretisation",
         &["bc", "partition", "assembly", "fracture::spec"],
     ),
-    ("configuration", &["scene", "fracture::crack"]),
+    ("configuration", &["scene", "fracture::crack", "fracture::part"]),
     ("problem", &["problem"]),
     ("solver", &["solver", "certificate", "calibrate"]),
     ("set-up", &["prepare"]),

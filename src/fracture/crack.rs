@@ -706,18 +706,20 @@ impl Checkpoint {
             }
             None => None,
         };
-        let mut first: Vec<Option<(&str, usize)>> = vec![None; nb];
+        // The first entry of each bond (as many as the entries, not a slot
+        // per bond of the whole lattice).
+        let mut first: std::collections::HashMap<usize, (&str, usize)> = std::collections::HashMap::new();
         for (k, &(s, b)) in self.order.iter().enumerate() {
             let b = bond("order", k, b)?;
             step_in("order", k, s)?;
-            if let Some((f, j)) = first[b] {
+            if let Some(&(f, j)) = first.get(&b) {
                 return Err(field(
                     "order",
                     k,
                     format!("bond {b} breaks again (already in `{f}` entry {j})"),
                 ));
             }
-            first[b] = Some(("order", k));
+            first.insert(b, ("order", k));
             if let Some((crack, lattice, broken, intact)) = dry.as_mut() {
                 if broken[b] {
                     return Err(field(
@@ -732,14 +734,14 @@ impl Checkpoint {
         for (k, &(s, b)) in self.detached.iter().enumerate() {
             let b = bond("detached", k, b)?;
             step_in("detached", k, s)?;
-            if let Some((f, j)) = first[b] {
+            if let Some(&(f, j)) = first.get(&b) {
                 return Err(field(
                     "detached",
                     k,
                     format!("bond {b} is detached again (already in `{f}` entry {j})"),
                 ));
             }
-            first[b] = Some(("detached", k));
+            first.insert(b, ("detached", k));
             if let Some((crack, lattice, broken, intact)) = dry.as_mut() {
                 if !broken[b] {
                     crack.remove_on_triangles(lattice, broken, intact, b);
@@ -1173,6 +1175,13 @@ mod tests {
             "{found:?}"
         );
         assert!(c.held.contains_key(&(p, 0)) && c.held.contains_key(&(p, 1)));
+        // Every frozen particle is in a floating event's count.
+        let floating: usize = found
+            .iter()
+            .filter(|e| e.what == EventKind::Floating)
+            .map(|e| e.count)
+            .sum();
+        assert_eq!(floating, c.frozen_particles(), "{found:?}");
         assert!(
             c.frozen_particles() < 5,
             "only the isolated particle and its debris: {}",

@@ -70,15 +70,20 @@ fn fingerprint(setup: &Setup, spec: &FractureSpec) -> String {
         }
     }
     let mut text = format!("{resolved:?}");
-    for name in [
-        "-ksp_type",
-        "-pc_type",
-        "-ksp_rtol",
-        "-ksp_atol",
-        "-pc_factor_mat_solver_type",
-    ] {
-        if let Ok(Some(v)) = crate::petsc::Options::string(name) {
-            text.push_str(&format!(" {name}={v}"));
+    // The main solve's, and the toughness patch's, whose factor sets every
+    // bond's strength (a restart measures it again).
+    for prefix in ["", "toughness_"] {
+        for name in [
+            "ksp_type",
+            "pc_type",
+            "ksp_rtol",
+            "ksp_atol",
+            "pc_factor_mat_solver_type",
+        ] {
+            let name = format!("-{prefix}{name}");
+            if let Ok(Some(v)) = crate::petsc::Options::string(&name) {
+                text.push_str(&format!(" {name}={v}"));
+            }
         }
     }
     format!(
@@ -498,7 +503,7 @@ fn replay_checkpoint(
     d: &mut Dist,
     cp: &Checkpoint,
 ) -> std::result::Result<(), String> {
-    let ends = |ids: &mut dyn Iterator<Item = u32>| -> Vec<(u32, u32)> {
+    let ends = |ids: &mut dyn Iterator<Item = u32>, n: usize| -> Vec<(u32, u32)> {
         let l = &setup.lattice;
         let own: Vec<(u32, usize)> = (0..l.bonds.len())
             .filter(|&b| d.ids[b] != NONE)
@@ -514,7 +519,7 @@ fn replay_checkpoint(
             .flatten()
             .collect();
         let all = crate::comm::all_gather(world, &mine);
-        let mut out = vec![(NONE, NONE); all.len() / 3];
+        let mut out = vec![(NONE, NONE); n];
         for c in all.chunks_exact(3) {
             if let Some(slot) = out.get_mut(c[0] as usize) {
                 *slot = (c[1], c[2]);
@@ -522,8 +527,19 @@ fn replay_checkpoint(
         }
         out
     };
-    let order = ends(&mut cp.order.iter().map(|o| o.1));
-    let detached = ends(&mut cp.detached.iter().map(|o| o.1));
+    let order = ends(&mut cp.order.iter().map(|o| o.1), cp.order.len());
+    let detached = ends(&mut cp.detached.iter().map(|o| o.1), cp.detached.len());
+    for (f, list, found) in [
+        ("order", &cp.order, &order),
+        ("detached", &cp.detached, &detached),
+    ] {
+        if let Some(k) = found.iter().position(|e| e.0 == NONE) {
+            return Err(format!(
+                "checkpoint field `{f}` entry {k}: no rank holds bond {} as its own",
+                list[k].1
+            ));
+        }
+    }
     for (k, (&(step, id), &(gi, gj))) in cp.order.iter().zip(&order).enumerate() {
         if !d.part.all(!Part::broken_here(crack, &setup.lattice, gi, gj)) {
             return Err(format!(
@@ -960,7 +976,7 @@ pub(crate) fn run(
                     .strip_prefix("step_")
                     .or_else(|| name.strip_prefix("event_"))
                     .filter(|r| r.ends_with(".vtu") || r.ends_with(".pvtu"))
-                    .and_then(|r| r.get(..6))
+                    .and_then(|r| r.split(|c: char| !c.is_ascii_digit()).next())
                     .and_then(|r| r.parse::<usize>().ok());
                 if n.is_some_and(|n| n >= history.first) {
                     let _ = std::fs::remove_file(e.path());
@@ -1228,15 +1244,19 @@ fn pvd_frames(
         // The last frame, at the full load, is numbered N + 1.
         Control::Events => done + 1,
     };
-    let kept: Vec<usize> = (1..=last)
-        .filter(|&i| frames.keeps_at_end(i, done) && exists(&frame_name(control, i, part)))
-        .collect();
-    let named = |t: Vec<f64>| {
-        kept.iter()
-            .zip(t)
-            .map(|(&i, t)| (t, frame_name(control, i, part)))
-            .collect()
+    // A frame in this layout's form, or in the other's (written before
+    // the checkpoint a run continues in the other layout).
+    let file = |i: usize| {
+        [frame_name(control, i, part), frame_name(control, i, !part)]
+            .into_iter()
+            .find(|f| exists(f))
     };
+    let kept: Vec<(usize, String)> = (1..=last)
+        .filter(|&i| frames.keeps_at_end(i, done))
+        .filter_map(|i| file(i).map(|f| (i, f)))
+        .collect();
+    let named = |t: Vec<f64>| kept.iter().zip(t).map(|((_, f), t)| (t, f.clone())).collect();
+    let kept: Vec<usize> = kept.iter().map(|k| k.0).collect();
     match control {
         Control::Events => (named(kept.iter().map(|&i| i as f64).collect()), "event number"),
         Control::Steps => {
@@ -2030,10 +2050,7 @@ fn write_results(
                 .rsplit_once('_')
                 .map(|(stem, _)| format!("{stem}.pvtu"))
                 .unwrap_or_default();
-            if !listed
-                .iter()
-                .any(|(_, f)| *f == name || (part.is_some() && *f == frame_of_piece))
-            {
+            if !listed.iter().any(|(_, f)| *f == name || *f == frame_of_piece) {
                 staged.remove(&name)?;
             }
         }

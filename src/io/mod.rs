@@ -236,7 +236,10 @@ fn abandon(work: &Path, keep: bool) {
         if name == "frames" {
             if let Ok(frames) = std::fs::read_dir(&p) {
                 for f in frames.flatten() {
-                    if !f.file_name().to_string_lossy().ends_with(".vtu") {
+                    // Frames: one .vtu each, or (distributed layout) a
+                    // .pvtu with its ranks' .vtu pieces.
+                    let n = f.file_name().to_string_lossy().into_owned();
+                    if !(n.ends_with(".vtu") || n.ends_with(".pvtu")) {
                         let _ = std::fs::remove_file(f.path());
                     }
                 }
@@ -605,8 +608,14 @@ impl Drop for Staged {
             }
         } else {
             set_active(None);
+            // A stopped run with a checkpoint keeps its frames, this
+            // rank's pieces of them too.
+            let keep = self.keep || self.work.join(CHECKPOINT).is_file();
+            let frames = self.work.join("frames");
             for p in &self.written {
-                let _ = std::fs::remove_file(p);
+                if !(keep && p.starts_with(&frames)) {
+                    let _ = std::fs::remove_file(p);
+                }
             }
         }
     }
