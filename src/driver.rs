@@ -83,7 +83,7 @@ pub fn main_with_args(args: Vec<String>) -> i32 {
 }
 
 /// What `-lattice_layout auto` is for `scene` on `ranks` ranks: distributed
-/// for a generated elastic lattice of at least
+/// for a generated lattice (elastic or fracture; not the FEM reference) of at least
 /// [`crate::partition::AUTO_DISTRIBUTED_MIN`] particles (estimated from its
 /// area and h) on several ranks whose point selectors are corners of the
 /// boundary (always boundary particles, which the distributed layout
@@ -93,7 +93,7 @@ fn auto_layout(scene: &scene::Scene, ranks: usize) -> crate::partition::Layout {
     let Geometry::Generated(d) = &scene.geometry else {
         return Layout::Replicated;
     };
-    if ranks < 2 || scene.fem.is_some() || scene.effects.contains(&Effect::Fracture) {
+    if ranks < 2 || scene.fem.is_some() {
         return Layout::Replicated;
     }
     let particles = crate::resources::need(d.area(), scene.h, scene.structure, ranks, false, false).particles;
@@ -362,9 +362,14 @@ mod tests {
             }
         }
         assert_eq!(auto_layout(&off, 2), Layout::Replicated);
-        // notched_tension fractures: about 1.6e6 particles at h = 0.0008.
+        // notched_tension fractures, on the parts as elastic runs do: about
+        // 1.6e6 particles at h = 0.0008, 1.6e5 at the default's 0.0025.
         assert_eq!(
             auto_layout(&scene("notched_tension", Some(0.0008)), 2),
+            Layout::Distributed
+        );
+        assert_eq!(
+            auto_layout(&scene("notched_tension", Some(0.0025)), 2),
             Layout::Replicated
         );
     }
