@@ -29,7 +29,11 @@ const DISTRIBUTED_BYTES: (f64, f64) = (20.0, 1300.0);
 const SHARED_GAMG_BYTES: f64 = 1700.0;
 /// Bytes per particle that the ranks share: MUMPS LDL^T.
 const SHARED_MUMPS_BYTES: f64 = 6500.0;
-/// Fracture: bytes per particle on every rank, and shared.
+/// Fracture: bytes per particle on every rank, and shared (replicated
+/// layout). In the distributed layout a rank's crack state is its part's,
+/// so both are shared: 2223 bytes per particle per rank measured on 2
+/// ranks at 4e4-1.6e5 particles (the slope of the resident peaks, 146.6
+/// and 407.4 MB), against 3420 estimated.
 const FRACTURE_BYTES: (f64, f64) = (1000.0, 2800.0);
 /// Bytes of MPI and PETSc per rank before any lattice.
 const BASE_BYTES: f64 = 120e6;
@@ -86,7 +90,9 @@ pub fn need_in(
                 SHARED_GAMG_BYTES
             },
     );
-    if fracture {
+    if fracture && distributed {
+        shared += FRACTURE_BYTES.0 + FRACTURE_BYTES.1;
+    } else if fracture {
         own += FRACTURE_BYTES.0;
         shared += FRACTURE_BYTES.1;
     }
@@ -248,6 +254,28 @@ mod tests {
                 n.bytes_per_rank
             );
         }
+    }
+
+    /// Fracture in the distributed layout: notched_tension (structure c,
+    /// the energy criterion, 2 ranks) peaked at 146.6 and 407.4 MB on the
+    /// largest rank at h = 0.005 and 0.0025 (docs/PERFORMANCE.md); the
+    /// estimate is above and within 2x, and at fixed N it falls like 1/p
+    /// (8 ranks at most 0.3x of 2 at 1e8 particles), where the replicated
+    /// layout's per-rank crack arrays would keep it near 0.45x.
+    #[test]
+    fn distributed_fracture_estimate_brackets_the_measured_peaks() {
+        let area = 1.0 - 0.2 * 0.02;
+        for (h, measured) in [(0.005, 146.6e6), (0.0025, 407.4e6)] {
+            let n = need_in(area, h, Structure::C, 2, false, true, true);
+            assert!(
+                n.bytes_per_rank >= measured && n.bytes_per_rank <= 2.0 * measured,
+                "h {h}: estimate {} against measured {measured}",
+                n.bytes_per_rank
+            );
+        }
+        let h = (area / 1e8f64).sqrt();
+        let at = |p| need_in(area, h, Structure::C, p, false, true, true).bytes_per_rank;
+        assert!(at(8) <= 0.3 * at(2), "{} against {}", at(8), at(2));
     }
 
     #[test]
