@@ -92,13 +92,7 @@ pub(crate) fn run(
     let t = crate::stages::Stage::start("output")?;
     let u = if setup.distributed && setup.ranks > 1 {
         // A rank's part: only its particles' displacements travel to it.
-        let dofs: Vec<i32> = setup
-            .map
-            .new_of_old
-            .iter()
-            .flat_map(|&n| [2 * n as i32, 2 * n as i32 + 1])
-            .collect();
-        let s = crate::petsc::Scatter::to_local(&x, &dofs)?;
+        let s = setup.part_scatter(&x)?;
         s.run(&x)?;
         s.target
             .read(|v| v.chunks_exact(2).map(|c| [c[0], c[1]]).collect::<Vec<_>>())?

@@ -255,6 +255,19 @@ impl Setup {
         )
     }
 
+    /// The scatter of the dofs of this rank's particles (its own and the
+    /// ghosts of its part) from a solution vector like `x`, in its
+    /// particles' order.
+    pub(crate) fn part_scatter(&self, x: &PVec) -> Result<petsc::Scatter> {
+        let dofs: Vec<i32> = self
+            .map
+            .new_of_old
+            .iter()
+            .flat_map(|&n| [2 * n as i32, 2 * n as i32 + 1])
+            .collect();
+        Ok(petsc::Scatter::to_local(x, &dofs)?)
+    }
+
     /// Displacements per original particle from a gathered solution (new numbering).
     pub(crate) fn to_particles(&self, xs: &[f64]) -> Vec<[f64; 2]> {
         (0..self.lattice.points.len())

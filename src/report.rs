@@ -619,45 +619,18 @@ impl LatticeArrays {
 /// energy of its bonds.
 pub(crate) fn write_piece(staged: &mut Staged, setup: &Setup, u: &[[f64; 2]]) -> Result<f64> {
     let (lattice, model) = (&setup.lattice, setup.scene.model);
-    let mut local = vec![u32::MAX; lattice.points.len()];
-    let mut ids: Vec<u32> = setup.owned_old.clone();
-    for (k, &p) in ids.iter().enumerate() {
-        local[p as usize] = k as u32;
-    }
-    let n_owned = ids.len();
-    let mut cells = BondCells {
-        pairs: Vec::new(),
-        bond_type: Vec::new(),
-        normal_force: Vec::new(),
-        shear_force: Vec::new(),
-        broken: None,
-    };
     let mut energy = 0.0;
-    for b in 0..lattice.bonds.len() {
-        if !assembly::is_owned(lattice, &setup.map, setup.rank, b) {
-            continue;
-        }
+    let own = (0..lattice.bonds.len()).filter(|&b| assembly::is_owned(lattice, &setup.map, setup.rank, b));
+    let (ids, ghosts, cells) = piece_cells(setup, own, None, |b| {
         let s = assembly::bond_state(lattice, b, model, setup.springs[b], u);
         energy += s.energy;
-        cells.normal_force.push(s.normal_force);
-        cells.shear_force.push(s.shear_force);
-        let bond = &lattice.bonds[b];
-        let mut end = |p: u32| {
-            if local[p as usize] == u32::MAX {
-                local[p as usize] = ids.len() as u32;
-                ids.push(p);
-            }
-            local[p as usize]
-        };
-        cells.pairs.push([end(bond.i), end(bond.j)]);
-        cells.bond_type.push(if bond.is_type2() { 2u8 } else { 1 });
-    }
+        (s.normal_force, s.shear_force)
+    });
     energy += setup
         .bulk
         .iter()
         .map(|t| assembly::bulk_energy(&lattice.points, t, u))
         .sum::<f64>();
-    let ghosts = ids.len() - n_owned;
     let arrays = LatticeArrays::new(setup, u, ids, ghosts, cells, None);
     let grid = arrays.grid();
     let z = crate::io::vtk::Compression::default();
@@ -669,6 +642,52 @@ pub(crate) fn write_piece(staged: &mut Staged, setup: &Setup, u: &[[f64; 2]]) ->
         staged.write("result.pvtu", |w| crate::io::vtk::write_pvtu(w, &names, &grid, z))?;
     }
     Ok(energy)
+}
+
+/// A rank's piece of the lattice for ParaView: its own particles, then the
+/// other ends of `bonds` (ghosts), and a cell per bond with `forces(b)`
+/// (normal, shear) and, with `broken`, its flag. Returns the particles
+/// (this lattice's numbering), how many are ghosts, and the cells.
+pub(crate) fn piece_cells(
+    setup: &Setup,
+    bonds: impl Iterator<Item = usize>,
+    broken: Option<&[bool]>,
+    mut forces: impl FnMut(usize) -> (f64, f64),
+) -> (Vec<u32>, usize, BondCells) {
+    let lattice = &setup.lattice;
+    let mut local = vec![u32::MAX; lattice.points.len()];
+    let mut ids: Vec<u32> = setup.owned_old.clone();
+    for (k, &p) in ids.iter().enumerate() {
+        local[p as usize] = k as u32;
+    }
+    let n_owned = ids.len();
+    let mut cells = BondCells {
+        pairs: Vec::new(),
+        bond_type: Vec::new(),
+        normal_force: Vec::new(),
+        shear_force: Vec::new(),
+        broken: broken.map(|_| Vec::new()),
+    };
+    for b in bonds {
+        let (n, s) = forces(b);
+        cells.normal_force.push(n);
+        cells.shear_force.push(s);
+        if let (Some(v), Some(f)) = (cells.broken.as_mut(), broken) {
+            v.push(f[b]);
+        }
+        let bond = &lattice.bonds[b];
+        let mut end = |p: u32| {
+            if local[p as usize] == u32::MAX {
+                local[p as usize] = ids.len() as u32;
+                ids.push(p);
+            }
+            local[p as usize]
+        };
+        cells.pairs.push([end(bond.i), end(bond.j)]);
+        cells.bond_type.push(if bond.is_type2() { 2u8 } else { 1 });
+    }
+    let ghosts = ids.len() - n_owned;
+    (ids, ghosts, cells)
 }
 
 /// The part of summary.json that every runner writes (lattice, fracture

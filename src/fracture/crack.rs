@@ -878,7 +878,7 @@ impl Checkpoint {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::lattice::geometry::{Domain, Rect};
     use crate::lattice::{StencilKind, Structure};
@@ -901,7 +901,9 @@ mod tests {
         vec![Springs { k_n: 1.0, k_s: 0.5 }; l.bonds.len()]
     }
 
-    fn spec() -> FractureSpec {
+    /// The fracture settings of the unit tests (gamma_t 1e-3, steps, all
+    /// overloaded bonds, crack stencils).
+    pub(crate) fn spec() -> FractureSpec {
         FractureSpec {
             criterion: Criterion::Stretch(1e-3),
             calibrate: false,

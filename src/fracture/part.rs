@@ -751,30 +751,12 @@ struct Body {
 mod tests {
     use super::*;
     use crate::bc::Constraint;
-    use crate::fracture::spec::{BreakPolicy, Criterion, FractureSolver, FractureSpec};
+    use crate::fracture::crack::tests::spec;
     use crate::lattice::generate::{self, Structure, PERTURBATION};
     use crate::lattice::geometry::{Domain, Rect};
     use crate::lattice::test_support::Threads;
     use crate::partition::{hilbert_parts, DofMap};
     use crate::physics::Springs;
-
-    fn spec() -> FractureSpec {
-        FractureSpec {
-            criterion: Criterion::Stretch(1e-3),
-            calibrate: false,
-            control: crate::scene::Control::Steps,
-            steps: 10,
-            policy: BreakPolicy::All,
-            stencils: StencilUpdate::Crack,
-            weibull: None,
-            checkpoint_every: 0,
-            frames: 0,
-            load_part: "top".into(),
-            pc_reuse: 5,
-            solver: FractureSolver::Iterative,
-            full_reassembly: false,
-        }
-    }
 
     fn plate() -> Domain {
         Domain {

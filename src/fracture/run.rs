@@ -211,13 +211,7 @@ impl Engine {
             solver.initial_guess_nonzero(true)?;
         }
         let scatter = if setup.distributed && setup.ranks > 1 {
-            let dofs: Vec<i32> = setup
-                .map
-                .new_of_old
-                .iter()
-                .flat_map(|&n| [2 * n as i32, 2 * n as i32 + 1])
-                .collect();
-            Some(crate::petsc::Scatter::to_local(&x, &dofs)?)
+            Some(setup.part_scatter(&x)?)
         } else {
             None
         };
@@ -1839,43 +1833,15 @@ fn write_fracture_piece(
     (pvtu, pieces): (&str, &[String]),
 ) -> Result<()> {
     let l = &setup.lattice;
-    let mut local = vec![u32::MAX; l.points.len()];
-    let mut ids: Vec<u32> = setup.owned_old.clone();
-    for (k, &p) in ids.iter().enumerate() {
-        local[p as usize] = k as u32;
-    }
-    let n_owned = ids.len();
-    let mut cells = BondCells {
-        pairs: Vec::new(),
-        bond_type: Vec::new(),
-        normal_force: Vec::new(),
-        shear_force: Vec::new(),
-        broken: Some(Vec::new()),
-    };
-    for b in (0..l.bonds.len()).filter(|&b| d.ids[b] != NONE) {
-        let (nf, sf) = if crack.broken[b] {
+    let own = (0..l.bonds.len()).filter(|&b| d.ids[b] != NONE);
+    let (ids, ghosts, cells) = crate::report::piece_cells(setup, own, Some(&crack.broken), |b| {
+        if crack.broken[b] {
             (0.0, 0.0)
         } else {
             let s = assembly::bond_state(l, b, setup.scene.model, setup.springs[b], u);
             (s.normal_force, s.shear_force)
-        };
-        cells.normal_force.push(nf);
-        cells.shear_force.push(sf);
-        if let Some(v) = cells.broken.as_mut() {
-            v.push(crack.broken[b]);
         }
-        let bond = &l.bonds[b];
-        let mut end = |p: u32| {
-            if local[p as usize] == u32::MAX {
-                local[p as usize] = ids.len() as u32;
-                ids.push(p);
-            }
-            local[p as usize]
-        };
-        cells.pairs.push([end(bond.i), end(bond.j)]);
-        cells.bond_type.push(if bond.is_type2() { 2u8 } else { 1 });
-    }
-    let ghosts = ids.len() - n_owned;
+    });
     // A particle's damage over all its bonds (its owner holds them all;
     // the piece holds only the own ones).
     let pairs: Vec<[u32; 2]> = l.bonds.iter().map(|b| [b.i, b.j]).collect();
