@@ -333,12 +333,32 @@ impl Domain {
     }
 }
 
+impl Domain {
+    /// Whether `p` lies at least `d` from every boundary edge: the same
+    /// answer as `distance_to_boundary(p, loops) >= d`, without the square
+    /// root for the edges that are clearly far (a hypotenuse is at least
+    /// its longer side, in floating point too).
+    pub fn clear_of_boundary(&self, p: [f64; 2], loops: &[Vec<Edge>], d: f64) -> bool {
+        loops.iter().flatten().all(|e| {
+            let q = nearest_on_segment(p, e.a, e.b);
+            let (ex, ey) = ((p[0] - q[0]).abs(), (p[1] - q[1]).abs());
+            ex >= d || ey >= d || ex.hypot(ey) >= d
+        })
+    }
+}
+
 fn seg_len(a: [f64; 2], b: [f64; 2]) -> f64 {
     (b[0] - a[0]).hypot(b[1] - a[1])
 }
 
 /// Euclidean distance from `p` to the segment `a b`.
 pub fn point_segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let q = nearest_on_segment(p, a, b);
+    (p[0] - q[0]).hypot(p[1] - q[1])
+}
+
+/// The point of the segment `a b` nearest to `p`.
+fn nearest_on_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
     let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
     let l2 = dx * dx + dy * dy;
     let t = if l2 > 0.0 {
@@ -346,14 +366,48 @@ pub fn point_segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
     } else {
         0.0
     };
-    let (qx, qy) = (a[0] + t * dx, a[1] + t * dy);
-    (p[0] - qx).hypot(p[1] - qy)
+    [a[0] + t * dx, a[1] + t * dy]
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::lattice::test_support::notched;
+
+    #[test]
+    fn clear_of_boundary_answers_as_the_distance_does() {
+        // The shortcut must give the same answer as comparing the distance,
+        // also for points whose distance equals d (on the grid below) and
+        // for points in the notch.
+        let d = notched();
+        let loops = d.loops();
+        let o = d.outer;
+        let mut rng = crate::lattice::rng::Rng::new(7);
+        let mut agree = 0;
+        for k in 0..20000 {
+            let p = if k % 2 == 0 {
+                [
+                    o.x0 + o.width() * rng.uniform(),
+                    o.y0 + o.height() * rng.uniform(),
+                ]
+            } else {
+                let g = o.width() / 64.0;
+                [o.x0 + g * (k % 67) as f64, o.y0 + g * ((k / 67) % 67) as f64]
+            };
+            for c in [0.0, 0.01, 0.05, 0.1, 0.25] {
+                let dist = d.distance_to_boundary(p, &loops);
+                assert_eq!(
+                    d.clear_of_boundary(p, &loops, c * o.width()),
+                    dist >= c * o.width(),
+                    "at {p:?}"
+                );
+                // Exactly at the distance: clear.
+                assert!(d.clear_of_boundary(p, &loops, dist));
+                agree += 1;
+            }
+        }
+        assert_eq!(agree, 100000);
+    }
 
     #[test]
     fn notch_loop_is_closed_and_named() {

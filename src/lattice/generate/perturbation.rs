@@ -127,7 +127,7 @@ impl<'a> Jitter<'a> {
         for _ in 0..16 {
             let d = rng.in_disc(self.amplitude * h);
             let q = [old[0] + d[0], old[1] + d[1]];
-            if !self.domain.contains(q) || self.domain.distance_to_boundary(q, self.loops) < 0.1 * h {
+            if !self.domain.contains(q) || !self.domain.clear_of_boundary(q, self.loops, 0.1 * h) {
                 continue;
             }
             let (cx, cy) = self.cell_xy(q);

@@ -90,7 +90,7 @@ pub(super) fn triangular(domain: &Domain, loops: &[Vec<Edge>], h: f64) -> Vec<[f
         let shift = if r % 2 == 1 { 0.5 * dx } else { 0.0 };
         for c in 0..=nx {
             let q = [o.x0 + shift + c as f64 * dx, y];
-            if domain.contains(q) && domain.distance_to_boundary(q, loops) >= clearance {
+            if domain.contains(q) && domain.clear_of_boundary(q, loops, clearance) {
                 out.push(q);
             }
         }
@@ -287,7 +287,15 @@ impl Tiles {
         let [ax, bx, ay, by] = self.rect(t);
         let dx = (ax - p[0]).max(p[0] - bx).max(0.0);
         let dy = (ay - p[1]).max(p[1] - by).max(0.0);
-        dx.hypot(dy)
+        // hypot(x, 0) is |x| exactly: most tiles share a row or a column
+        // with p's, and the library call is the costly part here.
+        if dy == 0.0 {
+            dx
+        } else if dx == 0.0 {
+            dy
+        } else {
+            dx.hypot(dy)
+        }
     }
     /// Tile t's square, `[x0, x1, y0, y1]` in coordinates.
     fn rect(&self, t: usize) -> [f64; 4] {
@@ -382,27 +390,61 @@ impl Grid {
         }
     }
     /// Whether no particle lies within `r` of `q` (in cell `(cx, cy)`).
+    /// The 5 x 5 cells around q's are scanned nearest first ([`NEAR_FIRST`]):
+    /// a candidate that fails is usually stopped by a particle next to it,
+    /// and the answer does not depend on the order.
     fn free(&self, q: [f64; 2], (cx, cy): (usize, usize), r: f64) -> bool {
         let r2 = r * r;
         // Cells outside the window hold nothing of it.
         let [wx0, wx1, wy0, wy1] = self.window;
-        let xs = cx.saturating_sub(2).max(wx0)..(cx + 3).min(self.gw).min(wx1);
-        for yy in cy.saturating_sub(2).max(wy0)..(cy + 3).min(self.gh).min(wy1) {
-            let row = (yy - wy0) * (wx1 - wx0);
-            for xx in xs.clone() {
-                let mut id = self.head[row + xx - wx0];
-                while id != u32::MAX {
-                    let s = self.pts[id as usize];
-                    if (s[0] - q[0]).powi(2) + (s[1] - q[1]).powi(2) < r2 {
-                        return false;
-                    }
-                    id = self.next[id as usize];
+        let (xe, ye) = (self.gw.min(wx1), self.gh.min(wy1));
+        for &(dx, dy) in &NEAR_FIRST {
+            let (xx, yy) = (cx as isize + dx, cy as isize + dy);
+            if xx < wx0 as isize || yy < wy0 as isize || xx >= xe as isize || yy >= ye as isize {
+                continue;
+            }
+            let mut id = self.head[(yy as usize - wy0) * (wx1 - wx0) + xx as usize - wx0];
+            while id != u32::MAX {
+                let s = self.pts[id as usize];
+                if (s[0] - q[0]).powi(2) + (s[1] - q[1]).powi(2) < r2 {
+                    return false;
                 }
+                id = self.next[id as usize];
             }
         }
         true
     }
 }
+
+/// The offsets of the 5 x 5 cells around a cell, by distance: the cell,
+/// its 8 neighbours, the 12 of the outer ring's edges, the 4 corners.
+const NEAR_FIRST: [(isize, isize); 25] = [
+    (0, 0),
+    (-1, 0),
+    (1, 0),
+    (0, -1),
+    (0, 1),
+    (-1, -1),
+    (1, -1),
+    (-1, 1),
+    (1, 1),
+    (-2, 0),
+    (2, 0),
+    (0, -2),
+    (0, 2),
+    (-2, -1),
+    (2, -1),
+    (-2, 1),
+    (2, 1),
+    (-1, -2),
+    (1, -2),
+    (-1, 2),
+    (1, 2),
+    (-2, -2),
+    (2, -2),
+    (-2, 2),
+    (2, 2),
+];
 
 /// Bridson's sampling inside the tile of cells `[x0, x1) x [y0, y1)`.
 pub(super) fn sample_tile(
@@ -424,10 +466,7 @@ pub(super) fn sample_tile(
             return false;
         }
         let c = g.cell_of(q);
-        in_tile(c)
-            && g.free(q, c, r)
-            && domain.contains(q)
-            && domain.distance_to_boundary(q, loops) >= clearance
+        in_tile(c) && g.free(q, c, r) && domain.contains(q) && domain.clear_of_boundary(q, loops, clearance)
     };
     // Everything within 2 r of the tile can grow into it.
     let reach = (2.0 * r / g.cell).ceil() as usize + 1;

@@ -155,7 +155,7 @@ pub(super) fn centred(
     }
     if n > 0 {
         let c = [sx / n as f64, sy / n as f64];
-        if domain.contains(c) && domain.distance_to_boundary(c, loops) >= 0.4 * h {
+        if domain.contains(c) && domain.clear_of_boundary(c, loops, 0.4 * h) {
             return c;
         }
     }

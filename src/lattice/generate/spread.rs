@@ -362,7 +362,7 @@ fn rows(
                 Some(t) if t.0 == m => t.2 = key + 1,
                 _ => turns.push((m, key, key + 1)),
             }
-            if m == me && domain.contains(q) && domain.distance_to_boundary(q, loops) >= clearance {
+            if m == me && domain.contains(q) && domain.clear_of_boundary(q, loops, clearance) {
                 own.push((key, q));
             }
         }
@@ -454,11 +454,30 @@ fn smooth_share(
         if dt.num_vertices() != pos.len() {
             return None;
         }
-        // Degrees first, then the lists in place (CSR by own index).
+        let own = |k: usize| k >= first_own && k < first_own + n_own;
+        // Every triangle at an own particle has its circle within reach of
+        // that particle's tile, so no particle this member lacks can be in
+        // it: one circle per triangle, checked against each own corner.
+        for f in dt.inner_faces() {
+            let vs = f.vertices();
+            if !vs.iter().any(|v| own(v.data().k as usize)) {
+                continue;
+            }
+            let [a, b, c] = vs.map(|u| [u.position().x, u.position().y]);
+            let (cx, cy, r) = crate::lattice::local::circumcircle(a, b, c)?;
+            for v in vs {
+                let k = v.data().k as usize;
+                if own(k) && tiles.distance(tiles.tile_of(pos[k]), [cx, cy]) + r >= reach {
+                    return None;
+                }
+            }
+        }
+        // Degrees first, then the lists in place (CSR by own index); an own
+        // particle's star must be closed (no edge on the hull).
         let mut ptr = vec![0usize; n_own + 1];
         for v in dt.vertices() {
             let k = v.data().k as usize;
-            if k >= first_own && k < first_own + n_own {
+            if own(k) {
                 ptr[k - first_own + 1] = v.out_edges().count();
             }
         }
@@ -468,19 +487,13 @@ fn smooth_share(
         let mut flat = vec![0u32; ptr[n_own]];
         for v in dt.vertices() {
             let k = v.data().k as usize;
-            if k < first_own || k >= first_own + n_own {
+            if !own(k) {
                 continue;
             }
-            let tile = tiles.tile_of(pos[k]);
             let list = &mut flat[ptr[k - first_own]..ptr[k - first_own + 1]];
             for (slot, e) in list.iter_mut().zip(v.out_edges()) {
+                e.face().as_inner()?;
                 *slot = e.to().data().k;
-                let f = e.face().as_inner()?;
-                let [a, b, c] = f.vertices().map(|u| [u.position().x, u.position().y]);
-                let (cx, cy, r) = crate::lattice::local::circumcircle(a, b, c)?;
-                if tiles.distance(tile, [cx, cy]) + r >= reach {
-                    return None;
-                }
             }
             list.sort_unstable_by_key(|&l| ids[l as usize]);
         }
