@@ -8,9 +8,13 @@ docs/results/fracture_energy.csv. A batch system can call it as is.
 
     scripts/fracture_energy.py [--np N] [--bin target/release/dlsm-petsc] [--fine] [--reuse]
 
---fine adds h = 0.0025 (1.6e5 particles) on structure c, with the scene's notch and the narrow one.
+--fine adds h = 0.0025 (1.6e5-1.8e5 particles): structure b, and structure c with the scene's
+notch, the narrow one and the Weibull strengths.
+
+Also writes the crack paths of the energy-criterion runs, every h over each other
+(docs/results/fracture_paths.csv and fracture_paths_b.png, _c.png, _c_weibull.png).
 """
-import json, math, os, re, subprocess, sys, time
+import json, math, os, re, struct, subprocess, sys, time, zlib
 
 NP = int(sys.argv[sys.argv.index("--np") + 1]) if "--np" in sys.argv else 2
 BIN = sys.argv[sys.argv.index("--bin") + 1] if "--bin" in sys.argv else "target/release/dlsm-petsc"
@@ -130,7 +134,7 @@ def narrow_scene(h):
 
 
 for st, what, extra in configs:
-    for h in HS + ([0.0025] if FINE and st == "c" and what in ("energy", NARROW) else []):
+    for h in HS + ([0.0025] if FINE and "energy" in what and "steps" not in what else []):
         tag = f"{st}_{re.sub('[^a-z0-9]+', '_', what)}_{h}"
         case = narrow_scene(h) if what == NARROW else "notched_tension"
         s = run(tag, ["-case", case, "-h", repr(h)] + extra)
@@ -139,14 +143,80 @@ for st, what, extra in configs:
                      "peak": f["peak_reaction"], "u_peak": f["displacement_at_peak"], "final": f["final_reaction"],
                      "broken": f["broken_bonds"], "detached": f["detached_bonds"], "dissipated": f["dissipated_energy"],
                      "bond_energy": f["broken_bond_energy"], "solves": f["solves"], "resolves": f["resolves"],
-                     "seconds": s["wall_seconds"]["total"]})
+                     "seconds": s["wall_seconds"]["total"], "out": os.path.join(OUT, tag)})
         print(f"{tag}: peak {f['peak_reaction']:.4f} broken {f['broken_bonds']} {s['wall_seconds']['total']:.1f} s")
 
 with open(f"{RES}/fracture_energy.csv", "w") as fh:
-    keys = list(rows[0])
+    keys = [k for k in rows[0] if k != "out"]
     fh.write(",".join(keys) + "\n")
     for r in rows:
         fh.write(",".join(str(r[k]) for k in keys) + "\n")
+
+# ----------------------------------------------------------------- crack paths
+def vtu_arrays(path):
+    """The appended arrays of a .vtu as this project writes it (zlib blocks
+    with UInt64 headers, or raw with a UInt64 byte count): {name: bytes};
+    the points' array is named "Points"."""
+    data = open(path, "rb").read()
+    head_end = data.index(b'<AppendedData encoding="raw">')
+    head = data[:head_end].decode()
+    base = data.index(b"_", head_end) + 1
+    zipped = 'compressor="vtkZLibDataCompressor"' in head
+    out, in_points = {}, False
+    for m in re.finditer(r'<Points>|</Points>|<DataArray ([^>]*)format="appended" offset="(\d+)"', head):
+        if m.group(0) in ("<Points>", "</Points>"):
+            in_points = m.group(0) == "<Points>"
+            continue
+        name = re.search(r'Name="([^"]+)"', m.group(1))
+        name = "Points" if in_points else (name.group(1) if name else "?")
+        at = base + int(m.group(2))
+        if zipped:
+            n = struct.unpack_from("<Q", data, at)[0]
+            sizes = struct.unpack_from(f"<{3 + n}Q", data, at)[3:]
+            at += 8 * (3 + n)
+            raw = b""
+            for z in sizes:
+                raw += zlib.decompress(data[at:at + z])
+                at += z
+        else:
+            n = struct.unpack_from("<Q", data, at)[0]
+            raw = data[at + 8:at + 8 + n]
+        # Point data comes before cell data: keep the first array of a name.
+        out.setdefault(name, raw)
+    return out
+
+
+def crack_path(run_dir, bin_w=0.02):
+    """The crack's path in a fracture run's result.vtu: in bins of x of
+    width bin_w along the ligament, the mean y of the particles that lost
+    a quarter of their bonds or more (the crack's faces: a particle beside a
+    straight crack on b loses 2 of its 6)."""
+    a = vtu_arrays(os.path.join(run_dir, "result.vtu"))
+    pts = struct.unpack(f"<{len(a['Points']) // 8}d", a["Points"])
+    dmg = struct.unpack(f"<{len(a['damage']) // 8}d", a["damage"])
+    bins = {}
+    for k, d in enumerate(dmg):
+        x, y = pts[3 * k], pts[3 * k + 1]
+        if d >= 0.25 and x > A:
+            bins.setdefault(min(int((x - A) / bin_w), round((W - A) / bin_w) - 1), []).append(y)
+    return [(A + (b + 0.5) * bin_w, sum(v) / len(v)) for b, v in sorted(bins.items())]
+
+
+PATHS = [("b", "energy", "b"), ("c", "energy", "c"), ("c", "energy, Weibull m = 6", "c_weibull")]
+with open(f"{RES}/fracture_paths.csv", "w") as fh:
+    fh.write("series,x,y\n")
+    for st, what, name in PATHS:
+        for r in rows:
+            if r["structure"] == st and r["criterion"] == what:
+                for x, y in crack_path(r["out"]):
+                    fh.write(f"{name} h={r['h']},{x:.4f},{y:.5f}\n")
+PLOT = os.path.join(os.path.dirname(BIN), "dlsm-plot")
+for st, what, name in PATHS:
+    lines = [l for l in open(f"{RES}/fracture_paths.csv").read().splitlines()[1:] if l.startswith(name + " h=")]
+    csv = os.path.join(OUT, f"paths_{name}.csv")
+    open(csv, "w").write("series,x,y\n" + "\n".join(lines) + "\n")
+    subprocess.run([PLOT, "--title", f"notched_tension {st}, {what}: crack path (mean y of particles with damage >= 0.25)",
+                    "--xlabel", "x (m)", "--ylabel", "y (m)", csv, f"{RES}/fracture_paths_{name}.png"], check=True)
 
 # ----------------------------------------------------------------- document
 L = W - A  # the crack's length when it has crossed the ligament

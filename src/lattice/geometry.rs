@@ -336,8 +336,10 @@ impl Domain {
 impl Domain {
     /// Whether `p` lies at least `d` from every boundary edge: the same
     /// answer as `distance_to_boundary(p, loops) >= d`, without the square
-    /// root for the edges that are clearly far (a hypotenuse is at least
-    /// its longer side, in floating point too).
+    /// root for the edges that are clearly far. A hypotenuse is at least
+    /// its longer side in floating point too, for a faithfully rounded
+    /// `hypot` (error under one ulp, as glibc's since 2.35 and musl's; IEEE
+    /// does not require it, so a unit test checks it on this platform).
     pub fn clear_of_boundary(&self, p: [f64; 2], loops: &[Vec<Edge>], d: f64) -> bool {
         loops.iter().flatten().all(|e| {
             let q = nearest_on_segment(p, e.a, e.b);
@@ -407,6 +409,23 @@ mod tests {
             }
         }
         assert_eq!(agree, 100000);
+    }
+
+    #[test]
+    fn hypot_is_at_least_the_longer_side() {
+        // What clear_of_boundary rests on, checked on this platform's libm
+        // over magnitudes from 1e-300 to 1e300 and near-equal sides.
+        let mut rng = crate::lattice::rng::Rng::new(11);
+        for _ in 0..200000 {
+            let x = 10f64.powf(600.0 * rng.uniform() - 300.0);
+            let y = if rng.uniform() < 0.5 {
+                x * (1.0 + 1e-15 * rng.uniform())
+            } else {
+                10f64.powf(600.0 * rng.uniform() - 300.0)
+            };
+            assert!(x.hypot(y) >= x.max(y), "hypot({x:e}, {y:e})");
+            assert_eq!(x.hypot(0.0), x);
+        }
     }
 
     #[test]

@@ -455,9 +455,10 @@ fn smooth_share(
             return None;
         }
         let own = |k: usize| k >= first_own && k < first_own + n_own;
-        // Every triangle at an own particle has its circle within reach of
-        // that particle's tile, so no particle this member lacks can be in
-        // it: one circle per triangle, checked against each own corner.
+        // Every triangle at an own particle must have its circle within
+        // reach of that particle's tile (else None), so that no particle
+        // this member lacks can be in it: one circle per triangle, checked
+        // against each own corner.
         for f in dt.inner_faces() {
             let vs = f.vertices();
             if !vs.iter().any(|v| own(v.data().k as usize)) {
