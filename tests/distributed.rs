@@ -370,6 +370,15 @@ fn fracture_on_distributed_data_breaks_the_same_bonds() {
     }
 }
 
+/// The frame files a run's fracture.pvd lists, in its order.
+fn pvd_frames(dir: &std::path::Path) -> Vec<String> {
+    let pvd = std::fs::read_to_string(dir.join("fracture.pvd")).unwrap();
+    pvd.split("file=\"")
+        .skip(1)
+        .map(|r| r[..r.find('"').unwrap()].to_string())
+        .collect()
+}
+
 /// A stopped run's directory as `-restart` finds it: the finished run
 /// `from` copied to `to`.partial (its files and frames, its last
 /// checkpoint), without the mark of a complete result.
@@ -442,14 +451,7 @@ fn a_checkpoint_continues_in_either_layout() {
         // The frames: as many as the uninterrupted run's, those before
         // the checkpoint in the first layout's form (a .vtu, or a .pvtu
         // with its pieces), every file listed there.
-        let frames = |dir: &std::path::Path| -> Vec<String> {
-            let pvd = std::fs::read_to_string(dir.join("fracture.pvd")).unwrap();
-            pvd.split("file=\"")
-                .skip(1)
-                .map(|r| r[..r.find('"').unwrap()].to_string())
-                .collect()
-        };
-        let (fa, fb) = (frames(&full), frames(&cont));
+        let (fa, fb) = (pvd_frames(&full), pvd_frames(&cont));
         assert_eq!(fa.len(), fb.len(), "{at}: frames {fa:?} vs {fb:?}");
         for f in &fb {
             assert!(cont.join(f).is_file(), "{at}: {f} listed but missing");
@@ -532,14 +534,7 @@ fn a_killed_distributed_run_keeps_its_frames() {
         summary(&part)["fracture"]["first_step"].as_u64().unwrap(),
         killed_at + 1
     );
-    let frames = |dir: &std::path::Path| -> Vec<String> {
-        let pvd = std::fs::read_to_string(dir.join("fracture.pvd")).unwrap();
-        pvd.split("file=\"")
-            .skip(1)
-            .map(|r| r[..r.find('"').unwrap()].to_string())
-            .collect()
-    };
-    let (a, b) = (frames(&full), frames(&part));
+    let (a, b) = (pvd_frames(&full), pvd_frames(&part));
     assert_eq!(a, b, "frames listed");
     for f in &b {
         assert!(part.join(f).is_file(), "{f} listed but missing");

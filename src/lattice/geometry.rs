@@ -331,9 +331,7 @@ impl Domain {
             .map(|e| point_segment_distance(p, e.a, e.b))
             .fold(f64::INFINITY, f64::min)
     }
-}
 
-impl Domain {
     /// Whether `p` lies at least `d` from every boundary edge: the same
     /// answer as `distance_to_boundary(p, loops) >= d`, without the square
     /// root for the edges that are clearly far. A hypotenuse is at least
