@@ -20,6 +20,27 @@ use mpi::topology::SimpleCommunicator;
 use mpi::traits::*;
 use std::time::{Duration, Instant};
 
+static THREADS_MULTIPLE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+
+/// Records whether MPI gave MPI_THREAD_MULTIPLE (the first call wins).
+pub fn set_threads_multiple(yes: bool) {
+    let _ = THREADS_MULTIPLE.set(yes);
+}
+
+/// Whether PT-Scotch may run on several ranks: MPI gave
+/// MPI_THREAD_MULTIPLE, or `SCOTCH_PTHREAD_NUMBER=1` keeps PT-Scotch to one
+/// thread per rank; otherwise the error to give, the same on every rank.
+pub fn ptscotch_allowed() -> Result<()> {
+    let one_thread = std::env::var("SCOTCH_PTHREAD_NUMBER").is_ok_and(|v| v.trim() == "1");
+    if THREADS_MULTIPLE.get().copied().unwrap_or(false) || one_thread {
+        Ok(())
+    } else {
+        Err(Error::Input(
+            "-partitioner ptscotch: this MPI did not provide MPI_THREAD_MULTIPLE, which Debian's threaded PT-Scotch needs on several ranks (it can hang without it); set SCOTCH_PTHREAD_NUMBER=1 for PT-Scotch on one thread per rank, or choose -partitioner hilbert or metis".into(),
+        ))
+    }
+}
+
 /// How long a failed rank waits in [`Exit::finish`] for the others before it
 /// aborts the job (seconds; `DLSM_EXIT_TIMEOUT` overrides).
 pub const EXIT_TIMEOUT_SECONDS: f64 = 30.0;

@@ -15,10 +15,15 @@ use std::time::Instant;
 /// Runs the program on `args` (argv); returns the exit code. Only rank 0
 /// prints.
 pub fn main_with_args(args: Vec<String>) -> i32 {
-    let Some(universe) = mpi::initialize() else {
+    // MPI_THREAD_MULTIPLE: Debian's PT-Scotch runs its folds in threads
+    // that call MPI at once (built with SCOTCH_PTHREAD_MPI), which hangs or
+    // crashes on 4 or more ranks under a lower level (seen here 1 run in 6
+    // at 4 ranks); the solver is as fast under it (docs/PERFORMANCE.md).
+    let Some((universe, threading)) = mpi::initialize_with_threading(mpi::Threading::Multiple) else {
         eprintln!("dlsm-petsc: error: MPI was already initialised");
         return 4;
     };
+    crate::comm::set_threads_multiple(threading == mpi::Threading::Multiple);
     let world = universe.world();
     let rank = world.rank() as usize;
     let ranks = world.size() as usize;
@@ -136,11 +141,17 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
         l => l,
     };
     crate::partition::Layout::choose(layout);
-    crate::partition::Partitioner::choose(if layout == crate::partition::Layout::Distributed {
-        crate::partition::Partitioner::Hilbert
-    } else {
-        settings.partitioner
-    });
+    // The distributed layout places its particles in Hilbert parts, which
+    // PT-Scotch may repartition; METIS would need the whole graph.
+    crate::partition::Partitioner::choose(
+        if layout == crate::partition::Layout::Distributed
+            && settings.partitioner != crate::partition::Partitioner::PtScotch
+        {
+            crate::partition::Partitioner::Hilbert
+        } else {
+            settings.partitioner
+        },
+    );
     if rank == 0 {
         let fracture = scene.effects.contains(&Effect::Fracture);
         for (name, by) in settings.ignored(scene.fem.is_some(), fracture) {

@@ -120,8 +120,8 @@ pub const OPTIONS: &[OptionSpec] = &[
     spec("-bulk", Flag, "true for DLSM elastic runs", Lattice, "where nu needs k_s < 0, keep k_s >= 0 and add a triangle bulk term kappa (tr eps)^2 / 2 instead (positive semi-definite by construction)"),
     spec("-supports", Text, "scene's", Run, "support variant of the scene, one of its support_variants (e.g. clamped | paper for beam_bending)"),
     spec("-out", Directory, "out/NAME", Run, "output directory (not ., .. or /), replaced whole by the run's result"),
-    spec("-partitioner", Text, "metis", Run, "metis (k-way on rank 0, broadcast), ptscotch (PT-Scotch through PETSc's MatPartitioning, in parallel) or hilbert (equal counts along a Hilbert curve, on every rank: near-free, a larger edge cut)"),
-    spec("-lattice_layout", Text, "replicated", Run, "replicated (every rank builds the whole lattice), distributed (each rank places only its own particles and builds only the triangles, bonds, stencils and springs around them; generated lattices, Hilbert parts) or auto (distributed on several ranks for generated lattices of about 1e6 particles or more whose point selectors are boundary corners, without -partitioner other than hilbert; replicated otherwise)"),
+    spec("-partitioner", Text, "metis", Run, "metis (k-way on rank 0, broadcast; replicated layout only), ptscotch (PT-Scotch through PETSc's MatPartitioning, in parallel; in the distributed layout it repartitions the Hilbert parts and the particles move to their new owners) or hilbert (equal counts along a Hilbert curve, on every rank: near-free, a larger edge cut; the distributed layout's default)"),
+    spec("-lattice_layout", Text, "replicated", Run, "replicated (every rank builds the whole lattice), distributed (each rank places only its own particles and builds only the triangles, bonds, stencils and springs around them; generated lattices, Hilbert parts unless -partitioner ptscotch) or auto (distributed on several ranks for generated lattices of about 1e6 particles or more whose point selectors are boundary corners, without -partitioner metis; replicated otherwise)"),
     spec("-hdf5", Flag, "false", Run, "elastic runs: also write result.h5 (parallel HDF5: coordinates, displacement, ids, bonds) and result.xmf for ParaView"),
     spec("-csv_max_particles", Integer, "10000000", Run, "elastic runs: particles.csv only up to N particles; above, result.h5 + result.xmf instead; distributed fracture runs: particles.csv and the crack pictures only up to N particles (result.pvtu always)"),
     spec("-vtk_compression", Integer, "1", Run, "zlib level of the ParaView files, 1 (fastest) to 9 (smallest); 0: uncompressed"),
@@ -570,9 +570,8 @@ pub fn read() -> Result<Settings> {
     let layout = match g.text("-lattice_layout").as_deref().unwrap_or("replicated") {
         "replicated" => crate::partition::Layout::Replicated,
         "distributed" => crate::partition::Layout::Distributed,
-        // A partitioner of the user's choice other than the Hilbert curve
-        // is the replicated layout's.
-        "auto" if g.text("-partitioner").is_some_and(|p| p != "hilbert") => {
+        // METIS, if the user chose it, is the replicated layout's.
+        "auto" if g.text("-partitioner").is_some_and(|p| p == "metis") => {
             crate::partition::Layout::Replicated
         }
         "auto" => crate::partition::Layout::Auto,
@@ -582,14 +581,14 @@ pub fn read() -> Result<Settings> {
             )))
         }
     };
-    if layout == crate::partition::Layout::Distributed
-        && g.text("-partitioner").is_some_and(|p| p != "hilbert")
+    if layout == crate::partition::Layout::Distributed && g.text("-partitioner").is_some_and(|p| p == "metis")
     {
         return Err(Error::Input(
-            "-lattice_layout distributed partitions along the Hilbert curve (the parts must be known before the bonds are): leave -partitioner out or give hilbert".into(),
+            "-lattice_layout distributed cuts the lattice along the Hilbert curve as it is placed (no rank holds the graph METIS needs): leave -partitioner out, or give hilbert, or ptscotch to repartition the Hilbert parts in parallel".into(),
         ));
     }
-    let partitioner = if layout == crate::partition::Layout::Distributed {
+    // Without a choice the distributed layout keeps its Hilbert parts.
+    let partitioner = if layout == crate::partition::Layout::Distributed && g.text("-partitioner").is_none() {
         crate::partition::Partitioner::Hilbert
     } else {
         partitioner

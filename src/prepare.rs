@@ -159,15 +159,14 @@ pub(crate) fn setup(
     } else {
         own.clone().map(|p| map.old_of_new[p as usize]).collect()
     };
-    // A part's particles.csv is streamed to rank 0, one rank's id run
-    // after the other (the Hilbert parts of the distributed generation cut
-    // the ids so); planned before anything is solved, the same on every
-    // rank.
+    // A part's particles.csv is streamed to rank 0 in runs of consecutive
+    // ids, each from the rank that owns it; planned before anything is
+    // solved, the same on every rank.
     let row_stream = match &local_map {
         Some(_) if ranks > 1 && crate::io::Formats::get().for_particles(n_particles).0 => Some(
             crate::problem::row_stream(world, &lattice, owned_old.iter().copied(), n_particles).ok_or_else(|| {
                 Error::Internal(format!(
-                    "{}: the distributed parts' ids are not one run each, so particles.csv cannot be streamed",
+                    "{}: the distributed parts' interior ids do not cover the lattice once, so particles.csv cannot be streamed",
                     scene.source.display()
                 ))
             })?,

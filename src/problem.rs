@@ -296,6 +296,7 @@ pub(crate) fn parts(
         return partition::hilbert_parts(&lattice.points, ranks);
     }
     if partition::Partitioner::get() == partition::Partitioner::PtScotch && ranks > 1 {
+        agree(world, crate::comm::ptscotch_allowed())?;
         if n < ranks {
             return Err(Error::Input(format!(
                 "{n} particles cannot be split over {ranks} ranks"
@@ -444,7 +445,14 @@ pub(crate) fn build_lattice(
                 )
                 .map_err(|e| Error::Input(format!("{}: lattice: {e}", scene.source.display())))?;
                 times.end(t);
-                times.push(("partition", 0.0));
+                let ptscotch =
+                    partition::Partitioner::get() == partition::Partitioner::PtScotch && world.size() > 1;
+                if ptscotch {
+                    agree(world, crate::comm::ptscotch_allowed())?;
+                }
+                if !ptscotch {
+                    times.push(("partition", 0.0));
+                }
                 let t = crate::stages::Stage::start("triangulation")?;
                 if share.n < world.size() as usize {
                     return Err(Error::Input(format!(
@@ -453,22 +461,53 @@ pub(crate) fn build_lattice(
                         world.size()
                     )));
                 }
-                let starts = share.starts.clone();
                 // A member that saw no fault of its own (Elsewhere) lets
                 // the agreement carry the failing rank's own error.
-                let built = match Lattice::from_share(d, share, scene.h, &team) {
-                    Ok(b) => Ok(Some(b)),
-                    Err(crate::lattice::LatticeError::Elsewhere) => Ok(None),
-                    Err(e) => Err(lattice_error(e)),
+                let build = |share: generate::Share| {
+                    let starts = share.starts.clone();
+                    let built = match Lattice::from_share(d, share, scene.h, &team) {
+                        Ok(b) => Ok(Some(b)),
+                        Err(crate::lattice::LatticeError::Elsewhere) => Ok(None),
+                        Err(e) => Err(lattice_error(e)),
+                    };
+                    let (l, split, new_of_old) =
+                        crate::comm::agree(world, built)?.expect("agreed: every rank built its part");
+                    Ok::<_, Error>((l, split, new_of_old, starts))
                 };
-                let (l, split, new_of_old) =
-                    crate::comm::agree(world, built)?.expect("agreed: every rank built its part");
+                let again = ptscotch.then(|| (share.boundary.clone(), share.n, share.local_smoothing));
+                let (mut l, mut split, mut new_of_old, mut starts) = build(share)?;
+                times.end(t);
+                if let Some((boundary, n, local_smoothing)) = again {
+                    // PT-Scotch on the Hilbert parts' rows of the particle
+                    // graph, the particles sent to their new owners and
+                    // each rank's part built again from its new share.
+                    let t = crate::stages::Stage::start("partition")?;
+                    let own = starts[world.rank() as usize]..starts[world.rank() as usize + 1];
+                    let (xadj, adjncy, order) =
+                        crate::lattice::local::own_rows(&l.bonds, &new_of_old, own.clone());
+                    let to = crate::comm::agree(
+                        world,
+                        crate::petsc::ptscotch(own.start as usize, &xadj, &adjncy, world.size() as usize)
+                            .map_err(Error::from),
+                    )?;
+                    drop((xadj, adjncy));
+                    let mine: Vec<(u32, [f64; 2], u32)> = order
+                        .iter()
+                        .zip(&to)
+                        .map(|(&k, &m)| (l.global_id(k), l.points[k as usize], m as u32))
+                        .collect();
+                    drop(l);
+                    let share = generate::Share::regroup(boundary, n, &mine, local_smoothing, &team)
+                        .map_err(|e| Error::Numerical(format!("PT-Scotch: {e}")))?;
+                    drop(mine);
+                    (l, split, new_of_old, starts) = build(share)?;
+                    times.end(t);
+                }
                 let local = DofMap {
                     new_of_old,
                     old_of_new: Vec::new(),
                     starts,
                 };
-                times.end(t);
                 return Ok((l, None, split, Some(local)));
             }
             let g = generate::generate_in_team(
@@ -591,19 +630,22 @@ pub(crate) fn piece_labels(
 
 /// How a distributed lattice's particles.csv reaches rank 0 without rank 0
 /// holding it whole: rank 0 formats the boundary particles' rows (every
-/// part holds them, ids `0..n_boundary`), and each rank's interior ids
-/// are one run, the runs following each other in rank order (the Hilbert
-/// parts cut the ids so), so the ranks' rows can be written one rank after
-/// the other.
+/// part holds them, ids `0..n_boundary`), then the interior ids follow in
+/// runs of consecutive ids that one rank owns, which rank 0 writes in id
+/// order as their owners send them (the Hilbert parts give one run per
+/// rank, a repartition by PT-Scotch a few per part boundary crossing).
 pub(crate) struct RowStream {
     /// Boundary particles (ids `0..n_boundary`).
     pub(crate) n_boundary: u32,
+    /// Every run of interior ids in id order: (its rank, its particles).
+    pub(crate) runs: Vec<(u32, u32)>,
 }
 
 /// The stream of particles.csv for a rank's part of the lattice (`own`:
 /// its own particles, in its numbering; `n`: particles of the whole
-/// lattice), if its ids allow it (`None`: they are not one run per rank).
-/// The same answer on every rank. Collective.
+/// lattice), if the ranks' ids allow it (`None`: the runs do not cover the
+/// interior ids once, or the parts count their boundary particles
+/// differently). The same answer on every rank. Collective.
 pub(crate) fn row_stream(
     world: &mpi::topology::SimpleCommunicator,
     lattice: &Lattice,
@@ -618,17 +660,32 @@ pub(crate) fn row_stream(
         .map_or(0, |&m| m + 1);
     let mut ids: Vec<u32> = own.map(|p| lattice.global_id(p)).filter(|&g| g >= nb).collect();
     ids.sort_unstable();
-    let run = ids.windows(2).all(|w| w[1] == w[0] + 1);
-    let first = ids.first().copied().unwrap_or(u32::MAX);
-    let all = crate::comm::all_gather(world, &[first, ids.len() as u32, u32::from(run), nb]);
-    let mut next = nb as u64;
-    for q in all.chunks_exact(4) {
-        if q[2] == 0 || q[3] != nb || (q[1] > 0 && u64::from(q[0]) != next) {
+    let me = world.rank() as u32;
+    let mut mine: Vec<u32> = Vec::new();
+    for (k, &g) in ids.iter().enumerate() {
+        if k == 0 || g != ids[k - 1] + 1 {
+            mine.extend([g, 0, me]);
+        }
+        let len = mine.len();
+        mine[len - 2] += 1;
+    }
+    let nbs = crate::comm::all_gather(world, &[nb]);
+    let mut all: Vec<[u32; 3]> = crate::comm::all_gather(world, &mine)
+        .chunks_exact(3)
+        .map(|q| [q[0], q[1], q[2]])
+        .collect();
+    all.sort_unstable();
+    let mut next = u64::from(nb);
+    for q in &all {
+        if u64::from(q[0]) != next {
             return None;
         }
         next += u64::from(q[1]);
     }
-    (next == n as u64).then_some(RowStream { n_boundary: nb })
+    (nbs.iter().all(|&b| b == nb) && next == n as u64).then(|| RowStream {
+        n_boundary: nb,
+        runs: all.iter().map(|q| (q[2], q[1])).collect(),
+    })
 }
 
 /// The mean of the diagonal, used on eliminated rows so that they do not

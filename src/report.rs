@@ -278,11 +278,13 @@ pub(crate) fn gather_particle_rows(
 const STREAM_CHUNK: usize = 1 << 22;
 
 /// Writes particles.csv through `stream` (see [`crate::problem::RowStream`]): every rank
-/// formats its own interior rows, rank 0 writes the boundary rows, its
-/// own, then each other rank's as they arrive in messages of at most
-/// [`STREAM_CHUNK`] bytes. Rank 0 receives every message even if writing
-/// fails, so no rank waits for it. Returns rank 0's write (`Ok` on the
-/// others) and the bytes of rows this rank held. Collective.
+/// formats its own interior rows, rank 0 writes the boundary rows, then
+/// the interior runs in id order: its own from memory, each other rank's
+/// as it arrives, in messages of whole rows of one run, at most
+/// [`STREAM_CHUNK`] bytes each (rank 0 counts a run's rows to know where
+/// it ends). Rank 0 receives every message even if writing fails, so no
+/// rank waits for it. Returns rank 0's write (`Ok` on the others) and the
+/// bytes of rows this rank held. Collective.
 pub(crate) fn stream_rows(
     world: &mpi::topology::SimpleCommunicator,
     setup: &Setup,
@@ -292,29 +294,57 @@ pub(crate) fn stream_rows(
 ) -> (Result<()>, u64) {
     let l = &setup.lattice;
     let nb = stream.n_boundary;
-    let mut own = String::with_capacity(90 * setup.owned_old.len());
-    for &p in &setup.owned_old {
-        let g = l.global_id(p);
-        if g >= nb {
+    // The own rows in id order (as `row_stream` counted the runs), and
+    // where each of its runs of consecutive ids starts in them.
+    let mut order: Vec<(u32, u32)> = setup
+        .owned_old
+        .iter()
+        .map(|&p| (l.global_id(p), p))
+        .filter(|q| q.0 >= nb)
+        .collect();
+    order.sort_unstable();
+    let mut own = String::with_capacity(90 * order.len());
+    let mut run_at: Vec<usize> = Vec::new();
+    let mut last = None;
+    for (g, p) in order {
+        {
+            if last.is_none_or(|q: u32| g != q + 1) {
+                run_at.push(own.len());
+            }
+            last = Some(g);
             crate::io::point_row(&mut own, g, l.points[p as usize], u[p as usize]);
         }
     }
+    run_at.push(own.len());
     let mut held = own.capacity() as u64;
     if world.rank() != 0 {
         let root = world.process_at_rank(0);
-        let mut at = 0;
-        while at < own.len() {
-            // Whole rows per message (a row ends with its newline).
-            let mut end = (at + STREAM_CHUNK).min(own.len());
-            while end < own.len() && own.as_bytes()[end - 1] != b'\n' {
-                end += 1;
+        for run in run_at.windows(2) {
+            let mut at = run[0];
+            while at < run[1] {
+                // Whole rows per message (a row ends with its newline).
+                let mut end = (at + STREAM_CHUNK).min(run[1]);
+                while end < run[1] && own.as_bytes()[end - 1] != b'\n' {
+                    end += 1;
+                }
+                root.send(&own.as_bytes()[at..end]);
+                at = end;
             }
-            root.send(&own.as_bytes()[at..end]);
-            at = end;
         }
-        root.send(&[0u8; 0][..]);
         return (Ok(()), held);
     }
+    // Receives rank r's next run of `rows` rows, handing each message to
+    // `sink`; returns the largest message's capacity.
+    let receive_run = |r: u32, rows: u32, sink: &mut dyn FnMut(&[u8])| {
+        let (mut got, mut largest) = (0usize, 0usize);
+        while got < rows as usize {
+            let (v, _) = world.process_at_rank(r as i32).receive_vec::<u8>();
+            got += v.iter().filter(|&&c| c == b'\n').count();
+            largest = largest.max(v.capacity());
+            sink(&v);
+        }
+        largest
+    };
     let mut drained = false;
     let written = staged.write("particles.csv", |w| {
         writeln!(w, "id,x,y,ux,uy")?;
@@ -325,19 +355,22 @@ pub(crate) fn stream_rows(
         held += rows.capacity() as u64;
         w.write_all(rows.as_bytes())?;
         drop(rows);
-        w.write_all(own.as_bytes())?;
         let mut failed = None;
         let mut largest = 0;
-        for r in 1..world.size() {
-            loop {
-                let (v, _) = world.process_at_rank(r).receive_vec::<u8>();
-                if v.is_empty() {
-                    break;
-                }
-                largest = largest.max(v.capacity());
+        let mut mine = run_at.windows(2);
+        for &(r, n_rows) in &stream.runs {
+            if r == 0 {
+                let run = mine.next().expect("rank 0's runs are in the list");
                 if failed.is_none() {
-                    failed = w.write_all(&v).err();
+                    failed = w.write_all(&own.as_bytes()[run[0]..run[1]]).err();
                 }
+            } else {
+                let mut sink = |v: &[u8]| {
+                    if failed.is_none() {
+                        failed = w.write_all(v).err();
+                    }
+                };
+                largest = largest.max(receive_run(r, n_rows, &mut sink));
             }
         }
         held += largest as u64;
@@ -345,8 +378,8 @@ pub(crate) fn stream_rows(
         failed.map_or(Ok(()), Err)
     });
     if !drained {
-        for r in 1..world.size() {
-            while !world.process_at_rank(r).receive_vec::<u8>().0.is_empty() {}
+        for &(r, n_rows) in stream.runs.iter().filter(|q| q.0 != 0) {
+            receive_run(r, n_rows, &mut |_| {});
         }
     }
     (written, held)

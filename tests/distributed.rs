@@ -163,6 +163,137 @@ fn distributed_layout_gives_the_replicated_result() {
     }
 }
 
+/// The fracture scene of the tests below: structure c, energy criterion.
+const NOTCHED_C: [&str; 6] = [
+    "-case",
+    "notched_tension",
+    "-structure",
+    "c",
+    "-fracture_energy",
+    "0.002",
+];
+
+/// `-partitioner ptscotch` in the distributed layout: the Hilbert parts
+/// repartitioned by PT-Scotch on the ranks' rows of the particle graph,
+/// the particles sent to their new owners and each part built again. On
+/// 2 and 3 ranks against the replicated layout on 1: the same lattice
+/// (fingerprint, counts, particles.csv's ids and coordinates bit for bit),
+/// displacements and strain energy to 1e-6 (`-ksp_rtol 1e-10`; PT-Scotch
+/// cuts differently from run to run here, so only to solver tolerance),
+/// every particle owned once over the .vtu pieces, parts within PT-Scotch's
+/// balance (5 %), and on 3 ranks an edge cut below the Hilbert parts'.
+/// Then fracture on 3 ranks: the same breaks in the same order, events,
+/// held dofs and crack picture as the replicated run.
+#[test]
+fn ptscotch_repartitions_the_distributed_layout() {
+    let run_with = |np: usize, layout: &str, partitioner: &str, case: &[&str]| {
+        let dir = out_dir(&format!(
+            "ptscotch_{}_{layout}_{partitioner}_np{np}",
+            case[1].replace(['/', '.'], "_")
+        ));
+        let _ = std::fs::remove_dir_all(&dir);
+        let mut args = vec![
+            "-out",
+            dir.to_str().unwrap(),
+            "-ksp_rtol",
+            "1e-10",
+            "-lattice_layout",
+            layout,
+        ];
+        if np > 1 {
+            args.extend_from_slice(&["-partitioner", partitioner]);
+        }
+        args.extend_from_slice(case);
+        let o = run_ok(np, &args);
+        (dir, String::from_utf8_lossy(&o.stdout).to_string())
+    };
+    let case = ["-case", "square_hole"];
+    let (r, _) = run_with(1, "replicated", "metis", &case);
+    let sr = summary(&r);
+    let n = sr["n_particles"].as_u64().unwrap() as usize;
+    let (h3, _) = run_with(3, "distributed", "hilbert", &case);
+    let hilbert_cut = summary(&h3)["partition"]["edge_cut"].as_u64().unwrap();
+    for np in [2, 3] {
+        let at = format!("square_hole np {np}");
+        let (d, _) = run_with(np, "distributed", "ptscotch", &case);
+        let sd = summary(&d);
+        assert_eq!(sd["lattice_layout"], "distributed", "{at}");
+        assert_eq!(sd["partition"]["partitioner"], "ptscotch", "{at}");
+        for key in [
+            "lattice_fingerprint",
+            "n_particles",
+            "n_bonds",
+            "n_triangles",
+            "n_mls_fallback",
+        ] {
+            assert_eq!(sd[key], sr[key], "{at}: {key}");
+        }
+        assert!(coordinates(&r) == coordinates(&d), "{at}: particles differ");
+        let diff = max_rel_diff(&displacements(&d), &displacements(&r));
+        assert!(diff < 1e-6, "{at}: displacements differ by {diff:e}");
+        let (ed, er) = (
+            sd["strain_energy"].as_f64().unwrap(),
+            sr["strain_energy"].as_f64().unwrap(),
+        );
+        assert!(rel(ed, er) < 1e-6, "{at}: strain energy {ed} vs {er}");
+        let largest = sd["partition"]["largest_part"].as_u64().unwrap() as f64;
+        assert!(
+            largest <= 1.05 * n as f64 / np as f64,
+            "{at}: largest part {largest} of {n}"
+        );
+        let cut = sd["partition"]["edge_cut"].as_u64().unwrap();
+        if np == 3 {
+            assert!(
+                cut < hilbert_cut,
+                "{at}: edge cut {cut}, Hilbert parts' {hilbert_cut}"
+            );
+        }
+        let mut seen = vec![false; n];
+        for k in 0..np {
+            let piece = read_binary_vtu(&d.join(format!("result_{k}.vtu")));
+            for (&id, &g) in piece.arrays["particle_id"]
+                .iter()
+                .zip(&piece.arrays["vtkGhostType"])
+            {
+                if g == 0.0 {
+                    assert!(!seen[id as usize], "{at}: particle {id} owned twice");
+                    seen[id as usize] = true;
+                }
+            }
+        }
+        assert!(seen.iter().all(|&s| s), "{at}: a particle is in no piece");
+    }
+    let case = NOTCHED_C;
+    let (r, said_r) = run_with(1, "replicated", "metis", &case);
+    let (d, said_d) = run_with(3, "distributed", "ptscotch", &case);
+    let (fr, fd) = (&summary(&r)["fracture"], &summary(&d)["fracture"]);
+    assert!(
+        fr["broken_bonds"].as_u64().unwrap() > 20,
+        "{}",
+        fr["broken_bonds"]
+    );
+    for key in ["broken_order", "detached_bonds", "held_dofs", "events", "steps"] {
+        assert_eq!(fd[key], fr[key], "fracture np 3: {key}");
+    }
+    let said = |s: &str| -> Vec<String> {
+        s.lines()
+            .filter(|l| l.contains("particle(s)"))
+            .map(String::from)
+            .collect()
+    };
+    assert_eq!(said(&said_d), said(&said_r), "fracture np 3: messages");
+    let peak = fr["peak_reaction"].as_f64().unwrap();
+    assert!(
+        (fd["peak_reaction"].as_f64().unwrap() - peak).abs() <= 1e-6 * peak,
+        "fracture np 3: peak {} vs {peak}",
+        fd["peak_reaction"]
+    );
+    assert!(
+        std::fs::read(r.join("crack_100.png")).unwrap() == std::fs::read(d.join("crack_100.png")).unwrap(),
+        "fracture np 3: crack_100.png differs"
+    );
+}
+
 /// Fracture on distributed data (stage 7): on 1, 2 and 3 ranks the
 /// distributed layout breaks the same bonds in the same order as the
 /// replicated layout on the same (Hilbert) parts, with the same
@@ -402,41 +533,44 @@ fn as_stopped(from: &std::path::Path, to: &std::path::Path) {
 /// from its finished directory, at event 40 of 55) continued in the other
 /// layout on another number of ranks breaks the same bonds in the same
 /// order as the uninterrupted run, with its load path to 1e-6 of the
-/// largest reaction; replicated on 1 rank to distributed on 3, and
-/// distributed on 3 to replicated on 2.
+/// largest reaction; replicated on 1 rank to distributed on 3,
+/// distributed on 3 to replicated on 2, and distributed on 3 in
+/// PT-Scotch's parts to distributed on 2 in the Hilbert parts.
 #[test]
 fn a_checkpoint_continues_in_either_layout() {
-    let base = [
-        "-case",
-        "notched_tension",
-        "-structure",
-        "c",
-        "-fracture_energy",
-        "0.002",
-        "-checkpoint_every",
-        "20",
-        "-partitioner",
-        "hilbert",
-        "-ksp_rtol",
-        "1e-10",
-    ];
+    let base = [&NOTCHED_C[..], &["-checkpoint_every", "20", "-ksp_rtol", "1e-10"]].concat();
     for (first, then) in [
-        (("replicated", 1), ("distributed", 3)),
-        (("distributed", 3), ("replicated", 2)),
+        (("replicated", 1, "hilbert"), ("distributed", 3, "hilbert")),
+        (("distributed", 3, "hilbert"), ("replicated", 2, "hilbert")),
+        (("distributed", 3, "ptscotch"), ("distributed", 2, "hilbert")),
     ] {
         let at = format!("{first:?} then {then:?}");
-        let full = out_dir(&format!("restart_layout_full_{}", first.0));
+        let full = out_dir(&format!("restart_layout_full_{}_{}", first.0, first.2));
         let mut args = base.to_vec();
-        args.extend(["-lattice_layout", first.0, "-out", full.to_str().unwrap()]);
+        args.extend([
+            "-lattice_layout",
+            first.0,
+            "-partitioner",
+            first.2,
+            "-out",
+            full.to_str().unwrap(),
+        ]);
         run_ok(first.1, &args);
         let cp: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(full.join("checkpoint.json")).unwrap()).unwrap();
         assert_eq!(cp["step"], 40, "{at}");
         assert_eq!(cp["version"], 5, "{at}");
-        let cont = out_dir(&format!("restart_layout_cont_{}", then.0));
+        let cont = out_dir(&format!("restart_layout_cont_{}_{}", then.0, first.2));
         as_stopped(&full, &cont);
         let mut args = base.to_vec();
-        args.extend(["-lattice_layout", then.0, "-restart", cont.to_str().unwrap()]);
+        args.extend([
+            "-lattice_layout",
+            then.0,
+            "-partitioner",
+            then.2,
+            "-restart",
+            cont.to_str().unwrap(),
+        ]);
         let o = run_ok(then.1, &args);
         assert!(
             String::from_utf8_lossy(&o.stdout).contains("restart from"),
@@ -496,19 +630,17 @@ fn a_checkpoint_continues_in_either_layout() {
 #[test]
 fn a_killed_distributed_run_keeps_its_frames() {
     let base = [
-        "-case",
-        "notched_tension",
-        "-structure",
-        "c",
-        "-fracture_energy",
-        "0.002",
-        "-h",
-        "0.01",
-        "-checkpoint_every",
-        "10",
-        "-lattice_layout",
-        "distributed",
-    ];
+        &NOTCHED_C[..],
+        &[
+            "-h",
+            "0.01",
+            "-checkpoint_every",
+            "10",
+            "-lattice_layout",
+            "distributed",
+        ],
+    ]
+    .concat();
     let full = out_dir("killed_distributed_full");
     let mut args = base.to_vec();
     args.extend(["-out", full.to_str().unwrap()]);
@@ -575,7 +707,7 @@ fn distributed_layout_refusals_are_clear() {
             (&["-case", "plate_tension"], "generated lattices only"),
             (
                 &["-case", "square_hole", "-partitioner", "metis"],
-                "leave -partitioner out or give hilbert",
+                "leave -partitioner out, or give hilbert",
             ),
             (
                 &["-case", "square_hole", "-lattice_layout", "sideways"],
@@ -737,11 +869,19 @@ fn memory_per_rank_stays_flat_at_fixed_particles_per_rank() {
 /// cannot write it, every rank still ends (rank 0 receives every other
 /// rank's rows before it reports), with exit code 5, the file's name in
 /// the message and no result left; on 2 and 3 ranks under a 60 s timeout.
-/// Each file rank 0 opens is failed in turn until particles.csv's.
+/// Each file rank 0 opens is failed in turn until particles.csv's. With
+/// the Hilbert parts (one run of ids per rank) and with PT-Scotch's (many
+/// runs per rank, received by count).
 #[test]
 fn a_failed_particles_csv_stream_stops_every_rank() {
     let dir = out_dir("stream_failure");
-    for np in [2usize, 3] {
+    for (np, partitioner) in [
+        (2usize, "hilbert"),
+        (3, "hilbert"),
+        (2, "ptscotch"),
+        (3, "ptscotch"),
+    ] {
+        let np_at = format!("{np} {partitioner}");
         let mut hit = false;
         for n in 1..=12 {
             let spec = format!("0:{n}");
@@ -753,12 +893,15 @@ fn a_failed_particles_csv_stream_stops_every_rank() {
                     "1",
                     "-lattice_layout",
                     "distributed",
+                    "-partitioner",
+                    partitioner,
                     "-out",
                     dir.to_str().unwrap(),
                 ])
                 .output()
                 .expect("cannot start dlsm-petsc");
             let e = stderr(&o);
+            let np = &np_at;
             assert_ne!(o.status.code(), Some(124), "np {np}, {spec}: hung: {e}");
             if o.status.code() == Some(0) {
                 break;
@@ -773,7 +916,7 @@ fn a_failed_particles_csv_stream_stops_every_rank() {
                 break;
             }
         }
-        assert!(hit, "np {np}: no injected failure reached particles.csv");
+        assert!(hit, "np {np_at}: no injected failure reached particles.csv");
     }
 }
 

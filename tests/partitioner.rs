@@ -78,3 +78,52 @@ fn unknown_partitioner_is_refused() {
     );
     assert!(!d.exists());
 }
+
+/// PT-Scotch on 4 and 8 ranks (oversubscribed) ends, in both layouts, and
+/// gives the 1-rank solution (rtol 1e-10: 1e-6 relative). Debian's
+/// PT-Scotch folds its graph in threads that call MPI at once; under MPI's
+/// default thread level that hung about 1 run in 6 at 4 ranks here (and
+/// crashed one at 8), so the program asks MPI for MPI_THREAD_MULTIPLE. Six
+/// runs, each under a 60 s timeout (exit 124 is a hang; a run takes
+/// 1-3 s). With MPI's default level this test hung at its fourth run.
+#[test]
+fn ptscotch_on_four_and_eight_ranks_ends() {
+    let one = run_case(1, "part_many_np1", "square_hole", &["-ksp_rtol", "1e-10"]);
+    let u1 = displacements(&one);
+    for (k, (ranks, layout)) in [
+        (4, "distributed"),
+        (4, "replicated"),
+        (4, "distributed"),
+        (8, "distributed"),
+        (8, "replicated"),
+        (4, "distributed"),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let d = out_dir(&format!("part_many_{k}"));
+        let _ = std::fs::remove_dir_all(&d);
+        let o = run_within(
+            60,
+            ranks,
+            &[
+                "-case",
+                "square_hole",
+                "-ksp_rtol",
+                "1e-10",
+                "-partitioner",
+                "ptscotch",
+                "-lattice_layout",
+                layout,
+                "-out",
+                d.to_str().unwrap(),
+            ],
+        );
+        let at = format!("run {k}: {ranks} ranks, {layout}");
+        assert_ne!(o.status.code(), Some(124), "{at}: hung: {}", stderr(&o));
+        assert_eq!(o.status.code(), Some(0), "{at}: {}", stderr(&o));
+        assert_eq!(summary(&d)["partition"]["partitioner"], "ptscotch", "{at}");
+        let diff = max_rel_diff(&displacements(&d), &u1);
+        assert!(diff < 1e-6, "{at}: displacements differ by {diff:e}");
+    }
+}

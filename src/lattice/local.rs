@@ -305,8 +305,55 @@ pub fn row_bonds(
     Ok((bonds, stencils))
 }
 
+/// The particle graph's rows of a part's own particles (those whose
+/// number in the numbering by part, `new_of`, lies in `own`), in the order
+/// of their numbers: `xadj` and `adjncy` of a CSR block, the neighbours by
+/// their numbers, ascending. A part holds every bond of its own particles
+/// (the edges of their triangles), so the rows are those of the whole
+/// lattice's graph. Returns the own particles (indices into `new_of`) in
+/// that order as well.
+pub fn own_rows(bonds: &[Bond], new_of: &[u32], own: std::ops::Range<u32>) -> (Vec<i32>, Vec<i32>, Vec<u32>) {
+    let rows = own.len();
+    let row = |p: u32| {
+        let q = new_of[p as usize];
+        own.contains(&q).then(|| (q - own.start) as usize)
+    };
+    let mut xadj = vec![0i32; rows + 1];
+    for b in bonds {
+        for p in [b.i, b.j] {
+            if let Some(r) = row(p) {
+                xadj[r + 1] += 1;
+            }
+        }
+    }
+    for r in 0..rows {
+        xadj[r + 1] += xadj[r];
+    }
+    let mut fill: Vec<i32> = xadj[..rows].to_vec();
+    let mut adjncy = vec![0i32; xadj[rows] as usize];
+    for b in bonds {
+        for (p, q) in [(b.i, b.j), (b.j, b.i)] {
+            if let Some(r) = row(p) {
+                adjncy[fill[r] as usize] = new_of[q as usize] as i32;
+                fill[r] += 1;
+            }
+        }
+    }
+    for r in 0..rows {
+        adjncy[xadj[r] as usize..xadj[r + 1] as usize].sort_unstable();
+    }
+    let mut order = vec![NONE; rows];
+    for p in 0..new_of.len() as u32 {
+        if let Some(r) = row(p) {
+            order[r] = p;
+        }
+    }
+    (xadj, adjncy, order)
+}
+
 #[cfg(test)]
 mod tests {
+    use super::own_rows;
     use crate::assembly::local_rows;
     use crate::lattice::generate::{self, Structure, PERTURBATION};
     use crate::lattice::test_support::{notched, plate_with_hole, Threads};
@@ -648,6 +695,103 @@ mod tests {
                     for (r, hd) in handles.into_iter().enumerate() {
                         let (l, split, new_of) = hd.join().unwrap();
                         let what = format!("{s:?}, member {r} of {size}");
+                        assert!(split, "{what}: fell back to the whole set");
+                        assert_same_part(&l, &want[r], &what);
+                        let expect: Vec<u32> = l.gid.iter().map(|&k| map.new_of_old[k as usize]).collect();
+                        assert_eq!(new_of, expect, "{what}: numbers");
+                    }
+                }
+            }
+        }
+    }
+
+    /// A repartition of the distributed layout: each member's rows of the
+    /// particle graph from its Hilbert part (`own_rows`) are the whole
+    /// lattice's rows (`partition::adjacency`, an independent count over
+    /// the whole set's bonds) in the numbering by part; its particles sent
+    /// to other parts (bands across y here, which cut the Hilbert parts)
+    /// and the part built again from the regrouped share is the part the
+    /// whole set gives for those parts, with their numbers; teams of 2 and
+    /// 3, structures a and b, two plates.
+    #[test]
+    fn regrouped_shares_build_the_whole_sets_parts() {
+        for d in [plate_with_hole(), notched()] {
+            let h = h_of(&d);
+            for s in [Structure::A, Structure::B] {
+                let g = generate::generate_with(&d, h, s, 3, PERTURBATION);
+                let (ylo, yhi) = g
+                    .points
+                    .iter()
+                    .fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p[1]), b.max(p[1])));
+                for size in [2, 3] {
+                    let band = move |p: [f64; 2]| {
+                        (((p[1] - ylo) / (yhi - ylo) * size as f64) as u32).min(size as u32 - 1)
+                    };
+                    let parts: Vec<i32> = g.points.iter().map(|&p| band(p) as i32).collect();
+                    let map = DofMap::from_parts(&parts, size);
+                    let want = whole_part(&d, &g, &map, size);
+                    let hilbert = DofMap::from_parts(&hilbert_parts(&g.points, size).unwrap(), size);
+                    let n = g.points.len();
+                    let whole = Lattice::from_particles(&d, g.clone()).unwrap();
+                    let (xadj, adjncy) = crate::partition::adjacency(n, &whole.bonds, 0..n);
+                    let handles: Vec<_> = Threads::team(size)
+                        .into_iter()
+                        .map(|t| {
+                            let d = d.clone();
+                            std::thread::spawn(move || {
+                                use crate::lattice::generate::Team;
+                                let share = generate::generate_share(&d, h, s, 3, PERTURBATION, &t).unwrap();
+                                let (boundary, n, smoothing) =
+                                    (share.boundary.clone(), share.n, share.local_smoothing);
+                                let starts = share.starts.clone();
+                                let (l, _, new_of) = Lattice::from_share(&d, share, h, &t).unwrap();
+                                let own = starts[t.rank()]..starts[t.rank() + 1];
+                                let rows = own_rows(&l.bonds, &new_of, own);
+                                let mine: Vec<(u32, [f64; 2], u32)> = rows
+                                    .2
+                                    .iter()
+                                    .map(|&k| {
+                                        (
+                                            l.gid[k as usize],
+                                            l.points[k as usize],
+                                            band(l.points[k as usize]),
+                                        )
+                                    })
+                                    .collect();
+                                let share =
+                                    generate::Share::regroup(boundary, n, &mine, smoothing, &t).unwrap();
+                                let rows = (
+                                    rows.0,
+                                    rows.1,
+                                    rows.2.iter().map(|&k| l.gid[k as usize]).collect::<Vec<u32>>(),
+                                );
+                                (rows, Lattice::from_share(&d, share, h, &t).unwrap())
+                            })
+                        })
+                        .collect();
+                    for (r, hd) in handles.into_iter().enumerate() {
+                        let ((x, a, ids), (l, split, new_of)) = hd.join().unwrap();
+                        let what = format!("{s:?}, member {r} of {size}");
+                        // The rows: own particles in Hilbert numbering order,
+                        // each one's neighbours by their Hilbert numbers.
+                        for (row, &id) in ids.iter().enumerate() {
+                            assert_eq!(
+                                hilbert.new_of_old[id as usize],
+                                hilbert.starts[r] + row as u32,
+                                "{what}: row order"
+                            );
+                            let mut expect: Vec<i32> = adjncy
+                                [xadj[id as usize] as usize..xadj[id as usize + 1] as usize]
+                                .iter()
+                                .map(|&q| hilbert.new_of_old[q as usize] as i32)
+                                .collect();
+                            expect.sort_unstable();
+                            assert_eq!(
+                                &a[x[row] as usize..x[row + 1] as usize],
+                                &expect[..],
+                                "{what}: row of {id}"
+                            );
+                        }
                         assert!(split, "{what}: fell back to the whole set");
                         assert_same_part(&l, &want[r], &what);
                         let expect: Vec<u32> = l.gid.iter().map(|&k| map.new_of_old[k as usize]).collect();

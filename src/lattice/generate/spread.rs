@@ -72,6 +72,98 @@ pub struct Share {
     pub local_smoothing: bool,
 }
 
+impl Share {
+    /// This member's share after a repartition: `own` are the particles it
+    /// owns now (lattice id, coordinates, the member that owns it next),
+    /// which go to their new owners; the result is numbered as
+    /// [`crate::partition::DofMap::from_parts`] numbers the new parts (by
+    /// part, then id), the same rule as the Hilbert share's, so
+    /// [`crate::lattice::Lattice::from_share`] builds the new part from it.
+    /// `boundary`, `n` and `local_smoothing` are the old share's. Fails (on
+    /// every member alike) where a member would own no particle, or the
+    /// boundary particles' new owners do not name each once. Collective.
+    pub fn regroup(
+        boundary: Particles,
+        n: usize,
+        own: &[(u32, [f64; 2], u32)],
+        local_smoothing: bool,
+        team: &dyn Team,
+    ) -> Result<Share, String> {
+        let size = team.size();
+        let nb = boundary.n_boundary;
+        if !team.all(own.iter().all(|o| (o.2 as usize) < size)) {
+            return Err(format!("the repartition named a part outside 0..{size}"));
+        }
+        let mut out: Vec<Vec<f64>> = vec![Vec::new(); size];
+        let mut bpart_mine: Vec<u32> = Vec::new();
+        for &(id, p, to) in own {
+            out[to as usize].extend([f64::from(id), p[0], p[1]]);
+            if (id as usize) < nb {
+                bpart_mine.extend([id, to]);
+            }
+        }
+        let mut mine = received(team, &out);
+        drop(out);
+        mine.sort_unstable_by_key(|m| m.0);
+        let counts = team.gather_u32(&[mine.len() as u32]);
+        let mut starts = vec![0u32; size + 1];
+        for (m, &c) in counts.iter().enumerate() {
+            starts[m + 1] = starts[m] + c;
+        }
+        if let Some(m) = counts.iter().position(|&c| c == 0) {
+            return Err(format!(
+                "the repartition left member {m} of {size} without particles"
+            ));
+        }
+        let mut bpart = vec![u32::MAX; nb];
+        let mut twice = None;
+        for q in team.gather_u32(&bpart_mine).chunks_exact(2) {
+            let (j, to) = (q[0] as usize, q[1]);
+            if bpart[j] != u32::MAX {
+                twice = Some(j);
+            }
+            bpart[j] = to;
+        }
+        if starts[size] as usize != n || twice.is_some() || bpart.contains(&u32::MAX) {
+            return Err(format!(
+                "the repartition's owners do not name each of the {n} particles once ({} given, boundary particle {:?} twice or in none)",
+                starts[size],
+                twice.or_else(|| bpart.iter().position(|&b| b == u32::MAX))
+            ));
+        }
+        // A part's boundary particles come first in its numbering (their
+        // ids are the smallest), in id order.
+        let mut seen = vec![0u32; size];
+        let boundary_new = bpart
+            .iter()
+            .map(|&m| {
+                seen[m as usize] += 1;
+                starts[m as usize] + seen[m as usize] - 1
+            })
+            .collect();
+        let (ids, points) = mine.into_iter().unzip();
+        Ok(Share {
+            boundary,
+            n,
+            ids,
+            points,
+            starts,
+            boundary_new,
+            local_smoothing,
+        })
+    }
+}
+
+/// Sends `out[m]` (particles as id, x, y) to member m; the particles every
+/// member sent to this one.
+fn received(team: &dyn Team, out: &[Vec<f64>]) -> Vec<(u32, [f64; 2])> {
+    team.exchange(out)
+        .concat()
+        .chunks_exact(3)
+        .map(|q| (q[0] as u32, [q[1], q[2]]))
+        .collect()
+}
+
 /// A member's particles while they are placed.
 struct Placed {
     /// Own interior particles in the order they were placed: (key of that
@@ -702,12 +794,7 @@ fn share_out(boundary: Particles, own: Vec<(u64, [f64; 2])>, team: &dyn Team) ->
         out[part(m)].extend([id as f64, i.2[0], i.2[1]]);
     }
     drop(items);
-    let mut mine: Vec<(u32, [f64; 2])> = team
-        .exchange(&out)
-        .concat()
-        .chunks_exact(3)
-        .map(|q| (q[0] as u32, [q[1], q[2]]))
-        .collect();
+    let mut mine = received(team, &out);
     mine.sort_unstable_by_key(|m| m.0);
     let starts: Vec<u32> = (0..=size)
         .map(|r| ((r as u128 * n as u128).div_ceil(size as u128)) as u32)
