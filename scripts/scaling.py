@@ -56,8 +56,8 @@ for kind, (script, extra) in runs.items():
 MB = 1e6
 print(f"| run | ranks | particles | lattice stages (s) | assembly (s) | solver set-up (s) | solve (s) "
       f"| total (s) | CG its | resident peak, largest rank (MB) | project data, end of set-up (MB) "
-      f"| after assembly (MB) |")
-print("| --- " * 12 + "|")
+      f"| after assembly (MB) | edge cut |")
+print("| --- " * 13 + "|")
 for kind, rows in tables.items():
     for row in rows:
         f = {k: float(v) for k, v in row.items()}
@@ -65,7 +65,7 @@ for kind, rows in tables.items():
         print(f"| {kind} | {int(f['ranks'])} | {int(f['particles']):,} | {lattice:.1f} | {f['assembly']:.1f} "
               f"| {f['solver_setup']:.1f} | {f['solve']:.1f} | {f['total']:.1f} | {int(f['iterations'])} "
               f"| {f['peak_rss_bytes_max_rank'] / MB:.0f} | {f['project_bytes_set_up_max_rank'] / MB:.1f} "
-              f"| {f['project_bytes_after_assembly_max_rank'] / MB:.1f} |")
+              f"| {f['project_bytes_after_assembly_max_rank'] / MB:.1f} | {int(f['edge_cut'])} |")
 
 print()
 strong = {int(r["ranks"]): r for r in tables["strong"]}

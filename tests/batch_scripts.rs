@@ -37,10 +37,12 @@ fn strong_and_weak_scaling_scripts_run_without_slurm() {
     assert_eq!(weak.len(), 2);
     let ratio = weak[1][1] / weak[0][1];
     assert!((ratio - 2.0).abs() < 0.2, "particles on 2 ranks / on 1: {ratio}");
-    // Every row has its 15 columns, the counted bytes of the largest rank
-    // among them (at least the particles' coordinates, 16 B each).
+    // Every row has its 16 columns, the counted bytes of the largest rank
+    // among them (at least the particles' coordinates, 16 B each), and the
+    // edge cut last (none on 1 rank, some on 2).
     for row in strong.iter().chain(&weak) {
-        assert_eq!(row.len(), 15, "{row:?}");
+        assert_eq!(row.len(), 16, "{row:?}");
+        assert_eq!(row[15] > 0.0, row[0] > 1.0, "{row:?}");
         assert!(row[13] >= 16.0 * row[1] && row[14] > 0.0, "{row:?}");
     }
     // LAYOUT=distributed: the same lattice, and on 2 ranks the largest

@@ -26,8 +26,9 @@ require_rows() { # csv
 # The scaling CSVs' header and one row from a run's summary.json (the
 # stage times, CG iterations, resident memory summed and of the largest
 # rank, and the counted bytes of the project's own data on the largest rank
-# at the end of the set-up and after assembly; docs/PERFORMANCE.md).
-SCALING_HEADER="ranks,particles,lattice,triangulation,partition,assembly,solver_setup,solve,output,total,iterations,peak_rss_bytes_total,peak_rss_bytes_max_rank,project_bytes_set_up_max_rank,project_bytes_after_assembly_max_rank"
+# at the end of the set-up and after assembly, and the partition's edge
+# cut; docs/PERFORMANCE.md).
+SCALING_HEADER="ranks,particles,lattice,triangulation,partition,assembly,solver_setup,solve,output,total,iterations,peak_rss_bytes_total,peak_rss_bytes_max_rank,project_bytes_set_up_max_rank,project_bytes_after_assembly_max_rank,edge_cut"
 scaling_row() { # summary.json ranks
   python3 - "$1" "$2" <<'PY'
 import json, sys
@@ -35,6 +36,6 @@ s = json.load(open(sys.argv[1])); w = s["wall_seconds"]; b = s["project_bytes"]
 print(",".join(str(v) for v in [sys.argv[2], s["n_particles"]]
       + [w[k] for k in ("lattice", "triangulation", "partition", "assembly", "solver_setup", "solve", "output", "total")]
       + [s["iterations"], s["peak_rss_bytes_total"], s["peak_rss_bytes_max_rank"],
-         b["set_up"]["max_rank"], b["after_assembly"]["max_rank"]]))
+         b["set_up"]["max_rank"], b["after_assembly"]["max_rank"], s["partition"]["edge_cut"]]))
 PY
 }
