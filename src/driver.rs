@@ -152,6 +152,10 @@ fn run(world: &mpi::topology::SimpleCommunicator, rank: usize, ranks: usize) -> 
             settings.partitioner
         },
     );
+    // Refused before anything is built (agreed: every rank stops).
+    if crate::partition::Partitioner::get() == crate::partition::Partitioner::PtScotch && ranks > 1 {
+        crate::comm::agree(world, crate::comm::ptscotch_allowed())?;
+    }
     if rank == 0 {
         let fracture = scene.effects.contains(&Effect::Fracture);
         for (name, by) in settings.ignored(scene.fem.is_some(), fracture) {

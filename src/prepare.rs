@@ -166,7 +166,7 @@ pub(crate) fn setup(
         Some(_) if ranks > 1 && crate::io::Formats::get().for_particles(n_particles).0 => Some(
             crate::problem::row_stream(world, &lattice, owned_old.iter().copied(), n_particles).ok_or_else(|| {
                 Error::Internal(format!(
-                    "{}: the distributed parts' interior ids do not cover the lattice once, so particles.csv cannot be streamed",
+                    "{}: the distributed parts' interior ids do not cover the lattice once, or the parts count their boundary particles differently, so particles.csv cannot be streamed",
                     scene.source.display()
                 ))
             })?,

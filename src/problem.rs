@@ -296,7 +296,6 @@ pub(crate) fn parts(
         return partition::hilbert_parts(&lattice.points, ranks);
     }
     if partition::Partitioner::get() == partition::Partitioner::PtScotch && ranks > 1 {
-        agree(world, crate::comm::ptscotch_allowed())?;
         if n < ranks {
             return Err(Error::Input(format!(
                 "{n} particles cannot be split over {ranks} ranks"
@@ -415,11 +414,13 @@ impl generate::Team for MpiTeam<'_> {
 
 /// The scene's lattice (with what its mesh file was, if read from one,
 /// whether the ranks shared its triangulation, and, in the distributed
-/// layout, the dof map of its Hilbert parts, which the distributed
-/// lattice is built from); the particle placement and the triangulation
-/// (with bonds and stencils) are timed as the stages `lattice` and
-/// `triangulation` (a mesh file is read in `lattice`), the distributed
-/// layout's parts as `partition`.
+/// layout, the dof map of its parts, which the distributed lattice is
+/// built from: the Hilbert parts, or PT-Scotch's with `-partitioner
+/// ptscotch`); the particle placement and the triangulation (with bonds
+/// and stencils) are timed as the stages `lattice` and `triangulation` (a
+/// mesh file is read in `lattice`), the distributed layout's repartition
+/// (PT-Scotch, the particles' move and the second part build) as
+/// `partition`, which takes no time for the Hilbert parts.
 pub(crate) fn build_lattice(
     world: &mpi::topology::SimpleCommunicator,
     scene: &Scene,
@@ -433,8 +434,8 @@ pub(crate) fn build_lattice(
             if partition::Layout::get() == partition::Layout::Distributed {
                 // Each rank places its own particles and receives its
                 // Hilbert part of them, cut in the generation's sort of the
-                // ids (so the partition stage takes no time of its own);
-                // then each rank's part of the lattice.
+                // ids; then each rank's part of the lattice, and with
+                // PT-Scotch the repartition below.
                 let share = generate::generate_share(
                     d,
                     scene.h,
@@ -447,9 +448,6 @@ pub(crate) fn build_lattice(
                 times.end(t);
                 let ptscotch =
                     partition::Partitioner::get() == partition::Partitioner::PtScotch && world.size() > 1;
-                if ptscotch {
-                    agree(world, crate::comm::ptscotch_allowed())?;
-                }
                 if !ptscotch {
                     times.push(("partition", 0.0));
                 }
@@ -633,7 +631,8 @@ pub(crate) fn piece_labels(
 /// part holds them, ids `0..n_boundary`), then the interior ids follow in
 /// runs of consecutive ids that one rank owns, which rank 0 writes in id
 /// order as their owners send them (the Hilbert parts give one run per
-/// rank, a repartition by PT-Scotch a few per part boundary crossing).
+/// rank; PT-Scotch's parts one run per stretch of the ids' Hilbert order
+/// between two crossings of a part boundary).
 pub(crate) struct RowStream {
     /// Boundary particles (ids `0..n_boundary`).
     pub(crate) n_boundary: u32,

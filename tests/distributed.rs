@@ -177,11 +177,14 @@ const NOTCHED_C: [&str; 6] = [
 /// repartitioned by PT-Scotch on the ranks' rows of the particle graph,
 /// the particles sent to their new owners and each part built again. On
 /// 2 and 3 ranks against the replicated layout on 1: the same lattice
-/// (fingerprint, counts, particles.csv's ids and coordinates bit for bit),
+/// (fingerprint, counts, particles.csv's ids and coordinates bit for bit,
+/// the ids streamed in more runs than the Hilbert parts'),
 /// displacements and strain energy to 1e-6 (`-ksp_rtol 1e-10`; PT-Scotch
 /// cuts differently from run to run here, so only to solver tolerance),
 /// every particle owned once over the .vtu pieces, parts within PT-Scotch's
-/// balance (5 %), and on 3 ranks an edge cut below the Hilbert parts'.
+/// balance (5 %), and on 3 ranks an edge cut below 0.8x the Hilbert parts'
+/// (PT-Scotch's varies from run to run: 89-98 bonds in 12 runs here,
+/// against 157 for the Hilbert parts).
 /// Then fracture on 3 ranks: the same breaks in the same order, events,
 /// held dofs and crack picture as the replicated run.
 #[test]
@@ -213,6 +216,24 @@ fn ptscotch_repartitions_the_distributed_layout() {
     let n = sr["n_particles"].as_u64().unwrap() as usize;
     let (h3, _) = run_with(3, "distributed", "hilbert", &case);
     let hilbert_cut = summary(&h3)["partition"]["edge_cut"].as_u64().unwrap();
+    // Runs of consecutive ids over the ranks' own particles (the pieces'
+    // non-ghost points): particles.csv comes to rank 0 run by run.
+    let runs = |d: &std::path::Path, np: usize| -> usize {
+        (0..np)
+            .map(|k| {
+                let piece = read_binary_vtu(&d.join(format!("result_{k}.vtu")));
+                let mut ids: Vec<u64> = piece.arrays["particle_id"]
+                    .iter()
+                    .zip(&piece.arrays["vtkGhostType"])
+                    .filter(|(_, &g)| g == 0.0)
+                    .map(|(&id, _)| id as u64)
+                    .collect();
+                ids.sort_unstable();
+                1 + ids.windows(2).filter(|w| w[1] != w[0] + 1).count()
+            })
+            .sum()
+    };
+    let hilbert_runs = runs(&h3, 3);
     for np in [2, 3] {
         let at = format!("square_hole np {np}");
         let (d, _) = run_with(np, "distributed", "ptscotch", &case);
@@ -229,6 +250,21 @@ fn ptscotch_repartitions_the_distributed_layout() {
             assert_eq!(sd[key], sr[key], "{at}: {key}");
         }
         assert!(coordinates(&r) == coordinates(&d), "{at}: particles differ");
+        let ids = |d: &std::path::Path| {
+            read_csv(&d.join("particles.csv"))
+                .1
+                .iter()
+                .map(|row| row[0])
+                .collect::<Vec<f64>>()
+        };
+        assert!(ids(&r) == ids(&d), "{at}: particles.csv's ids differ");
+        if np == 3 {
+            let (pt, hb) = (runs(&d, np), hilbert_runs);
+            assert!(
+                pt > hb,
+                "{at}: PT-Scotch's parts own {pt} runs of ids, the Hilbert parts {hb}"
+            );
+        }
         let diff = max_rel_diff(&displacements(&d), &displacements(&r));
         assert!(diff < 1e-6, "{at}: displacements differ by {diff:e}");
         let (ed, er) = (
@@ -244,7 +280,7 @@ fn ptscotch_repartitions_the_distributed_layout() {
         let cut = sd["partition"]["edge_cut"].as_u64().unwrap();
         if np == 3 {
             assert!(
-                cut < hilbert_cut,
+                (cut as f64) < 0.8 * hilbert_cut as f64,
                 "{at}: edge cut {cut}, Hilbert parts' {hilbert_cut}"
             );
         }

@@ -82,10 +82,12 @@ fn unknown_partitioner_is_refused() {
 /// PT-Scotch on 4 and 8 ranks (oversubscribed) ends, in both layouts, and
 /// gives the 1-rank solution (rtol 1e-10: 1e-6 relative). Debian's
 /// PT-Scotch folds its graph in threads that call MPI at once; under MPI's
-/// default thread level that hung about 1 run in 6 at 4 ranks here (and
-/// crashed one at 8), so the program asks MPI for MPI_THREAD_MULTIPLE. Six
-/// runs, each under a 60 s timeout (exit 124 is a hang; a run takes
-/// 1-3 s). With MPI's default level this test hung at its fourth run.
+/// default thread level 3 of 8 such 4-rank runs hung here, one 8-rank run
+/// crashed, and this test (then 6 runs) hung at its fourth, so the program
+/// asks MPI for MPI_THREAD_MULTIPLE. Ten runs, each under a 60 s timeout
+/// (exit 124 is a hang; a run takes 1-3 s): at a hang rate between 1 in 6
+/// and 3 in 8 per run, the old level would pass all ten with a chance of
+/// 1-16 %, so the test is a strong check, not a proof.
 #[test]
 fn ptscotch_on_four_and_eight_ranks_ends() {
     let one = run_case(1, "part_many_np1", "square_hole", &["-ksp_rtol", "1e-10"]);
@@ -97,6 +99,10 @@ fn ptscotch_on_four_and_eight_ranks_ends() {
         (8, "distributed"),
         (8, "replicated"),
         (4, "distributed"),
+        (8, "distributed"),
+        (4, "distributed"),
+        (8, "distributed"),
+        (8, "distributed"),
     ]
     .into_iter()
     .enumerate()

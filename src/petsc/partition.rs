@@ -25,13 +25,19 @@ pub fn ptscotch(first: usize, xadj: &[i32], adjncy: &[i32], nparts: usize) -> Re
         }
     }
     let adj = Mat::aij_preallocated(rows, 1, &d_nnz, &o_nnz)?;
-    for r in 0..rows {
+    // A rank whose rows failed still enters the assembly, which the
+    // others are in, and reports its error after it.
+    let filled = (0..rows).try_for_each(|r| {
         let cols = &adjncy[xadj[r] as usize..xadj[r + 1] as usize];
-        if !cols.is_empty() {
-            adj.add_values(&[lo + r as i32], cols, &vec![1.0; cols.len()])?;
+        if cols.is_empty() {
+            Ok(())
+        } else {
+            adj.add_values(&[lo + r as i32], cols, &vec![1.0; cols.len()])
         }
-    }
-    adj.assemble()?;
+    });
+    let assembled = adj.assemble();
+    filled?;
+    assembled?;
     let mut part: sys::MatPartitioning = std::ptr::null_mut();
     // SAFETY: out-pointer to a local; comm() is a valid communicator.
     check(
