@@ -125,10 +125,14 @@ impl Share {
             bpart[j] = to;
         }
         if starts[size] as usize != n || twice.is_some() || bpart.contains(&u32::MAX) {
+            let boundary = match (twice, bpart.iter().position(|&b| b == u32::MAX)) {
+                (Some(j), _) => format!(", boundary particle {j} owned twice"),
+                (None, Some(j)) => format!(", boundary particle {j} owned by no member"),
+                (None, None) => String::new(),
+            };
             return Err(format!(
-                "the repartition's owners do not name each of the {n} particles once ({} given, boundary particle {:?} twice or in none)",
-                starts[size],
-                twice.or_else(|| bpart.iter().position(|&b| b == u32::MAX))
+                "the repartition's owners do not name each of the {n} particles once ({} named{boundary})",
+                starts[size]
             ));
         }
         // A part's boundary particles come first in its numbering (their
@@ -827,6 +831,81 @@ mod tests {
     use super::*;
     use crate::lattice::test_support::{notched, plate_with_hole, Threads};
     use crate::partition::{hilbert_parts, DofMap};
+
+    /// `Share::regroup` refuses, on every member alike, new owners outside
+    /// the team, a member left without particles and a boundary particle
+    /// that two members own; a valid regroup (every particle to member 0
+    /// but the last) is numbered as `DofMap::from_parts` numbers it.
+    #[test]
+    fn regroup_refuses_bad_owners_on_every_member() {
+        let d = plate_with_hole();
+        let g = generate_with(&d, 2.0, Structure::A, 3, PERTURBATION);
+        let nb = g.n_boundary;
+        let n = g.points.len();
+        let last = n as u32 - 1;
+        let boundary = Particles {
+            points: g.points[..nb].to_vec(),
+            n_boundary: nb,
+            segments: g.segments.clone(),
+            part_names: g.part_names.clone(),
+        };
+        // Member 0 owns every particle and sends particle k to `to(k)`;
+        // with `twice`, member 1 owns boundary particle 0 as well.
+        let run = |to: fn(u32, u32) -> u32, twice: bool| -> Vec<Result<Share, String>> {
+            let handles: Vec<_> = Threads::team(2)
+                .into_iter()
+                .map(|t| {
+                    let (b, pts) = (boundary.clone(), g.points.clone());
+                    std::thread::spawn(move || {
+                        let own: Vec<(u32, [f64; 2], u32)> = match t.rank() {
+                            0 => (0..n as u32).map(|k| (k, pts[k as usize], to(k, last))).collect(),
+                            _ if twice => vec![(0, pts[0], 1)],
+                            _ => Vec::new(),
+                        };
+                        Share::regroup(b, n, &own, false, &t)
+                    })
+                })
+                .collect();
+            handles.into_iter().map(|h| h.join().unwrap()).collect()
+        };
+        let split: fn(u32, u32) -> u32 = |k, last| u32::from(k == last);
+        type Owners = fn(u32, u32) -> u32;
+        let cases: [(&str, Owners, bool, &str); 3] = [
+            (
+                "outside",
+                |k, _| if k == 5 { 2 } else { 0 },
+                false,
+                "outside 0..2",
+            ),
+            ("empty", |_, _| 0, false, "member 1 of 2 without particles"),
+            ("twice", split, true, "boundary particle 0 owned twice"),
+        ];
+        for (what, to, twice, message) in cases {
+            for (m, r) in run(to, twice).into_iter().enumerate() {
+                let e = r
+                    .err()
+                    .unwrap_or_else(|| panic!("{what}: member {m} accepted it"));
+                assert!(e.contains(message), "{what}: member {m}: {e}");
+            }
+        }
+        let parts: Vec<i32> = (0..n as u32).map(|k| split(k, last) as i32).collect();
+        let map = DofMap::from_parts(&parts, 2);
+        for (m, r) in run(split, false).into_iter().enumerate() {
+            let sh = r.unwrap();
+            assert_eq!(sh.starts, map.starts, "member {m}");
+            assert_eq!(sh.boundary_new, map.new_of_old[..nb].to_vec(), "member {m}");
+            let want: Vec<u32> = map.owned(m).map(|q| map.old_of_new[q as usize]).collect();
+            assert_eq!(sh.ids, want, "member {m}: ids");
+            assert!(
+                sh.ids
+                    .iter()
+                    .zip(&sh.points)
+                    .all(|(&k, p)| p[0].to_bits() == g.points[k as usize][0].to_bits()
+                        && p[1].to_bits() == g.points[k as usize][1].to_bits()),
+                "member {m}: coordinates"
+            );
+        }
+    }
 
     /// Each member's share is its Hilbert part of the whole set bit for
     /// bit: the same ids, coordinates and numbering as `generate_with`,
