@@ -17,8 +17,8 @@ use std::time::Instant;
 pub fn main_with_args(args: Vec<String>) -> i32 {
     // MPI_THREAD_MULTIPLE: Debian's PT-Scotch runs its folds in threads
     // that call MPI at once (built with SCOTCH_PTHREAD_MPI), which hangs or
-    // crashes on 4 or more ranks under a lower level (seen here 1 run in 6
-    // at 4 ranks); the solver is as fast under it (docs/PERFORMANCE.md).
+    // crashes on 4 or more ranks under a lower level (seen here in 3 of 8
+    // runs at 4 ranks); the solver is as fast under it (docs/PERFORMANCE.md).
     let Some((universe, threading)) = mpi::initialize_with_threading(mpi::Threading::Multiple) else {
         eprintln!("dlsm-petsc: error: MPI was already initialised");
         return 4;

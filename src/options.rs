@@ -587,12 +587,6 @@ pub fn read() -> Result<Settings> {
             "-lattice_layout distributed cuts the lattice along the Hilbert curve as it is placed (no rank holds the graph METIS needs): leave -partitioner out, or give hilbert, or ptscotch to repartition the Hilbert parts in parallel".into(),
         ));
     }
-    // Without a choice the distributed layout keeps its Hilbert parts.
-    let partitioner = if layout == crate::partition::Layout::Distributed && g.text("-partitioner").is_none() {
-        crate::partition::Partitioner::Hilbert
-    } else {
-        partitioner
-    };
     let check = g.text("-stability_check");
     let stability_check = match check.as_deref() {
         None => crate::certificate::StabilityCheck::Auto,

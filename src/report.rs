@@ -307,13 +307,11 @@ pub(crate) fn stream_rows(
     let mut run_at: Vec<usize> = Vec::new();
     let mut last = None;
     for (g, p) in order {
-        {
-            if last.is_none_or(|q: u32| g != q + 1) {
-                run_at.push(own.len());
-            }
-            last = Some(g);
-            crate::io::point_row(&mut own, g, l.points[p as usize], u[p as usize]);
+        if last.is_none_or(|q: u32| g != q + 1) {
+            run_at.push(own.len());
         }
+        last = Some(g);
+        crate::io::point_row(&mut own, g, l.points[p as usize], u[p as usize]);
     }
     run_at.push(own.len());
     let mut held = own.capacity() as u64;
