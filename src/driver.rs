@@ -28,8 +28,11 @@ pub fn main_with_args(args: Vec<String>) -> i32 {
     let rank = world.rank() as usize;
     let ranks = world.size() as usize;
     // SIGINT, SIGTERM and SIGHUP are ours (they clean the work directory
-    // up); PETSc's handler would abort the job first.
-    crate::io::install_signal_cleanup(rank);
+    // up); PETSc's handler would abort the job first. Ranks started by a
+    // launcher (more than one, or mpirun's one) also clean up when it is
+    // gone.
+    let launched = ranks > 1 || std::env::var_os("OMPI_COMM_WORLD_SIZE").is_some();
+    crate::io::install_signal_cleanup(rank, launched);
     crate::stages::start_progress(rank);
     let mut args = args;
     // -version and -help print and end the run: nothing is read or written.

@@ -300,7 +300,11 @@ fn a_signal_removes_the_work_directory() {
             assert!(child.try_wait().unwrap().is_none(), "finished before the signal");
             std::thread::sleep(std::time::Duration::from_millis(5));
         }
-        // timeout passes SIGTERM on to mpirun or the program.
+        // timeout passes SIGTERM on to mpirun or the program, and then to
+        // its process group, mpirun included: mpirun either forwards one
+        // SIGTERM to the ranks or, seeing the second, exits at once and
+        // leaves them to the watchdog (a_lost_launcher_... tests that path
+        // alone). This test once failed in CI that way, before the watchdog.
         std::process::Command::new("kill")
             .args(["-TERM", &child.id().to_string()])
             .status()
@@ -357,6 +361,100 @@ fn a_signal_removes_the_work_directory() {
             }
             std::fs::remove_dir_all(&w).unwrap();
         }
+    }
+}
+
+/// The processes whose parent is `pid` (from /proc: procps may be absent).
+fn children(pid: u32) -> Vec<u32> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(p) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        // stat: "pid (comm) state ppid ..."; comm may hold spaces.
+        let Ok(stat) = std::fs::read_to_string(e.path().join("stat")) else {
+            continue;
+        };
+        let ppid = stat
+            .rsplit_once(')')
+            .and_then(|(_, rest)| rest.split_whitespace().nth(1))
+            .and_then(|f| f.parse::<u32>().ok());
+        if ppid == Some(pid) {
+            out.push(p);
+        }
+    }
+    out
+}
+
+/// Whether process `pid` is still running (a zombie has ended).
+fn running(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|stat| {
+        stat.rsplit_once(')')
+            .and_then(|(_, rest)| rest.split_whitespace().next())
+            .is_some_and(|state| state != "Z" && state != "X")
+    })
+}
+
+/// mpirun killed outright (or gone at a second SIGTERM within 5 s, which
+/// is what `timeout` sends it): its ranks get no signal, and Open MPI ends
+/// them about a second later. They remove the work directory first (their
+/// parent changed), even in the middle of a solve, when rank 0 prints
+/// nothing for seconds; none of them is left running.
+#[test]
+fn a_lost_launcher_removes_the_work_directory() {
+    let d = out_dir("lost_launcher");
+    let ds = d.to_str().unwrap();
+    run_ok(1, &["-case", "square_hole", "-out", ds]);
+    let before = snapshot(&d);
+    let w = partial(&d);
+    for np in [2usize, 3] {
+        // About 3.7e5 particles: the solve takes seconds, without a line.
+        let mut child = command(np, &[])
+            .args(["-case", "square_hole", "-h", "0.15", "-out", ds])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let mut err = std::io::BufReader::new(child.stderr.take().unwrap());
+        let mut seen = String::new();
+        loop {
+            let mut line = String::new();
+            let n = std::io::BufRead::read_line(&mut err, &mut line).unwrap();
+            assert!(n > 0, "np {np}: the run ended before its solve:\n{seen}");
+            seen.push_str(&line);
+            if line.contains("solving") {
+                break;
+            }
+        }
+        // timeout's child is mpirun (scripts/launch execs it).
+        let launcher = children(child.id());
+        assert_eq!(launcher.len(), 1, "np {np}: timeout's children {launcher:?}");
+        let ranks = children(launcher[0]);
+        assert_eq!(ranks.len(), np, "np {np}: mpirun's children {ranks:?}");
+        std::process::Command::new("kill")
+            .args(["-KILL", &launcher[0].to_string()])
+            .status()
+            .unwrap();
+        drop(err);
+        let o = child.wait_with_output().unwrap();
+        assert_ne!(o.status.code(), Some(0), "np {np}");
+        let settled = |ok: &dyn Fn() -> bool| {
+            let t = std::time::Instant::now();
+            while !ok() && t.elapsed().as_secs() < 10 {
+                std::thread::sleep(std::time::Duration::from_millis(20));
+            }
+            ok()
+        };
+        assert!(
+            settled(&|| !w.exists()),
+            "np {np}: the work directory was left behind"
+        );
+        assert!(
+            settled(&|| !ranks.iter().any(|&p| running(p))),
+            "np {np}: ranks still running: {:?}",
+            ranks.iter().filter(|&&p| running(p)).collect::<Vec<_>>()
+        );
+        assert!(snapshot(&d) == before, "np {np}: the previous result changed");
     }
 }
 

@@ -163,42 +163,80 @@ fn set_active(v: Option<(PathBuf, bool, bool)>) {
 /// On SIGINT, SIGTERM or SIGHUP: remove the run's work directory (or, if it
 /// holds a checkpoint, everything in it but the checkpoint and its frames),
 /// say so on rank 0, and exit with 128 + the signal number.
-pub fn install_signal_cleanup(rank: usize) {
+///
+/// With `launched` (the ranks were started by mpirun or srun), the same
+/// happens when the launcher itself is gone. Open MPI's mpirun exits at
+/// once on a second SIGTERM or SIGINT within 5 s (what `timeout` sends, to
+/// mpirun and to its process group, and a user's second Ctrl-C), without
+/// signalling its ranks; they end about a second later when its runtime
+/// notices, and nothing would remove the work directory. A watchdog thread
+/// notices first: this process's parent changes when the launcher exits.
+pub fn install_signal_cleanup(rank: usize, launched: bool) {
     use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
     let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP]) else {
         return;
     };
     std::thread::spawn(move || {
         if let Some(sig) = signals.forever().next() {
-            // Every rank cleans (mpirun kills the others as soon as one
-            // exits, so rank 0 may not get the time); what is kept is the
-            // checkpoint, if one was written.
-            let active = ACTIVE.lock().ok().and_then(|a| a.clone());
-            if let Some((work, _, _)) = active {
-                let keep = work.join(CHECKPOINT).is_file();
-                abandon(&work, keep);
-                if rank == 0 {
-                    if keep {
-                        let dir = work.to_string_lossy();
-                        eprintln!(
-                            "dlsm-petsc: interrupted (signal {sig}); the checkpoint is kept in {}: continue with -restart {}",
-                            work.display(),
-                            dir.strip_suffix(".partial").unwrap_or(&dir)
-                        );
-                    } else {
-                        eprintln!("dlsm-petsc: interrupted (signal {sig}); no result was written");
-                    }
-                }
-            }
-            // mpirun kills the other ranks as soon as one exits: rank 0,
-            // which owns the work directory, should be the one that exits
-            // first, after its clean-up.
-            if rank != 0 {
-                std::thread::sleep(std::time::Duration::from_secs(2));
-            }
-            signal_hook::low_level::exit(128 + sig);
+            clean_up_and_exit(rank, &format!("interrupted (signal {sig})"), 128 + sig);
         }
     });
+    if launched {
+        let parent = std::os::unix::process::parent_id();
+        std::thread::spawn(move || loop {
+            std::thread::sleep(std::time::Duration::from_millis(50));
+            if std::os::unix::process::parent_id() != parent {
+                clean_up_and_exit(rank, "the launcher (mpirun) is gone", 128 + SIGHUP);
+            }
+        });
+    }
+}
+
+/// The end of a run cut off from outside (a signal, or its launcher gone):
+/// cleans the work directory up once (a second caller waits for the exit)
+/// and exits with `code`. Rank 0 says what was kept, if its stderr is
+/// still there to say it on.
+fn clean_up_and_exit(rank: usize, why: &str, code: i32) -> ! {
+    static ONCE: Mutex<bool> = Mutex::new(false);
+    let first = ONCE
+        .lock()
+        .map(|mut done| !std::mem::replace(&mut *done, true))
+        .unwrap_or(false);
+    if !first {
+        loop {
+            std::thread::park();
+        }
+    }
+    // Every rank cleans (mpirun kills the others as soon as one exits, so
+    // rank 0 may not get the time); what is kept is the checkpoint, if one
+    // was written.
+    let active = ACTIVE.lock().ok().and_then(|a| a.clone());
+    if let Some((work, _, _)) = active {
+        let keep = work.join(CHECKPOINT).is_file();
+        abandon(&work, keep);
+        if rank == 0 {
+            // Not eprintln!: a launcher that is gone took our stderr with it,
+            // and a panic here would leave the process running.
+            let dir = work.to_string_lossy();
+            let _ = if keep {
+                writeln!(
+                    std::io::stderr(),
+                    "dlsm-petsc: {why}; the checkpoint is kept in {}: continue with -restart {}",
+                    work.display(),
+                    dir.strip_suffix(".partial").unwrap_or(&dir)
+                )
+            } else {
+                writeln!(std::io::stderr(), "dlsm-petsc: {why}; no result was written")
+            };
+        }
+    }
+    // mpirun kills the other ranks as soon as one exits: rank 0, which owns
+    // the work directory, should be the one that exits first, after its
+    // clean-up.
+    if rank != 0 {
+        std::thread::sleep(std::time::Duration::from_secs(2));
+    }
+    signal_hook::low_level::exit(code);
 }
 
 /// Removes a failed run's work directory; with `keep` (it holds a
