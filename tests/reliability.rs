@@ -429,8 +429,15 @@ fn a_lost_launcher_removes_the_work_directory() {
         // timeout's child is mpirun (scripts/launch execs it).
         let launcher = children(child.id());
         assert_eq!(launcher.len(), 1, "np {np}: timeout's children {launcher:?}");
-        let ranks = children(launcher[0]);
-        assert_eq!(ranks.len(), np, "np {np}: mpirun's children {ranks:?}");
+        // The ranks (mpirun may have a helper child of its own as well).
+        let ranks: Vec<u32> = children(launcher[0])
+            .into_iter()
+            .filter(|p| {
+                std::fs::read(format!("/proc/{p}/cmdline"))
+                    .is_ok_and(|c| c.split(|&b| b == 0).next() == Some(BIN.as_bytes()))
+            })
+            .collect();
+        assert_eq!(ranks.len(), np, "np {np}: mpirun's ranks {ranks:?}");
         std::process::Command::new("kill")
             .args(["-KILL", &launcher[0].to_string()])
             .status()
