@@ -19,7 +19,15 @@ pub fn main_with_args(args: Vec<String>) -> i32 {
     // that call MPI at once (built with SCOTCH_PTHREAD_MPI), which hangs or
     // crashes on 4 or more ranks under a lower level (seen here in 3 of 8
     // runs at 4 ranks); the solver is as fast under it (docs/PERFORMANCE.md).
-    let Some((universe, threading)) = mpi::initialize_with_threading(mpi::Threading::Multiple) else {
+    // (DLSM_MPI_THREADS=single, funneled or serialized asks for less: the
+    // tests' stand-in for an MPI that cannot give it.)
+    let wanted = match std::env::var("DLSM_MPI_THREADS").as_deref() {
+        Ok("single") => mpi::Threading::Single,
+        Ok("funneled") => mpi::Threading::Funneled,
+        Ok("serialized") => mpi::Threading::Serialized,
+        _ => mpi::Threading::Multiple,
+    };
+    let Some((universe, threading)) = mpi::initialize_with_threading(wanted) else {
         eprintln!("dlsm-petsc: error: MPI was already initialised");
         return 4;
     };

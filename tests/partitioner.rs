@@ -79,6 +79,56 @@ fn unknown_partitioner_is_refused() {
     assert!(!d.exists());
 }
 
+/// square_hole with PT-Scotch's parts in `layout`, into `out`.
+fn ptscotch_args<'a>(layout: &'a str, out: &'a str) -> [&'a str; 8] {
+    [
+        "-case",
+        "square_hole",
+        "-partitioner",
+        "ptscotch",
+        "-lattice_layout",
+        layout,
+        "-out",
+        out,
+    ]
+}
+
+/// An MPI without MPI_THREAD_MULTIPLE (stood in for by
+/// `DLSM_MPI_THREADS`): `-partitioner ptscotch` is refused on 2 and 3
+/// ranks, in both layouts, before anything is built or written, with the
+/// way out named; with `SCOTCH_PTHREAD_NUMBER=1` (PT-Scotch on one thread)
+/// the same run is allowed and gives the partitioner's result.
+#[test]
+fn ptscotch_without_thread_multiple_is_refused_or_single_threaded() {
+    for np in [2usize, 3] {
+        for (layout, level) in [("distributed", "serialized"), ("replicated", "funneled")] {
+            let d = out_dir(&format!("part_threads_{np}_{layout}"));
+            let _ = std::fs::remove_dir_all(&d);
+            let args = ptscotch_args(layout, d.to_str().unwrap());
+            let at = format!("{np} ranks, {layout}, MPI thread level {level}");
+            let o = run_env(np, &args, &[("DLSM_MPI_THREADS", level)]);
+            let e = stderr(&o);
+            assert_eq!(o.status.code(), Some(2), "{at}: {e}");
+            assert!(
+                e.contains("MPI_THREAD_MULTIPLE") && e.contains("SCOTCH_PTHREAD_NUMBER=1"),
+                "{at}: {e}"
+            );
+            assert_eq!(e.matches("error").count(), 1, "{at}: one message: {e}");
+            let work = std::path::PathBuf::from(format!("{}.partial", d.display()));
+            assert!(!d.exists() && !work.exists(), "{at}: {} was written", d.display());
+            // Local ranks inherit mpirun's environment (scripts/launch
+            // passes on DLSM_* only, for other nodes).
+            let o = command(np, &[("DLSM_MPI_THREADS", level)])
+                .env("SCOTCH_PTHREAD_NUMBER", "1")
+                .args(args)
+                .output()
+                .unwrap();
+            assert_eq!(o.status.code(), Some(0), "{at}, one thread: {}", stderr(&o));
+            assert_eq!(summary(&d)["partition"]["partitioner"], "ptscotch", "{at}");
+        }
+    }
+}
+
 /// PT-Scotch on 4 and 8 ranks (oversubscribed) ends, in both layouts, and
 /// gives the 1-rank solution (rtol 1e-10: 1e-6 relative). Debian's
 /// PT-Scotch folds its graph in threads that call MPI at once; under MPI's
@@ -113,17 +163,10 @@ fn ptscotch_on_four_and_eight_ranks_ends() {
             60,
             ranks,
             &[
-                "-case",
-                "square_hole",
-                "-ksp_rtol",
-                "1e-10",
-                "-partitioner",
-                "ptscotch",
-                "-lattice_layout",
-                layout,
-                "-out",
-                d.to_str().unwrap(),
-            ],
+                &ptscotch_args(layout, d.to_str().unwrap())[..],
+                &["-ksp_rtol", "1e-10"],
+            ]
+            .concat(),
         );
         let at = format!("run {k}: {ranks} ranks, {layout}");
         assert_ne!(o.status.code(), Some(124), "{at}: hung: {}", stderr(&o));
