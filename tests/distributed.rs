@@ -901,16 +901,49 @@ fn memory_per_rank_stays_flat_at_fixed_particles_per_rank() {
     }
 }
 
+/// A run that failed writing, as every writing failure must end: exit 5
+/// on every rank (no hang), and no result left.
+fn failed_whole(o: &std::process::Output, np: &str, spec: &str) {
+    let e = stderr(o);
+    assert_ne!(o.status.code(), Some(124), "np {np}, {spec}: hung: {e}");
+    assert_eq!(o.status.code(), Some(5), "np {np}, {spec}: {e}");
+    let dir = out_dir("stream_failure");
+    assert!(
+        !dir.join("summary.json").exists()
+            && !std::path::Path::new(&format!("{}.partial", dir.display())).exists(),
+        "np {np}, {spec}: a result or its work directory was left"
+    );
+}
+
 /// particles.csv streamed to rank 0 (the distributed layout): when rank 0
 /// cannot write it, every rank still ends (rank 0 receives every other
 /// rank's rows before it reports), with exit code 5, the file's name in
 /// the message and no result left; on 2 and 3 ranks under a 60 s timeout.
-/// Each file rank 0 opens is failed in turn until particles.csv's. With
-/// the Hilbert parts (one run of ids per rank) and with PT-Scotch's (many
-/// runs per rank, received by count).
+/// Each file rank 0 opens is failed in turn until particles.csv's; then
+/// particles.csv fails in the middle, after 30 % and 70 % of its bytes
+/// (`DLSM_FAIL_WRITE=0:N:B`), while other ranks' rows are still arriving.
+/// With the Hilbert parts (one run of ids per rank) and with PT-Scotch's
+/// (many runs per rank, received by count).
 #[test]
 fn a_failed_particles_csv_stream_stops_every_rank() {
     let dir = out_dir("stream_failure");
+    let args = |partitioner: &'static str| {
+        [
+            "-case",
+            "square_hole",
+            "-h",
+            "1",
+            "-lattice_layout",
+            "distributed",
+            "-partitioner",
+            partitioner,
+            "-out",
+            dir.to_str().unwrap().to_string().leak(),
+        ]
+    };
+    run_ok(2, &args("hilbert"));
+    let bytes = std::fs::metadata(dir.join("particles.csv")).unwrap().len();
+    std::fs::remove_dir_all(&dir).unwrap();
     for (np, partitioner) in [
         (2usize, "hilbert"),
         (3, "hilbert"),
@@ -918,41 +951,36 @@ fn a_failed_particles_csv_stream_stops_every_rank() {
         (3, "ptscotch"),
     ] {
         let np_at = format!("{np} {partitioner}");
-        let mut hit = false;
+        let mut hit = None;
         for n in 1..=12 {
             let spec = format!("0:{n}");
             let o = command_within(60, np, &[("DLSM_FAIL_WRITE", &spec)])
-                .args([
-                    "-case",
-                    "square_hole",
-                    "-h",
-                    "1",
-                    "-lattice_layout",
-                    "distributed",
-                    "-partitioner",
-                    partitioner,
-                    "-out",
-                    dir.to_str().unwrap(),
-                ])
+                .args(args(partitioner))
                 .output()
                 .expect("cannot start dlsm-petsc");
-            let e = stderr(&o);
-            let np = &np_at;
-            assert_ne!(o.status.code(), Some(124), "np {np}, {spec}: hung: {e}");
             if o.status.code() == Some(0) {
                 break;
             }
-            assert_eq!(o.status.code(), Some(5), "np {np}, {spec}: {e}");
-            assert!(
-                !dir.join("summary.json").exists(),
-                "np {np}, {spec}: a result was left"
-            );
-            if e.contains("particles.csv") {
-                hit = true;
+            failed_whole(&o, &np_at, &spec);
+            if stderr(&o).contains("particles.csv") {
+                hit = Some(n);
                 break;
             }
         }
-        assert!(hit, "np {np_at}: no injected failure reached particles.csv");
+        let n = hit.unwrap_or_else(|| panic!("np {np_at}: no injected failure reached particles.csv"));
+        for part in [3, 7] {
+            let spec = format!("0:{n}:{}", bytes * part / 10);
+            let o = command_within(60, np, &[("DLSM_FAIL_WRITE", &spec)])
+                .args(args(partitioner))
+                .output()
+                .expect("cannot start dlsm-petsc");
+            failed_whole(&o, &np_at, &spec);
+            let e = stderr(&o);
+            assert!(
+                e.contains("particles.csv") && e.contains("after"),
+                "np {np_at}, {spec}: not the mid-write failure: {e}"
+            );
+        }
     }
 }
 

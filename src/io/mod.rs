@@ -104,32 +104,77 @@ fn replaceable(dir: &Path) -> std::result::Result<(), String> {
 }
 
 /// Fault injection for the tests (`DLSM_FAIL_WRITE=R:N`: the N-th file that
-/// rank R opens for writing fails; `N` alone means rank 0).
-fn injected_failure(path: &Path) -> std::io::Result<()> {
+/// rank R opens for writing fails; `N` alone means rank 0; `R:N:B`: that
+/// file fails once B bytes of it are written, in the middle of its writing).
+/// Returns the bytes after which the file fails, if it does not at once.
+fn injected_failure(path: &Path) -> std::io::Result<Option<u64>> {
     static WRITES: AtomicUsize = AtomicUsize::new(0);
     let n = WRITES.fetch_add(1, Ordering::SeqCst) + 1;
     let Ok(spec) = std::env::var("DLSM_FAIL_WRITE") else {
-        return Ok(());
+        return Ok(None);
     };
-    let (rank, at) = spec.split_once(':').unwrap_or(("0", spec.as_str()));
+    let mut fields = spec.split(':').map(str::trim);
+    let (rank, at, after) = match (fields.next(), fields.next(), fields.next()) {
+        (Some(at), None, _) => ("0", at, None),
+        (Some(rank), Some(at), after) => (rank, at, after),
+        _ => return Ok(None),
+    };
     let my_rank = std::env::var("OMPI_COMM_WORLD_RANK")
         .or_else(|_| std::env::var("PMI_RANK"))
         .unwrap_or_else(|_| "0".into());
-    if rank.trim() == my_rank && at.trim().parse::<usize>().ok() == Some(n) {
-        return Err(std::io::Error::other(format!(
+    if rank != my_rank || at.parse::<usize>().ok() != Some(n) {
+        return Ok(None);
+    }
+    match after.map(str::parse::<u64>) {
+        Some(Ok(bytes)) => Ok(Some(bytes)),
+        _ => Err(std::io::Error::other(format!(
             "injected write failure #{n} (DLSM_FAIL_WRITE={spec}) at {}",
             path.display()
-        )));
+        ))),
     }
-    Ok(())
+}
+
+/// A writer that fails once `left` more bytes have gone through it (the
+/// mid-write fault of [`injected_failure`]).
+struct FailAfter<W> {
+    inner: W,
+    left: u64,
+    what: String,
+}
+
+impl<W: Write> Write for FailAfter<W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        if self.left == 0 {
+            return Err(std::io::Error::other(self.what.clone()));
+        }
+        let n = buf.len().min(usize::try_from(self.left).unwrap_or(usize::MAX));
+        let n = self.inner.write(&buf[..n])?;
+        self.left -= n as u64;
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
 }
 
 /// Creates `path` for writing, fills it with `f`, flushes and syncs it.
 fn write_file(path: &Path, f: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> std::io::Result<()> {
-    injected_failure(path)?;
+    let fail_after = injected_failure(path)?;
     let file = File::create(path)?;
     let mut w = BufWriter::new(file);
-    f(&mut w)?;
+    if let Some(left) = fail_after {
+        let what = format!(
+            "injected write failure after {left} bytes (DLSM_FAIL_WRITE) at {}",
+            path.display()
+        );
+        f(&mut FailAfter {
+            inner: &mut w,
+            left,
+            what,
+        })?;
+    } else {
+        f(&mut w)?;
+    }
     w.flush()?;
     w.into_inner().map_err(|e| e.into_error())?.sync_all()
 }
