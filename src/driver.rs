@@ -20,7 +20,8 @@ pub fn main_with_args(args: Vec<String>) -> i32 {
     // crashes on 4 or more ranks under a lower level (seen here in 3 of 8
     // runs at 4 ranks); the solver is as fast under it (docs/PERFORMANCE.md).
     // (DLSM_MPI_THREADS=single, funneled or serialized asks for less: the
-    // tests' stand-in for an MPI that cannot give it.)
+    // tests' stand-in for an MPI that cannot give it; any other value asks
+    // for MULTIPLE.)
     let wanted = match std::env::var("DLSM_MPI_THREADS").as_deref() {
         Ok("single") => mpi::Threading::Single,
         Ok("funneled") => mpi::Threading::Funneled,
@@ -36,8 +37,8 @@ pub fn main_with_args(args: Vec<String>) -> i32 {
     let rank = world.rank() as usize;
     let ranks = world.size() as usize;
     // SIGINT, SIGTERM and SIGHUP are ours (they clean the work directory
-    // up); PETSc's handler would abort the job first. Ranks started by a
-    // launcher (more than one, or mpirun's one) also clean up when it is
+    // up); PETSc's handler would abort the job first. Ranks started by
+    // mpirun (more than one, or mpirun's one) also clean up when it is
     // gone.
     let launched = ranks > 1 || std::env::var_os("OMPI_COMM_WORLD_SIZE").is_some();
     crate::io::install_signal_cleanup(rank, launched);

@@ -386,13 +386,29 @@ fn children(pid: u32) -> Vec<u32> {
     out
 }
 
-/// Whether process `pid` is still running (a zombie has ended).
-fn running(pid: u32) -> bool {
-    std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|stat| {
+/// Whether process `pid` runs this build's program (the pid not reused by
+/// another process, and not a zombie).
+fn runs_the_program(pid: u32) -> bool {
+    let ours = std::fs::read(format!("/proc/{pid}/cmdline"))
+        .is_ok_and(|c| c.split(|&b| b == 0).next() == Some(BIN.as_bytes()));
+    ours && std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|stat| {
         stat.rsplit_once(')')
             .and_then(|(_, rest)| rest.split_whitespace().next())
             .is_some_and(|state| state != "Z" && state != "X")
     })
+}
+
+/// Ranks that a failed assertion would leave running: killed on the way out.
+struct Orphans(Vec<u32>);
+
+impl Drop for Orphans {
+    fn drop(&mut self) {
+        for &p in self.0.iter().filter(|&&p| runs_the_program(p)) {
+            let _ = std::process::Command::new("kill")
+                .args(["-KILL", &p.to_string()])
+                .status();
+        }
+    }
 }
 
 /// mpirun killed outright (or gone at a second SIGTERM within 5 s, which
@@ -402,6 +418,11 @@ fn running(pid: u32) -> bool {
 /// nothing for seconds; none of them is left running.
 #[test]
 fn a_lost_launcher_removes_the_work_directory() {
+    if std::env::var_os("SLURM_JOB_ID").is_some() {
+        // scripts/launch runs srun there, whose tasks are slurmstepd's.
+        eprintln!("skipped under Slurm: the launcher is srun, not mpirun");
+        return;
+    }
     let d = out_dir("lost_launcher");
     let ds = d.to_str().unwrap();
     run_ok(1, &["-case", "square_hole", "-out", ds]);
@@ -432,12 +453,10 @@ fn a_lost_launcher_removes_the_work_directory() {
         // The ranks (mpirun may have a helper child of its own as well).
         let ranks: Vec<u32> = children(launcher[0])
             .into_iter()
-            .filter(|p| {
-                std::fs::read(format!("/proc/{p}/cmdline"))
-                    .is_ok_and(|c| c.split(|&b| b == 0).next() == Some(BIN.as_bytes()))
-            })
+            .filter(|&p| runs_the_program(p))
             .collect();
-        assert_eq!(ranks.len(), np, "np {np}: mpirun's ranks {ranks:?}");
+        let ranks = Orphans(ranks);
+        assert_eq!(ranks.0.len(), np, "np {np}: mpirun's ranks {:?}", ranks.0);
         std::process::Command::new("kill")
             .args(["-KILL", &launcher[0].to_string()])
             .status()
@@ -457,9 +476,28 @@ fn a_lost_launcher_removes_the_work_directory() {
             "np {np}: the work directory was left behind"
         );
         assert!(
-            settled(&|| !ranks.iter().any(|&p| running(p))),
+            settled(&|| !ranks.0.iter().any(|&p| runs_the_program(p))),
             "np {np}: ranks still running: {:?}",
-            ranks.iter().filter(|&&p| running(p)).collect::<Vec<_>>()
+            ranks
+                .0
+                .iter()
+                .filter(|&&p| runs_the_program(p))
+                .collect::<Vec<_>>()
+        );
+        // Nor the directory a clean-up moves aside before it removes it.
+        let trash = format!(".{}.removing-", w.file_name().unwrap().to_string_lossy());
+        let aside = || {
+            std::fs::read_dir(w.parent().unwrap())
+                .unwrap()
+                .flatten()
+                .filter(|e| e.file_name().to_string_lossy().starts_with(&trash))
+                .map(|e| e.path())
+                .collect::<Vec<_>>()
+        };
+        assert!(
+            settled(&|| aside().is_empty()),
+            "np {np}: left aside: {:?}",
+            aside()
         );
         assert!(snapshot(&d) == before, "np {np}: the previous result changed");
     }

@@ -135,7 +135,8 @@ fn injected_failure(path: &Path) -> std::io::Result<Option<u64>> {
 }
 
 /// A writer that fails once `left` more bytes have gone through it (the
-/// mid-write fault of [`injected_failure`]).
+/// mid-write fault of [`injected_failure`]; a file of `left` bytes or fewer
+/// is written whole).
 struct FailAfter<W> {
     inner: W,
     left: u64,
@@ -209,23 +210,24 @@ fn set_active(v: Option<(PathBuf, bool, bool)>) {
 /// holds a checkpoint, everything in it but the checkpoint and its frames),
 /// say so on rank 0, and exit with 128 + the signal number.
 ///
-/// With `launched` (the ranks were started by mpirun or srun), the same
-/// happens when the launcher itself is gone. Open MPI's mpirun exits at
-/// once on a second SIGTERM or SIGINT within 5 s (what `timeout` sends, to
-/// mpirun and to its process group, and a user's second Ctrl-C), without
-/// signalling its ranks; they end about a second later when its runtime
-/// notices, and nothing would remove the work directory. A watchdog thread
-/// notices first: this process's parent changes when the launcher exits.
+/// With `launched` (the ranks were started by mpirun, whose process, or
+/// orted on another node, is their parent), the same happens when mpirun
+/// is gone. Open MPI's mpirun exits at once on a second SIGTERM or SIGINT
+/// within 5 s (what `timeout` sends, to mpirun and to its process group,
+/// and a user's second Ctrl-C), without signalling its ranks; they end
+/// about a second later when its runtime notices, and nothing would remove
+/// the work directory. A watchdog thread notices first: this process's
+/// parent changes when mpirun exits. (Under srun the parent is slurmstepd,
+/// which outlives srun and ends the tasks itself.)
 pub fn install_signal_cleanup(rank: usize, launched: bool) {
     use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
-    let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP]) else {
-        return;
-    };
-    std::thread::spawn(move || {
-        if let Some(sig) = signals.forever().next() {
-            clean_up_and_exit(rank, &format!("interrupted (signal {sig})"), 128 + sig);
-        }
-    });
+    if let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP]) {
+        std::thread::spawn(move || {
+            if let Some(sig) = signals.forever().next() {
+                clean_up_and_exit(rank, &format!("interrupted (signal {sig})"), 128 + sig);
+            }
+        });
+    }
     if launched {
         let parent = std::os::unix::process::parent_id();
         std::thread::spawn(move || loop {
@@ -254,9 +256,16 @@ fn clean_up_and_exit(rank: usize, why: &str, code: i32) -> ! {
     }
     // Every rank cleans (mpirun kills the others as soon as one exits, so
     // rank 0 may not get the time); what is kept is the checkpoint, if one
-    // was written.
-    let active = ACTIVE.lock().ok().and_then(|a| a.clone());
-    if let Some((work, _, _)) = active {
+    // was written. ACTIVE stays locked until the exit: rank 0's commit
+    // takes it for its swap, so the swap is done whole or not begun. Once
+    // rank 0 has marked the work directory complete (its commit's first
+    // step), the other ranks leave it to rank 0.
+    let active = ACTIVE.lock().unwrap_or_else(|e| e.into_inner());
+    let work = active
+        .as_ref()
+        .filter(|(w, owner, _)| *owner || !w.join(MARKER).is_file())
+        .map(|(w, _, _)| w.clone());
+    if let Some(work) = work {
         let keep = work.join(CHECKPOINT).is_file();
         abandon(&work, keep);
         if rank == 0 {
@@ -281,6 +290,7 @@ fn clean_up_and_exit(rank: usize, why: &str, code: i32) -> ! {
     if rank != 0 {
         std::thread::sleep(std::time::Duration::from_secs(2));
     }
+    drop(active);
     signal_hook::low_level::exit(code);
 }
 
