@@ -903,14 +903,13 @@ fn memory_per_rank_stays_flat_at_fixed_particles_per_rank() {
 
 /// A run that failed writing, as every writing failure must end: exit 5
 /// on every rank (no hang), and no result left.
-fn failed_whole(o: &std::process::Output, np: &str, spec: &str) {
+fn failed_whole(o: &std::process::Output, dir: &std::path::Path, np: &str, spec: &str) {
     let e = stderr(o);
     assert_ne!(o.status.code(), Some(124), "np {np}, {spec}: hung: {e}");
     assert_eq!(o.status.code(), Some(5), "np {np}, {spec}: {e}");
-    let dir = out_dir("stream_failure");
+    let work = std::path::PathBuf::from(format!("{}.partial", dir.display()));
     assert!(
-        !dir.join("summary.json").exists()
-            && !std::path::Path::new(&format!("{}.partial", dir.display())).exists(),
+        !dir.join("summary.json").exists() && !work.exists(),
         "np {np}, {spec}: a result or its work directory was left"
     );
 }
@@ -927,7 +926,8 @@ fn failed_whole(o: &std::process::Output, np: &str, spec: &str) {
 #[test]
 fn a_failed_particles_csv_stream_stops_every_rank() {
     let dir = out_dir("stream_failure");
-    let args = |partitioner: &'static str| {
+    let ds = dir.to_str().unwrap();
+    let args = |partitioner| {
         [
             "-case",
             "square_hole",
@@ -938,8 +938,14 @@ fn a_failed_particles_csv_stream_stops_every_rank() {
             "-partitioner",
             partitioner,
             "-out",
-            dir.to_str().unwrap().to_string().leak(),
+            ds,
         ]
+    };
+    let failing = |np, partitioner, spec: &str| {
+        command_within(60, np, &[("DLSM_FAIL_WRITE", spec)])
+            .args(args(partitioner))
+            .output()
+            .expect("cannot start dlsm-petsc")
     };
     run_ok(2, &args("hilbert"));
     let bytes = std::fs::metadata(dir.join("particles.csv")).unwrap().len();
@@ -954,14 +960,11 @@ fn a_failed_particles_csv_stream_stops_every_rank() {
         let mut hit = None;
         for n in 1..=12 {
             let spec = format!("0:{n}");
-            let o = command_within(60, np, &[("DLSM_FAIL_WRITE", &spec)])
-                .args(args(partitioner))
-                .output()
-                .expect("cannot start dlsm-petsc");
+            let o = failing(np, partitioner, &spec);
             if o.status.code() == Some(0) {
                 break;
             }
-            failed_whole(&o, &np_at, &spec);
+            failed_whole(&o, &dir, &np_at, &spec);
             if stderr(&o).contains("particles.csv") {
                 hit = Some(n);
                 break;
@@ -970,11 +973,8 @@ fn a_failed_particles_csv_stream_stops_every_rank() {
         let n = hit.unwrap_or_else(|| panic!("np {np_at}: no injected failure reached particles.csv"));
         for part in [3, 7] {
             let spec = format!("0:{n}:{}", bytes * part / 10);
-            let o = command_within(60, np, &[("DLSM_FAIL_WRITE", &spec)])
-                .args(args(partitioner))
-                .output()
-                .expect("cannot start dlsm-petsc");
-            failed_whole(&o, &np_at, &spec);
+            let o = failing(np, partitioner, &spec);
+            failed_whole(&o, &dir, &np_at, &spec);
             let e = stderr(&o);
             assert!(
                 e.contains("particles.csv") && e.contains("after"),

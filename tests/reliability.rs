@@ -30,6 +30,16 @@ fn snapshot(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
     out
 }
 
+/// Whether `ok` holds within 10 s (mpirun may return while its ranks
+/// still clean up).
+fn settled(ok: impl Fn() -> bool) -> bool {
+    let t = std::time::Instant::now();
+    while !ok() && t.elapsed().as_secs() < 10 {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    ok()
+}
+
 fn partial(dir: &Path) -> PathBuf {
     PathBuf::from(format!("{}.partial", dir.display()))
 }
@@ -311,24 +321,16 @@ fn a_signal_removes_the_work_directory() {
             .unwrap();
         let o = child.wait_with_output().unwrap();
         assert_ne!(o.status.code(), Some(0), "np {np}: {}", text(&o));
-        // mpirun may return while its ranks still clean up: allow them 10 s.
-        let settled = |ok: &dyn Fn() -> bool| {
-            let t = std::time::Instant::now();
-            while !ok() && t.elapsed().as_secs() < 10 {
-                std::thread::sleep(std::time::Duration::from_millis(20));
-            }
-            ok()
-        };
         assert!(snapshot(&d) == before, "np {np}: the previous result changed");
         if every == "0" {
             assert!(
-                settled(&|| !w.exists()),
+                settled(|| !w.exists()),
                 "np {np}: the work directory was left behind"
             );
         } else {
             // The ranks may still be removing files: list names only, and
             // skip what vanished between listing and looking.
-            settled(&|| {
+            settled(|| {
                 names(&w).iter().all(|f| {
                     let s = f.to_string_lossy();
                     s == "checkpoint.json" || s == ".lock" || s.starts_with("frames/step_")
@@ -364,26 +366,22 @@ fn a_signal_removes_the_work_directory() {
     }
 }
 
+/// The fields of /proc/PID/stat after the command name (state, ppid, ...;
+/// the name is skipped as it may hold spaces).
+fn stat_fields(pid: &str) -> Option<Vec<String>> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    let (_, rest) = stat.rsplit_once(')')?;
+    Some(rest.split_whitespace().map(str::to_string).collect())
+}
+
 /// The processes whose parent is `pid` (from /proc: procps may be absent).
 fn children(pid: u32) -> Vec<u32> {
-    let mut out = Vec::new();
-    for e in std::fs::read_dir("/proc").unwrap().flatten() {
-        let Ok(p) = e.file_name().to_string_lossy().parse::<u32>() else {
-            continue;
-        };
-        // stat: "pid (comm) state ppid ..."; comm may hold spaces.
-        let Ok(stat) = std::fs::read_to_string(e.path().join("stat")) else {
-            continue;
-        };
-        let ppid = stat
-            .rsplit_once(')')
-            .and_then(|(_, rest)| rest.split_whitespace().nth(1))
-            .and_then(|f| f.parse::<u32>().ok());
-        if ppid == Some(pid) {
-            out.push(p);
-        }
-    }
-    out
+    std::fs::read_dir("/proc")
+        .unwrap()
+        .flatten()
+        .filter_map(|e| e.file_name().to_string_lossy().parse::<u32>().ok())
+        .filter(|p| stat_fields(&p.to_string()).is_some_and(|f| f.get(1) == Some(&pid.to_string())))
+        .collect()
 }
 
 /// Whether process `pid` runs this build's program (the pid not reused by
@@ -391,11 +389,7 @@ fn children(pid: u32) -> Vec<u32> {
 fn runs_the_program(pid: u32) -> bool {
     let ours = std::fs::read(format!("/proc/{pid}/cmdline"))
         .is_ok_and(|c| c.split(|&b| b == 0).next() == Some(BIN.as_bytes()));
-    ours && std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|stat| {
-        stat.rsplit_once(')')
-            .and_then(|(_, rest)| rest.split_whitespace().next())
-            .is_some_and(|state| state != "Z" && state != "X")
-    })
+    ours && stat_fields(&pid.to_string()).is_some_and(|f| f.first().is_some_and(|s| s != "Z" && s != "X"))
 }
 
 /// Ranks that a failed assertion would leave running: killed on the way out.
@@ -464,19 +458,12 @@ fn a_lost_launcher_removes_the_work_directory() {
         drop(err);
         let o = child.wait_with_output().unwrap();
         assert_ne!(o.status.code(), Some(0), "np {np}");
-        let settled = |ok: &dyn Fn() -> bool| {
-            let t = std::time::Instant::now();
-            while !ok() && t.elapsed().as_secs() < 10 {
-                std::thread::sleep(std::time::Duration::from_millis(20));
-            }
-            ok()
-        };
         assert!(
-            settled(&|| !w.exists()),
+            settled(|| !w.exists()),
             "np {np}: the work directory was left behind"
         );
         assert!(
-            settled(&|| !ranks.0.iter().any(|&p| runs_the_program(p))),
+            settled(|| !ranks.0.iter().any(|&p| runs_the_program(p))),
             "np {np}: ranks still running: {:?}",
             ranks
                 .0
@@ -495,7 +482,7 @@ fn a_lost_launcher_removes_the_work_directory() {
                 .collect::<Vec<_>>()
         };
         assert!(
-            settled(&|| aside().is_empty()),
+            settled(|| aside().is_empty()),
             "np {np}: left aside: {:?}",
             aside()
         );

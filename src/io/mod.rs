@@ -26,7 +26,7 @@ pub fn fnv1a(h: u64, bytes: &[u8]) -> u64 {
         .iter()
         .fold(h, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3))
 }
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
 
 /// Writes `line_NAME.csv` (`x,y,ux,uy`) for the points `nodes` of a
@@ -244,12 +244,8 @@ pub fn install_signal_cleanup(rank: usize, launched: bool) {
 /// and exits with `code`. Rank 0 says what was kept, if its stderr is
 /// still there to say it on.
 fn clean_up_and_exit(rank: usize, why: &str, code: i32) -> ! {
-    static ONCE: Mutex<bool> = Mutex::new(false);
-    let first = ONCE
-        .lock()
-        .map(|mut done| !std::mem::replace(&mut *done, true))
-        .unwrap_or(false);
-    if !first {
+    static STARTED: AtomicBool = AtomicBool::new(false);
+    if STARTED.swap(true, Ordering::SeqCst) {
         loop {
             std::thread::park();
         }
